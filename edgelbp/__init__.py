@@ -1,0 +1,54 @@
+"""edgeLBP: local binary patterns of colour and relief on triangle meshes.
+
+The method of E. Moscoso Thompson and S. Biasotti, "Edge-based LBP description of surfaces with
+colorimetric patterns" (EG 3DOR 2018). Arrays in, arrays out::
+
+    import edgelbp
+    res = edgelbp.edge_lbp(V, F, h, radius=0.05)             # per-vertex codes
+    d = edgelbp.describe(V, F, colors=C, radius=0.05)        # per-mesh descriptor
+    edgelbp.distance(d, other)                               # Bhattacharyya by default
+
+PyMeshLab and Open3D stay at the edges: ``edgelbp.io`` (mesh files), ``edgelbp.plugin``
+(PyMeshLab filters) and ``edgelbp.viz`` (pictures) import them only when used.
+"""
+
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
+
+from . import errors
+from .descriptor import Descriptor, describe, histogram_matrix
+from .distances import METRICS, distance, distance_matrix
+from .mesh import Topology, mean_edge_length, topology, vertex_normals
+from .rings import EdgeLBPResult, Reason, RingGeometry, edge_lbp, ring_geometry, ring_radii
+from .signals import SIGNALS, compute_signal, gray, lightness, mean_curvature, shape_index
+
+try:
+    __version__ = _version("edgelbp")
+except PackageNotFoundError:  # running from a source checkout
+    __version__ = "0.1.0"
+
+__all__ = [
+    "METRICS",
+    "SIGNALS",
+    "Descriptor",
+    "EdgeLBPResult",
+    "Reason",
+    "RingGeometry",
+    "Topology",
+    "compute_signal",
+    "describe",
+    "distance",
+    "distance_matrix",
+    "edge_lbp",
+    "errors",
+    "gray",
+    "histogram_matrix",
+    "lightness",
+    "mean_curvature",
+    "mean_edge_length",
+    "ring_geometry",
+    "ring_radii",
+    "shape_index",
+    "topology",
+    "vertex_normals",
+]

@@ -1,0 +1,150 @@
+"""Atomic file output shared by every module that writes results.
+
+A reader (or a crashed run) never sees a half-written file: data goes to a temporary file in the
+destination's own directory (so the final ``os.replace`` is a same-filesystem rename), is flushed
+and fsynced, then renamed over the destination. On any error the temporary file is removed and the
+destination is left as it was.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import secrets
+import stat
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+__all__ = ["atomic_save_npz", "atomic_write_bytes", "atomic_write_text", "atomic_writer"]
+
+_MODES = ("wb", "w", "wt")
+
+
+def _open_temporary(path: Path) -> tuple[int, Path]:
+    """Create a fresh temporary file next to ``path``; return its descriptor and path."""
+    # os.open with 0o666 (rather than tempfile.mkstemp's 0o600) lets the umask decide the
+    # permissions, as for a file opened normally.
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+    for _ in range(100):
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"could not create a temporary file next to {path}")  # pragma: no cover
+
+
+def _fsync_directory(directory: Path) -> None:
+    """Persist the rename itself (best effort: not every platform can open a directory)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_writer(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO[Any]]:
+    """Open a temporary file that replaces ``path`` when the ``with`` block ends without error.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Destination. Its directory must exist. An existing file is replaced (keeping its
+        permission bits) only once the new content is completely written.
+    mode : {'wb', 'w', 'wt'}
+        Binary, or text (UTF-8).
+
+    Yields
+    ------
+    file object
+        Write the content to it; do not close it yourself.
+
+    Raises
+    ------
+    ValueError
+        For a mode other than the three above.
+    OSError
+        If the directory does not exist or is not writable (nothing is left behind).
+
+    Examples
+    --------
+    >>> with atomic_writer("table.csv", "w") as fh:  # doctest: +SKIP
+    ...     fh.write("a,b\\n")
+    """
+    if mode not in _MODES:
+        raise ValueError(f"mode must be one of {_MODES}, got {mode!r}: use 'wb' or 'w'")
+    path = Path(path)
+    fd, tmp = _open_temporary(path)
+    try:
+        if "b" in mode:
+            fh: IO[Any] = os.fdopen(fd, "wb")
+        else:
+            fh = os.fdopen(fd, "w", encoding="utf-8")
+        with fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        with contextlib.suppress(OSError):
+            os.chmod(tmp, stat.S_IMODE(os.stat(path).st_mode))
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    _fsync_directory(path.parent)
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (see :func:`atomic_writer`) and return the path."""
+    with atomic_writer(path, "wb") as fh:
+        fh.write(data)
+    return Path(path)
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically and return the path."""
+    with atomic_writer(path, "w") as fh:
+        fh.write(text)
+    return Path(path)
+
+
+def atomic_save_npz(
+    path: str | os.PathLike[str], arrays: Mapping[str, Any], *, compressed: bool = False
+) -> Path:
+    """Save ``arrays`` as a ``.npz`` archive at exactly ``path`` (no suffix added), atomically.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Destination file.
+    arrays : mapping of str to array-like
+        Archive members; load them back with ``np.load(path, allow_pickle=False)``, so object
+        arrays are refused here rather than producing a file that cannot be read safely.
+    compressed : bool
+        Use ``np.savez_compressed``.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+    """
+    members = {str(k): np.asarray(v) for k, v in arrays.items()}
+    for key, value in members.items():
+        if value.dtype.hasobject:
+            raise ValueError(
+                f"array {key!r} has dtype object, which np.load cannot read without pickle: "
+                "convert it to a numeric or string array"
+            )
+    buffer = io.BytesIO()
+    (np.savez_compressed if compressed else np.savez)(buffer, **members)
+    return atomic_write_bytes(path, buffer.getvalue())

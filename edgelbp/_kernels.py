@@ -1,0 +1,738 @@
+"""Numba kernels of edgeLBP: every ``@njit`` function of the ring operator lives here.
+
+Arrays in, arrays out; call them only through :mod:`edgelbp.rings`, which validates the input.
+The definitions (ring, admissibility, start point, sampling) are those of SPEC.md; the
+comments here explain the implementation choices only.
+
+Per-vertex cost is proportional to the neighbourhood: the region is grown face by face from the
+vertex (never scanning the mesh), and the per-thread marks on faces and edges are stamps (the
+vertex id), so they never need resetting.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+# TBB (if some other package brought it) starts slowly and warns about its version; OpenMP is
+# the better default for this workload. A user's NUMBA_THREADING_LAYER(_PRIORITY) still wins.
+if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
+
+# Reasons a vertex is not admissible (mirrored by ``rings.Reason``).
+ADMISSIBLE = 0
+BOUNDARY = 1
+MULTIPLY_CONNECTED = 2
+NON_MANIFOLD = 3
+DEGENERATE = 4
+UNREFERENCED = 5
+_OVERFLOW = -1  # workspace too small: the caller grows it and retries the vertex
+
+# Attempts per vertex are folded into the stamp so that a retry never sees stale marks.
+_ATTEMPTS = 64
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _d2(V, i, vx, vy, vz):
+    dx = V[i, 0] - vx
+    dy = V[i, 1] - vy
+    dz = V[i, 2] - vz
+    return dx * dx + dy * dy + dz * dz
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _edge_meets(V, a, b, vx, vy, vz, r2):
+    """Does segment (a, b) meet the open ball? The same arithmetic as ``_edge_cuts``."""
+    ca = _d2(V, a, vx, vy, vz)
+    if ca < r2:
+        return True
+    cb = _d2(V, b, vx, vy, vz)
+    if cb < r2:
+        return True
+    dx = V[b, 0] - V[a, 0]
+    dy = V[b, 1] - V[a, 1]
+    dz = V[b, 2] - V[a, 2]
+    A = dx * dx + dy * dy + dz * dz
+    B = (V[a, 0] - vx) * dx + (V[a, 1] - vy) * dy + (V[a, 2] - vz) * dz
+    if B >= 0.0 or -B >= A:
+        return False
+    return ca - B * B / A < r2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _edge_cuts(V, a, b, vx, vy, vz, r2):
+    """Parameters t (along a -> b, a < b) where the segment crosses the sphere.
+
+    Returns (count, t_lo, t_hi). A vertex at distance exactly r is outside and its cut is the
+    vertex itself (t exactly 0 or 1). The roots use the cancellation-free forms of the
+    quadratic A t^2 + 2 B t + C = 0, and the two-cut test uses the same d_min^2 < r^2 as
+    ``_edge_meets``, so faces sharing the edge always agree.
+    """
+    ca = _d2(V, a, vx, vy, vz)
+    cb = _d2(V, b, vx, vy, vz)
+    ina = ca < r2
+    inb = cb < r2
+    if ina and inb:
+        return 0, 0.0, 0.0
+    dx = V[b, 0] - V[a, 0]
+    dy = V[b, 1] - V[a, 1]
+    dz = V[b, 2] - V[a, 2]
+    A = dx * dx + dy * dy + dz * dz
+    B = (V[a, 0] - vx) * dx + (V[a, 1] - vy) * dy + (V[a, 2] - vz) * dz
+    C = ca - r2
+    if ina:  # a inside, b outside: the larger root
+        if cb == r2:
+            return 1, 1.0, 1.0
+        s = np.sqrt(max(B * B - A * C, 0.0))
+        den = B + s
+        t = -C / den if den > 0.0 else 1.0
+        t = min(max(t, 0.0), 1.0)
+        return 1, t, t
+    if inb:  # a outside, b inside: the smaller root
+        s = np.sqrt(max(B * B - A * C, 0.0))
+        den = -B + s
+        t = C / den if den > 0.0 else 0.0
+        t = min(max(t, 0.0), 1.0)
+        return 1, t, t
+    if B >= 0.0 or -B >= A:
+        return 0, 0.0, 0.0
+    dmin2 = ca - B * B / A
+    if not dmin2 < r2:
+        return 0, 0.0, 0.0
+    s = np.sqrt(A * (r2 - dmin2))
+    den = -B + s
+    thi = 1.0 if cb == r2 else min(den / A, 1.0)
+    tlo = max(C / den, 0.0)
+    if tlo > thi:
+        tlo = thi
+    return 2, tlo, thi
+
+
+@njit(cache=True, error_model="numpy")
+def _alloc_workspace(cap, nr, P):
+    # Sizes follow from the face capacity: a face adds at most 3 edges, 6 cuts, 3 chords.
+    faces = np.empty(cap, np.int32)
+    act = np.empty(cap, np.int32)
+    pend = np.empty(3 * cap, np.int32)
+    slot_edge = np.empty(3 * cap, np.int32)
+    slot_n = np.empty(3 * cap, np.int8)
+    cut_pos = np.empty((6 * cap, 3), np.float64)
+    cut_h = np.empty(6 * cap, np.float64)
+    cut_key = np.empty(6 * cap, np.int64)
+    cut_inc = np.empty((6 * cap, 2), np.int32)
+    chord = np.empty((3 * cap, 2), np.int32)
+    used = np.empty(3 * cap, np.bool_)
+    loop = np.empty(6 * cap, np.int32)
+    best = np.empty(6 * cap, np.int32)
+    ring_pos = np.empty((nr, 6 * cap, 3), np.float64)
+    ring_h = np.empty((nr, 6 * cap), np.float64)
+    ring_n = np.empty(nr, np.int64)
+    ring_rev = np.empty(nr, np.bool_)
+    ring_start = np.empty(nr, np.int64)
+    samp_pos = np.empty((nr, P, 3), np.float64)
+    samp_h = np.empty((nr, P), np.float64)
+    evs = np.empty(6, np.int64)
+    return (
+        faces,
+        act,
+        pend,
+        slot_edge,
+        slot_n,
+        cut_pos,
+        cut_h,
+        cut_key,
+        cut_inc,
+        chord,
+        used,
+        loop,
+        best,
+        ring_pos,
+        ring_h,
+        ring_n,
+        ring_rev,
+        ring_start,
+        samp_pos,
+        samp_h,
+        evs,
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def _vertex(
+    v,
+    attempt,
+    V,
+    F,
+    face_edges,
+    edges,
+    face_nb,
+    vf_ptr,
+    vf_idx,
+    normals,
+    h,
+    radii,
+    P,
+    hole_tol,
+    face_tag,
+    edge_tag,
+    edge_slot,
+    ws,
+    out_val,
+    out_tr,
+    out_start,
+):
+    """edgeLBP of vertex v: fills out_val/out_tr (nr,) and out_start (3,); returns the reason."""
+    (
+        faces,
+        act,
+        pend,
+        slot_edge,
+        slot_n,
+        cut_pos,
+        cut_h,
+        cut_key,
+        cut_inc,
+        chord,
+        used,
+        loop,
+        best,
+        ring_pos,
+        ring_h,
+        ring_n,
+        ring_rev,
+        ring_start,
+        samp_pos,
+        samp_h,
+        evs,
+    ) = ws
+    cap = faces.shape[0]
+    nr = radii.shape[0]
+    if vf_ptr[v + 1] == vf_ptr[v]:
+        return UNREFERENCED
+    nx, ny, nz = normals[v, 0], normals[v, 1], normals[v, 2]
+    if nx == 0.0 and ny == 0.0 and nz == 0.0:
+        return DEGENERATE
+    vx, vy, vz = V[v, 0], V[v, 1], V[v, 2]
+    stamp = np.int64(v) * _ATTEMPTS + attempt
+
+    nf = 0
+    for i in range(vf_ptr[v], vf_ptr[v + 1]):
+        f = vf_idx[i]
+        if face_tag[f] != stamp:
+            if nf == cap:
+                return _OVERFLOW
+            face_tag[f] = stamp
+            faces[nf] = f
+            nf += 1
+    head = 0
+    npend = 0
+    nact = 0
+    nact_from = 0
+    for k in range(nr):
+        r = radii[k]
+        r2 = r * r
+        # Grow the region: half-edges blocked at the previous radius first, then new faces.
+        keep = 0
+        for i in range(npend):
+            he = pend[i]
+            f = he // 3
+            j = he - 3 * f
+            g = face_nb[f, j]
+            if g >= 0 and face_tag[g] == stamp:
+                continue
+            if _edge_meets(V, F[f, j], F[f, (j + 1) % 3], vx, vy, vz, r2):
+                if g == -1:
+                    return BOUNDARY
+                if g < -1:
+                    return NON_MANIFOLD
+                if nf == cap:
+                    return _OVERFLOW
+                face_tag[g] = stamp
+                faces[nf] = g
+                nf += 1
+            else:
+                pend[keep] = he
+                keep += 1
+        npend = keep
+        while head < nf:
+            f = faces[head]
+            head += 1
+            for j in range(3):
+                g = face_nb[f, j]
+                # Most edges lead back into the region: skip them before any geometry.
+                if g >= 0 and face_tag[g] == stamp:
+                    continue
+                if _edge_meets(V, F[f, j], F[f, (j + 1) % 3], vx, vy, vz, r2):
+                    if g == -1:
+                        return BOUNDARY
+                    if g < -1:
+                        return NON_MANIFOLD
+                    if nf == cap:
+                        return _OVERFLOW
+                    face_tag[g] = stamp
+                    faces[nf] = g
+                    nf += 1
+                else:
+                    pend[npend] = 3 * f + j
+                    npend += 1
+
+        # Chords of the faces that cross the sphere; faces wholly inside stay inside.
+        for i in range(nact_from, nf):
+            act[nact] = faces[i]
+            nact += 1
+        nact_from = nf
+        estamp = stamp * nr + k
+        nslot = 0
+        nchord = 0
+        keep = 0
+        for i in range(nact):
+            f = act[i]
+            i0, i1, i2 = F[f, 0], F[f, 1], F[f, 2]
+            in0 = _d2(V, i0, vx, vy, vz) < r2
+            if in0 and _d2(V, i1, vx, vy, vz) < r2 and _d2(V, i2, vx, vy, vz) < r2:
+                continue
+            act[keep] = f
+            keep += 1
+            # Cut events around the face boundary, in walking order.
+            nev = 0
+            for j in range(3):
+                e = face_edges[f, j]
+                if edge_tag[e] != estamp:
+                    edge_tag[e] = estamp
+                    s = nslot
+                    nslot += 1
+                    edge_slot[e] = s
+                    slot_edge[s] = e
+                    a = edges[e, 0]
+                    b = edges[e, 1]
+                    c, tlo, thi = _edge_cuts(V, a, b, vx, vy, vz, r2)
+                    slot_n[s] = c
+                    for rt in range(c):
+                        t = tlo if rt == 0 else thi
+                        cid = 2 * s + rt
+                        if t == 0.0:
+                            for d in range(3):
+                                cut_pos[cid, d] = V[a, d]
+                            cut_h[cid] = h[a]
+                        elif t == 1.0:
+                            for d in range(3):
+                                cut_pos[cid, d] = V[b, d]
+                            cut_h[cid] = h[b]
+                        else:
+                            for d in range(3):
+                                cut_pos[cid, d] = V[a, d] + t * (V[b, d] - V[a, d])
+                            # h(a) + t (h(b) - h(a)) is exactly h(a) on flat colour.
+                            cut_h[cid] = h[a] + t * (h[b] - h[a])
+                        cut_key[cid] = 2 * np.int64(e) + rt
+                        cut_inc[cid, 0] = -1
+                        cut_inc[cid, 1] = -1
+                s = edge_slot[e]
+                c = slot_n[s]
+                if c == 0:
+                    continue
+                p = F[f, j]
+                forward = p == edges[e, 0]
+                for rr in range(c):
+                    rt = rr if forward else c - 1 - rr
+                    evs[nev] = 2 * s + rt
+                    nev += 1
+            if nev == 0:
+                continue
+            if nev % 2 == 1:
+                return DEGENERATE
+            # The first event is an exit when the walk starts inside; pair exit -> next entry.
+            first = 0 if in0 else 1
+            for q in range(nev // 2):
+                ca = evs[(first + 2 * q) % nev]
+                cb = evs[(first + 2 * q + 1) % nev]
+                chord[nchord, 0] = ca
+                chord[nchord, 1] = cb
+                used[nchord] = False
+                if cut_inc[ca, 0] < 0:
+                    cut_inc[ca, 0] = nchord
+                elif cut_inc[ca, 1] < 0:
+                    cut_inc[ca, 1] = nchord
+                else:
+                    return DEGENERATE
+                if cut_inc[cb, 0] < 0:
+                    cut_inc[cb, 0] = nchord
+                elif cut_inc[cb, 1] < 0:
+                    cut_inc[cb, 1] = nchord
+                else:
+                    return DEGENERATE
+                nchord += 1
+        nact = keep
+
+        # Chain chords into closed loops; the longest is the ring, the others are holes.
+        best_len = -1.0
+        second = -1.0
+        nbest = 0
+        for c0 in range(nchord):
+            if used[c0]:
+                continue
+            used[c0] = True
+            cfirst = chord[c0, 0]
+            cur = chord[c0, 1]
+            prev = c0
+            loop[0] = cfirst
+            nl = 1
+            length = 0.0
+            while True:
+                dx = cut_pos[cur, 0] - cut_pos[loop[nl - 1], 0]
+                dy = cut_pos[cur, 1] - cut_pos[loop[nl - 1], 1]
+                dz = cut_pos[cur, 2] - cut_pos[loop[nl - 1], 2]
+                length += np.sqrt(dx * dx + dy * dy + dz * dz)
+                if cur == cfirst:
+                    break
+                loop[nl] = cur
+                nl += 1
+                nxt = cut_inc[cur, 1] if cut_inc[cur, 0] == prev else cut_inc[cur, 0]
+                if nxt < 0:
+                    return DEGENERATE
+                used[nxt] = True
+                cur = chord[nxt, 1] if chord[nxt, 0] == cur else chord[nxt, 0]
+                prev = nxt
+            if length > best_len:
+                second = best_len
+                best_len = length
+                for q in range(nl):
+                    best[q] = loop[q]
+                nbest = nl
+            elif length > second:
+                second = length
+        if nbest == 0:
+            return DEGENERATE  # the region is a closed surface inside the ball
+        if second >= 0.0 and second >= hole_tol * best_len:
+            return MULTIPLY_CONNECTED
+        # Canonical traversal: from the cut with the smallest key toward its smaller neighbour,
+        # so the raw order depends neither on face orientation nor on the growth order.
+        imin = 0
+        for q in range(1, nbest):
+            if cut_key[best[q]] < cut_key[best[imin]]:
+                imin = q
+        step = 1
+        if nbest > 2 and cut_key[best[(imin - 1) % nbest]] < cut_key[best[(imin + 1) % nbest]]:
+            step = -1
+        distinct = 0
+        ox, oy, oz = 0.0, 0.0, 0.0
+        for q in range(nbest):
+            cid = best[(imin + step * q) % nbest]
+            for d in range(3):
+                ring_pos[k, q, d] = cut_pos[cid, d]
+            ring_h[k, q] = cut_h[cid]
+        for q in range(nbest):
+            q1 = (q + 1) % nbest
+            ax = ring_pos[k, q, 0] - vx
+            ay = ring_pos[k, q, 1] - vy
+            az = ring_pos[k, q, 2] - vz
+            bx = ring_pos[k, q1, 0] - vx
+            by = ring_pos[k, q1, 1] - vy
+            bz = ring_pos[k, q1, 2] - vz
+            if ax != bx or ay != by or az != bz:
+                distinct += 1
+            ox += ay * bz - az * by
+            oy += az * bx - ax * bz
+            oz += ax * by - ay * bx
+        if distinct < 3:
+            return DEGENERATE
+        ring_n[k] = nbest
+        ring_rev[k] = nx * ox + ny * oy + nz * oz < 0.0
+
+    # Start point on the largest ring: max h, then farthest from the others, then lowest index.
+    K = nr - 1
+    nK = ring_n[K]
+    hmax = ring_h[K, 0]
+    for q in range(1, nK):
+        if ring_h[K, q] > hmax:
+            hmax = ring_h[K, q]
+    ibest = -1
+    best_sum = -1.0
+    ncand = 0
+    for q in range(nK):
+        if ring_h[K, q] == hmax:
+            ncand += 1
+            if ibest < 0:
+                ibest = q
+    if ncand > 1:
+        for q in range(nK):
+            if ring_h[K, q] != hmax:
+                continue
+            tot = 0.0
+            for u in range(nK):
+                dx = ring_pos[K, u, 0] - ring_pos[K, q, 0]
+                dy = ring_pos[K, u, 1] - ring_pos[K, q, 1]
+                dz = ring_pos[K, u, 2] - ring_pos[K, q, 2]
+                tot += np.sqrt(dx * dx + dy * dy + dz * dz)
+            if tot > best_sum:
+                best_sum = tot
+                ibest = q
+    sx, sy, sz = ring_pos[K, ibest, 0], ring_pos[K, ibest, 1], ring_pos[K, ibest, 2]
+    out_start[0] = sx
+    out_start[1] = sy
+    out_start[2] = sz
+    ring_start[K] = ibest
+    for k in range(nr):
+        nk = ring_n[k]
+        if k != K:
+            ring_start[k] = _closest_to_start(
+                ring_pos[k], ring_h[k], nk, sx, sy, sz, vx, vy, vz, nx, ny, nz
+            )
+        i0 = ring_start[k]
+        # Samples at arc length j L / P, walked in the canonical direction; the oriented
+        # (counter-clockwise) order is a relabelling j -> P - j, applied below.
+        total = 0.0
+        for q in range(nk):
+            a = (i0 + q) % nk
+            b = (a + 1) % nk
+            dx = ring_pos[k, b, 0] - ring_pos[k, a, 0]
+            dy = ring_pos[k, b, 1] - ring_pos[k, a, 1]
+            dz = ring_pos[k, b, 2] - ring_pos[k, a, 2]
+            total += np.sqrt(dx * dx + dy * dy + dz * dz)
+        seg = 0
+        a = i0
+        b = (a + 1) % nk
+        dx = ring_pos[k, b, 0] - ring_pos[k, a, 0]
+        dy = ring_pos[k, b, 1] - ring_pos[k, a, 1]
+        dz = ring_pos[k, b, 2] - ring_pos[k, a, 2]
+        seglen = np.sqrt(dx * dx + dy * dy + dz * dz)
+        acc = 0.0
+        hv = h[v]
+        ones = 0
+        trans = 0
+        bit0 = False
+        prevbit = False
+        for j in range(P):
+            target = j * total / P
+            while acc + seglen < target and seg < nk - 1:
+                acc += seglen
+                seg += 1
+                a = (i0 + seg) % nk
+                b = (a + 1) % nk
+                dx = ring_pos[k, b, 0] - ring_pos[k, a, 0]
+                dy = ring_pos[k, b, 1] - ring_pos[k, a, 1]
+                dz = ring_pos[k, b, 2] - ring_pos[k, a, 2]
+                seglen = np.sqrt(dx * dx + dy * dy + dz * dz)
+            if seglen > 0.0:
+                u = min(max((target - acc) / seglen, 0.0), 1.0)
+            else:
+                u = 0.0
+            if u == 0.0:
+                hs = ring_h[k, a]
+            else:
+                hs = ring_h[k, a] + u * (ring_h[k, b] - ring_h[k, a])
+            jj = j
+            if ring_rev[k] and j > 0:
+                jj = P - j
+            samp_h[k, jj] = hs
+            for d in range(3):
+                samp_pos[k, jj, d] = ring_pos[k, a, d] + u * (ring_pos[k, b, d] - ring_pos[k, a, d])
+            bit = hv < hs
+            if bit:
+                ones += 1
+            if j == 0:
+                bit0 = bit
+            elif bit != prevbit:
+                trans += 1
+            prevbit = bit
+        if prevbit != bit0:
+            trans += 1
+        out_val[k] = ones
+        out_tr[k] = trans
+    return ADMISSIBLE
+
+
+@njit(cache=True)
+def _closest_to_start(pos, hs, nk, sx, sy, sz, vx, vy, vz, nx, ny, nz):
+    """Index of the ring point closest to the start point p~ of the largest ring.
+
+    Mirror-symmetric neighbourhoods put two points at the same distance (up to rounding that
+    depends on the vertex numbering), so near-ties (relative 1e-9) go to the larger h, then to
+    the first point counter-clockwise from p~: never to an index.
+    """
+    dbest = np.inf
+    for q in range(nk):
+        dx = pos[q, 0] - sx
+        dy = pos[q, 1] - sy
+        dz = pos[q, 2] - sz
+        dbest = min(dbest, dx * dx + dy * dy + dz * dz)
+    tol = dbest * (1.0 + 1e-9)
+    ux, uy, uz = sx - vx, sy - vy, sz - vz
+    ibest = -1
+    hbest = -np.inf
+    abest = np.inf
+    for q in range(nk):
+        dx = pos[q, 0] - sx
+        dy = pos[q, 1] - sy
+        dz = pos[q, 2] - sz
+        if dx * dx + dy * dy + dz * dz > tol:
+            continue
+        hq = hs[q]
+        wx, wy, wz = pos[q, 0] - vx, pos[q, 1] - vy, pos[q, 2] - vz
+        cx = uy * wz - uz * wy
+        cy = uz * wx - ux * wz
+        cz = ux * wy - uy * wx
+        ang = np.arctan2(nx * cx + ny * cy + nz * cz, ux * wx + uy * wy + uz * wz)
+        if ang < 0.0:
+            ang += 2.0 * np.pi
+        htol = 1e-12 * max(abs(hq), abs(hbest), 1.0)
+        if ibest < 0 or hq > hbest + htol or (abs(hq - hbest) <= htol and ang < abest):
+            ibest = q
+            hbest = hq
+            abest = ang
+    return ibest
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def edge_lbp_all(
+    V,
+    F,
+    face_edges,
+    edges,
+    face_nb,
+    vf_ptr,
+    vf_idx,
+    normals,
+    h,
+    radii,
+    P,
+    hole_tol,
+    block,
+    nthreads,
+):
+    """edgeLBP of every vertex; ``nthreads`` must be ``numba.get_num_threads()``.
+
+    Returns values, transitions (n, nr) int16, reason (n,) int8,
+    start (n, 3) float64. Results do not depend on the number of threads."""
+    n = V.shape[0]
+    nr = radii.shape[0]
+    values = np.full((n, nr), -1, np.int16)
+    trans = np.full((n, nr), -1, np.int16)
+    reason = np.zeros(n, np.int8)
+    start = np.full((n, 3), np.nan)
+    face_tag = np.full((nthreads, F.shape[0]), -1, np.int64)
+    edge_tag = np.full((nthreads, edges.shape[0]), -1, np.int64)
+    edge_slot = np.zeros((nthreads, edges.shape[0]), np.int32)
+    nblocks = (n + block - 1) // block
+    for blk in prange(nblocks):
+        tid = numba.get_thread_id()
+        ftag = face_tag[tid]
+        etag = edge_tag[tid]
+        eslot = edge_slot[tid]
+        cap = 512
+        ws = _alloc_workspace(cap, nr, P)
+        val = np.empty(nr, np.int64)
+        tr = np.empty(nr, np.int64)
+        st = np.empty(3, np.float64)
+        lo = blk * block
+        hi = min(n, lo + block)
+        v = lo
+        attempt = 0
+        while v < hi:
+            res = _vertex(
+                v,
+                attempt,
+                V,
+                F,
+                face_edges,
+                edges,
+                face_nb,
+                vf_ptr,
+                vf_idx,
+                normals,
+                h,
+                radii,
+                P,
+                hole_tol,
+                ftag,
+                etag,
+                eslot,
+                ws,
+                val,
+                tr,
+                st,
+            )
+            if res == _OVERFLOW:
+                cap *= 2
+                ws = _alloc_workspace(cap, nr, P)
+                attempt += 1
+                continue
+            reason[v] = res
+            if res == ADMISSIBLE:
+                for k in range(nr):
+                    values[v, k] = val[k]
+                    trans[v, k] = tr[k]
+                for d in range(3):
+                    start[v, d] = st[d]
+            v += 1
+            attempt = 0
+    return values, trans, reason, start
+
+
+@njit(cache=True, error_model="numpy")
+def edge_lbp_one(
+    v, V, F, face_edges, edges, face_nb, vf_ptr, vf_idx, normals, h, radii, P, hole_tol
+):
+    """edgeLBP of one vertex with its geometry: the oriented rings and the samples.
+
+    Returns reason, values (nr,), transitions (nr,), start (3,), ring points (nr, K, 3) with
+    counts (nr,) (each ring counter-clockwise from its start point), samples (nr, P, 3) and
+    their h (nr, P) in counter-clockwise order.
+    """
+    nr = radii.shape[0]
+    ftag = np.full(F.shape[0], -1, np.int64)
+    etag = np.full(edges.shape[0], -1, np.int64)
+    eslot = np.zeros(edges.shape[0], np.int32)
+    val = np.full(nr, -1, np.int64)
+    tr = np.full(nr, -1, np.int64)
+    st = np.full(3, np.nan)
+    cap = 512
+    attempt = 0
+    while True:
+        ws = _alloc_workspace(cap, nr, P)
+        res = _vertex(
+            v,
+            attempt,
+            V,
+            F,
+            face_edges,
+            edges,
+            face_nb,
+            vf_ptr,
+            vf_idx,
+            normals,
+            h,
+            radii,
+            P,
+            hole_tol,
+            ftag,
+            etag,
+            eslot,
+            ws,
+            val,
+            tr,
+            st,
+        )
+        if res != _OVERFLOW:
+            break
+        cap *= 2
+        attempt += 1
+    ring_pos, ring_h, ring_n, ring_rev, ring_start, samp_pos, samp_h = ws[13:20]
+    kmax = 1
+    if res == ADMISSIBLE:
+        for k in range(nr):
+            kmax = max(kmax, ring_n[k])
+    pts = np.full((nr, kmax, 3), np.nan)
+    counts = np.zeros(nr, np.int64)
+    if res == ADMISSIBLE:
+        for k in range(nr):
+            nk = ring_n[k]
+            counts[k] = nk
+            for q in range(nk):
+                src = (ring_start[k] - q) % nk if ring_rev[k] else (ring_start[k] + q) % nk
+                for d in range(3):
+                    pts[k, q, d] = ring_pos[k, src, d]
+        return res, val, tr, st, pts, counts, samp_pos.copy(), samp_h.copy()
+    return res, val, tr, st, pts, counts, np.full((nr, P, 3), np.nan), np.full((nr, P), np.nan)

@@ -1,0 +1,777 @@
+"""The ``edgelbp`` command.
+
+Subcommands (``edgelbp SUBCOMMAND --help`` shows each one's options and an example):
+
+- ``codes``: per-vertex codes of one mesh, written as a PLY (quality + one property per ring);
+- ``describe``: descriptors of a collection of meshes, as ``.npz`` + ``.json`` + ``.csv``;
+- ``distance``: the distance between two meshes (or descriptor files);
+- ``retrieve``: the models of a collection nearest to a query, as a ranked table;
+- ``demo``: runs on meshes that ship with PyMeshLab and on generated patterns, and writes
+  coloured PLYs and a short report.
+
+Every subcommand is a :class:`Command` in :data:`COMMANDS`: one function that adds its
+arguments and one that runs it. Subcommands of other modules (``evaluate``, ``view``) are
+listed in :data:`EXTERNAL_COMMANDS` and imported only when used.
+
+Errors are printed as one line, ``edgelbp: error: ...``, with exit code 2 for bad input and 1
+for anything unexpected; warnings as ``edgelbp: warning: ...``. No traceback, no partial
+output, inputs untouched.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import os
+import sys
+import time
+import warnings
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .errors import EdgeLBPError, ParameterError
+
+__all__ = ["Command", "COMMANDS", "EXTERNAL_COMMANDS", "build_parser", "main", "run_demo"]
+
+PROG = "edgelbp"
+
+
+@dataclass(frozen=True)
+class Command:
+    """A subcommand: its help line, an example, and the functions that set it up and run it.
+
+    ``run(args)`` returns the exit code; it raises :class:`~edgelbp.errors.EdgeLBPError` for
+    bad input, which :func:`main` prints as one line.
+    """
+
+    name: str
+    help: str
+    example: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+
+
+#: Subcommands that live in other modules, imported only when invoked: name -> (module, help).
+#: The module provides ``cli_command() -> Command``; until it does, the subcommand says so.
+EXTERNAL_COMMANDS: dict[str, tuple[str, str]] = {
+    # issue 4: retrieval measures of a described collection
+    "evaluate": (
+        "edgelbp.retrieval",
+        "retrieval measures (NN, FT, ST, E, nDCG, mAP) of a collection",
+    ),
+    # issue 5: pictures of the codes
+    "view": ("edgelbp.viz", "show the codes of a mesh in a window, or render them to an image"),
+}
+
+
+def _say(message: str, kind: str = "warning") -> None:
+    print(f"{PROG}: {kind}: {' '.join(str(message).split())}", file=sys.stderr)
+
+
+def _progress(iterable: Any = None, **kwargs: Any) -> Any:
+    """A tqdm progress bar on stderr, shown only on a terminal."""
+    from tqdm import tqdm
+
+    return tqdm(iterable, disable=None, file=sys.stderr, dynamic_ncols=True, **kwargs)
+
+
+# --- shared arguments ----------------------------------------------------------------------
+
+_RADIUS_HELP = (
+    "radius of the largest ring: a length in model units (0.05) or a percentage of the "
+    "bounding-box diagonal (2%%)"
+)
+
+
+def _add_parameters(parser: argparse.ArgumentParser, *, radius_required: bool) -> None:
+    from .signals import SIGNALS
+
+    group = parser.add_argument_group("edgeLBP parameters")
+    group.add_argument("--radius", "-r", required=radius_required, help=_RADIUS_HELP)
+    group.add_argument("--rings", type=int, default=5, help="number of rings (default 5)")
+    group.add_argument(
+        "--samples", type=int, default=15, help="samples per ring; codes lie in 0..samples (15)"
+    )
+    group.add_argument(
+        "--signal",
+        default="lightness",
+        choices=SIGNALS,
+        help="the scalar the pattern lives in (default lightness: CIELab L* of the colours)",
+    )
+    group.add_argument(
+        "--hole-tolerance",
+        type=float,
+        default=0.5,
+        help="a second loop at least this fraction of a ring makes a vertex not admissible "
+        "(default 0.5; 0 is the strictest)",
+    )
+
+
+def _parameters(args: argparse.Namespace) -> dict[str, Any]:
+    return {
+        "radius": args.radius,
+        "rings": args.rings,
+        "samples": args.samples,
+        "signal": args.signal,
+        "hole_tolerance": args.hole_tolerance,
+    }
+
+
+def _check_parameters(args: argparse.Namespace) -> None:
+    """Reject bad parameters before any mesh is read."""
+    from .radius import parse_radius
+
+    if args.radius is not None:
+        parse_radius(args.radius)
+    if args.rings < 1:
+        raise ParameterError(f"--rings must be at least 1, got {args.rings}")
+    if args.samples < 3:
+        raise ParameterError(f"--samples must be at least 3, got {args.samples}")
+    if not 0 <= args.hole_tolerance <= 1:
+        raise ParameterError(f"--hole-tolerance must lie in [0, 1], got {args.hole_tolerance}")
+
+
+def _add_force(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--force", "-f", action="store_true", help="replace existing outputs")
+
+
+# --- codes ---------------------------------------------------------------------------------
+
+
+def _codes_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "mesh", help="input mesh (PLY, OBJ, OFF, STL, ... anything PyMeshLab reads)"
+    )
+    parser.add_argument("-o", "--output", required=True, help="output .ply")
+    _add_parameters(parser, radius_required=True)
+    parser.add_argument(
+        "--ring", type=int, default=None, help="which ring goes into the quality (default: largest)"
+    )
+    parser.add_argument(
+        "--color-by",
+        choices=("mesh", "codes", "none"),
+        default="mesh",
+        help="vertex colours of the output: the mesh's own (default), the codes, or none",
+    )
+    _add_force(parser)
+
+
+def _codes_run(args: argparse.Namespace) -> int:
+    from .io import check_output_path, compute_codes, load_mesh, save_codes_ply
+
+    _check_parameters(args)
+    if args.ring is not None and not 1 <= args.ring <= args.rings:
+        raise ParameterError(f"--ring must lie in 1..{args.rings}, got {args.ring}")
+    out = check_output_path(args.output, inputs=[args.mesh], force=args.force, suffix=".ply")
+    with _progress(total=3, desc=Path(args.mesh).name, unit="step") as bar:
+        mesh = load_mesh(args.mesh)
+        for note in mesh.notes:
+            _say(note)
+        bar.update()
+        codes = compute_codes(mesh, **_parameters(args))
+        for warning in codes.warnings:
+            _say(warning)
+        bar.update()
+        ring = args.ring or args.rings
+        save_codes_ply(
+            out,
+            mesh,
+            codes.result,
+            ring=ring,
+            color_by=args.color_by,
+            comments=[_provenance(codes, mesh)],
+            force=args.force,
+        )
+        bar.update()
+    d = codes.descriptor
+    given = f" ({codes.radius_given})" if codes.radius_given.endswith("%") else ""
+    print(
+        f"wrote {out}: {d.n_admissible:,} of {d.n_vertices:,} vertices admissible, radius "
+        f"{codes.radius:.6g}{given}, {d.rings} rings x {d.samples} samples of {d.signal}; "
+        f"quality = ring {ring}"
+    )
+    return 0
+
+
+def _provenance(codes: Any, mesh: Any) -> str:
+    d = codes.descriptor
+    source = mesh.path.name if mesh.path else mesh.name
+    return (
+        f"source {source} radius {codes.radius!r} ({codes.radius_given}) rings {d.rings} "
+        f"samples {d.samples} signal {d.signal} hole_tolerance {d.hole_tolerance}"
+    )
+
+
+# --- describe ------------------------------------------------------------------------------
+
+
+def _describe_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("meshes", nargs="+", help="input meshes")
+    parser.add_argument("-o", "--output", required=True, help="output .npz (+ .json, .csv)")
+    _add_parameters(parser, radius_required=True)
+    parser.add_argument(
+        "--jobs", "-j", type=int, default=1, help="worker processes (default 1; 0: one per core)"
+    )
+    _add_force(parser)
+
+
+def _quiet_numba() -> None:
+    # Numba's threading-layer notices are not about the user's data.
+    with contextlib.suppress(ImportError):
+        from numba.core.errors import NumbaWarning
+
+        warnings.filterwarnings("ignore", category=NumbaWarning)
+
+
+def _worker_init(threads: int) -> None:
+    _quiet_numba()
+    with contextlib.suppress(ImportError, ValueError):
+        import numba
+
+        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+
+
+def describe_file(path: str, parameters: dict[str, Any]) -> dict[str, Any]:
+    """Describe one mesh file; never raises for bad input (a worker-process task).
+
+    Returns
+    -------
+    dict
+        ``descriptor`` (or None), ``sha256``, ``warnings`` (list of str) and ``error`` (str or
+        None).
+    """
+    from .io import compute_codes, file_sha256, load_mesh
+
+    try:
+        mesh = load_mesh(path)
+        codes = compute_codes(mesh, **parameters)
+        return {
+            "descriptor": codes.descriptor,
+            "sha256": file_sha256(path),
+            "warnings": list(mesh.notes) + list(codes.warnings),
+            "error": None,
+        }
+    except EdgeLBPError as exc:
+        return {"descriptor": None, "sha256": "", "warnings": [], "error": str(exc)}
+    except OSError as exc:
+        return {"descriptor": None, "sha256": "", "warnings": [], "error": f"{path}: {exc}"}
+    except Exception as exc:  # noqa: BLE001  # one bad mesh must not stop a collection
+        return {
+            "descriptor": None,
+            "sha256": "",
+            "warnings": [],
+            "error": f"{path}: unexpected {type(exc).__name__}: {exc}",
+        }
+
+
+def _describe_all(paths: Sequence[str], parameters: dict[str, Any], jobs: int) -> list[dict]:
+    """Results of :func:`describe_file` for every path, in input order."""
+    results: list[dict | None] = [None] * len(paths)
+    with _progress(total=len(paths), desc="describe", unit="mesh") as bar:
+        if jobs <= 1 or len(paths) == 1:
+            for i, path in enumerate(paths):
+                results[i] = describe_file(path, parameters)
+                bar.update()
+        else:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            # 'spawn': Numba's threading layers and forked interpreters do not mix.
+            threads = max(1, (os.cpu_count() or 1) // jobs)
+            with ProcessPoolExecutor(
+                max_workers=jobs,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_worker_init,
+                initargs=(threads,),
+            ) as pool:
+                # By its importable name: under `python -m edgelbp.cli` this module is __main__.
+                task = importlib.import_module("edgelbp.cli").describe_file
+                futures = {pool.submit(task, p, parameters): i for i, p in enumerate(paths)}
+                for future in as_completed(futures):
+                    i = futures[future]
+                    try:
+                        results[i] = future.result()
+                    except Exception as exc:  # noqa: BLE001  # a worker died (e.g. a crash)
+                        results[i] = {
+                            "descriptor": None,
+                            "sha256": "",
+                            "warnings": [],
+                            "error": f"{paths[i]}: the worker process failed ({exc})",
+                        }
+                    bar.update()
+    return [r for r in results if r is not None]
+
+
+def _describe_run(args: argparse.Namespace) -> int:
+    from .io import check_output_path, save_descriptor_collection
+
+    _check_parameters(args)
+    jobs = (os.cpu_count() or 1) if args.jobs == 0 else args.jobs
+    if jobs < 0:
+        raise ParameterError(f"--jobs must be 0 (one per core) or more, got {args.jobs}")
+    out = Path(args.output)
+    for target in (out, out.with_suffix(".json"), out.with_suffix(".csv")):
+        check_output_path(target, inputs=args.meshes, force=args.force, suffix=target.suffix)
+    if out.suffix.lower() != ".npz":
+        raise ParameterError(f"the output {out} must end in .npz")
+    parameters = _parameters(args)
+    results = _describe_all(args.meshes, parameters, jobs)
+    kept, files, hashes, failed = [], [], [], []
+    for path, result in zip(args.meshes, results, strict=True):
+        for warning in result["warnings"]:
+            _say(warning)
+        if result["error"] is None:
+            kept.append(result["descriptor"])
+            files.append(path)
+            hashes.append(result["sha256"])
+        else:
+            _say(f"skipped {path}: {result['error']}")
+            failed.append({"file": path, "error": result["error"]})
+    if not kept:
+        raise EdgeLBPError(
+            f"none of the {len(args.meshes)} meshes could be described (see the warnings "
+            "above); nothing was written"
+        )
+    from .radius import parse_radius
+
+    save_descriptor_collection(
+        out,
+        kept,
+        files=files,
+        hashes=hashes,
+        parameters={"radius": str(parse_radius(args.radius))},
+        failed=failed,
+        force=args.force,
+    )
+    skipped = f", {len(failed)} skipped" if failed else ""
+    print(
+        f"wrote {out} (+ {out.with_suffix('.json').name}, {out.with_suffix('.csv').name}): "
+        f"{len(kept)} descriptors{skipped}"
+    )
+    return 0
+
+
+# --- distance ------------------------------------------------------------------------------
+
+_METRICS = ("bhattacharyya", "euclidean", "emd")
+
+
+def _distance_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("a", help="a mesh, or a descriptor .npz (Descriptor.save)")
+    parser.add_argument("b", help="a mesh, or a descriptor .npz")
+    parser.add_argument("--metric", "-m", choices=_METRICS, default="bhattacharyya")
+    _add_parameters(parser, radius_required=False)
+
+
+def _descriptor_of(item: str, args: argparse.Namespace) -> Any:
+    from .descriptor import Descriptor
+    from .io import compute_codes, load_mesh
+
+    if Path(item).suffix.lower() == ".npz":
+        if not Path(item).is_file():
+            raise ParameterError(f"descriptor file {item} does not exist: check the path")
+        return Descriptor.load(item)
+    if args.radius is None:
+        raise ParameterError(f"{item} is a mesh: pass --radius to describe it (e.g. --radius 2%)")
+    mesh = load_mesh(item)
+    for note in mesh.notes:
+        _say(note)
+    codes = compute_codes(mesh, **_parameters(args))
+    for warning in codes.warnings:
+        _say(warning)
+    return codes.descriptor
+
+
+def _distance_run(args: argparse.Namespace) -> int:
+    from .distances import distance
+
+    _check_parameters(args)
+    a = _descriptor_of(args.a, args)
+    b = _descriptor_of(args.b, args)
+    print(f"{distance(a, b, metric=args.metric):.6f}")
+    return 0
+
+
+# --- retrieve ------------------------------------------------------------------------------
+
+
+def _retrieve_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("collection", help="descriptors .npz written by `edgelbp describe`")
+    parser.add_argument(
+        "--query",
+        "-q",
+        required=True,
+        help="a model of the collection (its name or file), or a mesh / descriptor file",
+    )
+    parser.add_argument("-k", type=int, default=10, help="number of results (default 10)")
+    parser.add_argument("--metric", "-m", choices=_METRICS, default="bhattacharyya")
+
+
+def _retrieve_run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .descriptor import Descriptor
+    from .distances import distance_matrix
+    from .io import compute_codes, load_descriptor_collection, load_mesh
+
+    if args.k < 1:
+        raise ParameterError(f"-k must be at least 1, got {args.k}")
+    collection = load_descriptor_collection(args.collection)
+    exclude = None
+    try:
+        exclude = collection.index(args.query)
+        query = collection.descriptors[exclude]
+    except ParameterError:
+        path = Path(args.query)
+        if not path.is_file():
+            raise
+        if path.suffix.lower() == ".npz":
+            query = Descriptor.load(path)
+        else:
+            p = collection.parameters
+            codes = compute_codes(
+                load_mesh(path),
+                radius=p["radius"],
+                rings=p["rings"],
+                samples=p["samples"],
+                signal=p["signal"],
+                hole_tolerance=p["hole_tolerance"],
+            )
+            query = codes.descriptor
+    d = distance_matrix([query], metric=args.metric, others=list(collection.descriptors))[0]
+    order = [int(i) for i in np.argsort(d, kind="stable") if i != exclude][: args.k]
+    names = [collection.descriptors[i].name for i in order]
+    width = max([4, *(len(n) for n in names)])
+    print(f"query: {query.name or args.query}  ({args.metric} distance, {len(collection)} models)")
+    print(f"{'rank':>4}  {'name':<{width}}  {'distance':>10}  file")
+    for rank, i in enumerate(order, start=1):
+        print(f"{rank:>4}  {names[rank - 1]:<{width}}  {d[i]:>10.6f}  {collection.files[i]}")
+    return 0
+
+
+# --- demo ----------------------------------------------------------------------------------
+
+#: Meshes that ship with PyMeshLab: file, signal, what the demo shows on it.
+_DEMO_SAMPLES = (
+    ("bunny10k_textured.obj", "lightness", "textured: colour from the texture image"),
+    ("colored_airplane.ply", "lightness", "vertex colours"),
+    ("bone.ply", "lightness", "vertex colours"),
+    ("cow.obj", "shape_index", "no colour: relief pattern (shape index)"),
+)
+_DEMO_PERIOD = 0.5  # wavelength of the generated patterns (model units)
+_DEMO_RADIUS = 0.2  # radius for the generated patterns: a little under half a period
+_DEMO_MEAN_EDGES = 4  # radius for PyMeshLab's meshes, in mean edge lengths
+
+
+def _demo_patterns() -> list[Any]:
+    """Two patterns (stripes, a 3-D checker) on two shapes (sphere, torus), black and white."""
+    import numpy as np
+
+    from .io import MeshData
+    from .synthetic import icosphere, torus
+
+    def stripes(v: np.ndarray) -> np.ndarray:
+        return np.sin(2 * np.pi * v[:, 0] / _DEMO_PERIOD) > 0
+
+    def checker(v: np.ndarray) -> np.ndarray:
+        waves = np.sin(2 * np.pi * v / _DEMO_PERIOD)
+        return waves.prod(axis=1) > 0
+
+    shapes = {"sphere": icosphere(4, 1.0), "torus": torus(1.0, 0.45, 100, 44)}
+    meshes = []
+    for shape, (v, f) in shapes.items():
+        for pattern, function in (("stripes", stripes), ("checker", checker)):
+            grey = 0.1 + 0.8 * function(v)
+            colors = np.column_stack([grey, grey, grey, np.ones(len(v))])
+            meshes.append(MeshData(v, f, colors=colors, name=f"{shape}_{pattern}"))
+    return meshes
+
+
+def run_demo(
+    folder: str | os.PathLike[str],
+    *,
+    force: bool = False,
+    progress: Callable[..., Any] = _progress,
+    warn: Callable[[str], None] = _say,
+) -> list[Path]:
+    """Describe PyMeshLab's sample meshes and generated patterns; write PLYs and a report.
+
+    Every mesh gets ``<name>_codes.ply``, coloured by the code of its largest ring (grey where
+    not admissible), with the codes in the quality and per-ring properties. ``report.md``
+    lists the meshes, their parameters and admissible vertices, and the distances between the
+    generated patterns: the same pattern on two shapes is nearer than two patterns on one shape.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written, the report last.
+    """
+    import numpy as np
+    import pymeshlab
+
+    from .distances import distance_matrix
+    from .io import check_output_path, compute_codes, load_mesh, package_version, save_codes_ply
+    from .mesh import mean_edge_length
+
+    out = Path(folder)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"{out} is a file: give a folder for the demo")
+    if not out.parent.is_dir():
+        raise ParameterError(f"the folder {out.parent} does not exist: create it first")
+    samples_dir = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes"
+    jobs: list[tuple[str, str, Callable[[], Any], str, Any]] = []
+    for file, signal, what in _DEMO_SAMPLES:
+        path = samples_dir / file
+        if path.is_file():
+            jobs.append((path.stem, what, lambda path=path: load_mesh(path), signal, None))
+        else:
+            warn(f"PyMeshLab's sample mesh {file} is missing; the demo goes on without it")
+    for mesh in _demo_patterns():
+        jobs.append(
+            (mesh.name, "generated pattern", lambda mesh=mesh: mesh, "lightness", _DEMO_RADIUS)
+        )
+    targets = [out / f"{name}_codes.ply" for name, *_ in jobs] + [out / "report.md"]
+    out.mkdir(exist_ok=True)
+    for target in targets:
+        check_output_path(target, force=force)
+
+    rows, generated, written = [], [], []
+    for name, what, make, signal, radius in progress(jobs, desc="demo", unit="mesh"):
+        started = time.perf_counter()
+        mesh = make()
+        if radius is None:
+            radius = _DEMO_MEAN_EDGES * mean_edge_length(mesh.vertices, mesh.faces)
+        codes = compute_codes(mesh, radius=radius, signal=signal)
+        for warning in codes.warnings:
+            warn(warning)
+        ply = save_codes_ply(
+            out / f"{name}_codes.ply", mesh, codes.result, color_by="codes", force=force
+        )
+        written.append(ply)
+        d = codes.descriptor
+        rows.append(
+            f"| {name} | {what} | {d.n_vertices:,} | {d.n_admissible:,} "
+            f"({100 * d.n_admissible / d.n_vertices:.0f}%) | {signal} | {codes.radius:.4g} | "
+            f"{ply.name} | {time.perf_counter() - started:.1f} s |"
+        )
+        if what == "generated pattern":
+            generated.append(d)
+
+    lines = [
+        "# edgeLBP demo",
+        "",
+        f"edgelbp {package_version()}; 5 rings of 15 samples; PLYs coloured by the code of the "
+        "largest ring (dark violet 0 .. yellow 15, grey: not admissible). Open them in "
+        "MeshLab: the quality holds the same code, the properties edgelbp_ring1..5 every ring.",
+        "",
+        "| mesh | input | vertices | admissible | signal | radius | output | time |",
+        "|---|---|---|---|---|---|---|---|",
+        *rows,
+    ]
+    if len(generated) > 1:
+        distances = distance_matrix(generated)
+        names = [d.name for d in generated]
+        lines += [
+            "",
+            "## Distances between the generated patterns (Bhattacharyya)",
+            "",
+            "| | " + " | ".join(names) + " |",
+            "|---" * (len(names) + 1) + "|",
+        ]
+        for name, row in zip(names, distances, strict=True):
+            lines.append(f"| {name} | " + " | ".join(f"{x:.3f}" for x in row) + " |")
+        lines += ["", "Nearest neighbour of each pattern:", ""]
+        for i, name in enumerate(names):
+            others = [j for j in np.argsort(distances[i], kind="stable") if j != i]
+            lines.append(f"- {name} -> {names[others[0]]} ({distances[i, others[0]]:.3f})")
+    from ._files import atomic_write_text
+
+    report = out / "report.md"
+    atomic_write_text(report, "\n".join(lines) + "\n")
+    return [*written, report]
+
+
+def _demo_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "-o", "--output", default="edgelbp-demo", help="output folder (default ./edgelbp-demo)"
+    )
+    _add_force(parser)
+
+
+def _demo_run(args: argparse.Namespace) -> int:
+    written = run_demo(args.output, force=args.force)
+    print(f"wrote the demo to {written[-1].parent}{os.sep}:")
+    for path in written:
+        print(f"  {path}")
+    print(f"start with {written[-1]}")
+    return 0
+
+
+# --- the command table ---------------------------------------------------------------------
+
+COMMANDS: dict[str, Command] = {
+    c.name: c
+    for c in (
+        Command(
+            "codes",
+            "per-vertex codes of one mesh, written as a PLY (quality + one property per ring)",
+            "edgelbp codes fragment.ply -o fragment_lbp.ply --radius 2% --rings 5 --samples 15",
+            _codes_arguments,
+            _codes_run,
+        ),
+        Command(
+            "describe",
+            "descriptors of a collection of meshes (.npz + .json + .csv)",
+            "edgelbp describe meshes/*.ply -o descriptors.npz --radius 2% --jobs 2",
+            _describe_arguments,
+            _describe_run,
+        ),
+        Command(
+            "distance",
+            "distance between two meshes or descriptor files",
+            "edgelbp distance a.ply b.ply --radius 2%",
+            _distance_arguments,
+            _distance_run,
+        ),
+        Command(
+            "retrieve",
+            "the models of a collection nearest to a query, as a ranked table",
+            "edgelbp retrieve descriptors.npz --query cow -k 10",
+            _retrieve_arguments,
+            _retrieve_run,
+        ),
+        Command(
+            "demo",
+            "run on PyMeshLab's sample meshes and generated patterns; write PLYs and a report",
+            "edgelbp demo -o edgelbp-demo",
+            _demo_arguments,
+            _demo_run,
+        ),
+    )
+}
+
+
+def _external_command(name: str) -> Command:
+    module_name, _ = EXTERNAL_COMMANDS[name]
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError:
+        module = None
+    factory = getattr(module, "cli_command", None)
+    if factory is None:
+        raise ParameterError(
+            f"the '{name}' command is not available in this installation ({module_name} does "
+            "not provide it yet)"
+        )
+    return factory()
+
+
+def _add_subparser(sub: Any, command: Command) -> None:
+    parser = sub.add_parser(
+        command.name,
+        help=command.help,
+        description=command.help[:1].upper() + command.help[1:] + ".",
+        epilog=f"example:\n  {command.example}",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    command.add_arguments(parser)
+    parser.set_defaults(run=command.run)
+
+
+def _first_positional(argv: Sequence[str]) -> str | None:
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser; an external subcommand's module is imported only if ``argv`` uses it.
+
+    Raises
+    ------
+    ParameterError
+        When ``argv`` names an external subcommand that is not available.
+    """
+    from .io import package_version
+
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="edgeLBP descriptors of colour and relief patterns on triangle meshes.",
+        epilog="example:\n  edgelbp demo\n  edgelbp codes mesh.ply -o codes.ply --radius 2%",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for command in COMMANDS.values():
+        _add_subparser(sub, command)
+    wanted = _first_positional(list(argv or []))
+    for name, (_, help_line) in EXTERNAL_COMMANDS.items():
+        if name == wanted:
+            _add_subparser(sub, _external_command(name))
+        else:
+            sub.add_parser(name, help=help_line, add_help=False)
+    return parser
+
+
+@contextlib.contextmanager
+def _one_line_warnings() -> Iterator[None]:
+    """Print Python warnings as one ``edgelbp: warning:`` line each."""
+    previous = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):  # noqa: ANN001
+        _say(str(message))
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        _quiet_numba()
+        warnings.showwarning = show
+        try:
+            yield
+        finally:
+            warnings.showwarning = previous
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``edgelbp`` command; returns the exit code.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0 on success, 2 on bad input (one ``edgelbp: error:`` line), 1 on an unexpected
+        error, 130 when interrupted.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    with _one_line_warnings():
+        try:
+            parser = build_parser(argv)
+            try:
+                args = parser.parse_args(argv)
+            except SystemExit as exc:  # argparse has printed its usage and message
+                return int(exc.code or 0) if not isinstance(exc.code, str) else 2
+            code = args.run(args)
+        except EdgeLBPError as exc:
+            _say(str(exc), "error")
+            return 2
+        except OSError as exc:
+            target = f"{exc.filename}: " if exc.filename else ""
+            _say(f"{target}{exc.strerror or exc}", "error")
+            return 1
+        except KeyboardInterrupt:
+            _say("interrupted", "error")
+            return 130
+        except Exception as exc:  # noqa: BLE001  # the promise is: no traceback, one line
+            _say(
+                f"unexpected {type(exc).__name__}: {exc} (this is a bug: please report it)", "error"
+            )
+            return 1
+    return code
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

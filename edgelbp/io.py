@@ -1,0 +1,971 @@
+"""Mesh input, per-vertex code output (PLY) and descriptor collections on disk.
+
+- :func:`load_mesh` reads every format PyMeshLab reads into plain arrays (:class:`MeshData`):
+  polygons are triangulated, a texture becomes per-vertex colour, and the damage MeshLab
+  repairs silently (vertices with NaN coordinates are dropped on load) is reported instead.
+- :func:`save_codes_ply` writes the codes of every vertex: ``quality`` (which MeshLab shows and
+  colours), one integer property per ring and the admissibility flag and reason. PyMeshLab's
+  writer drops custom attributes, so the file is written with ``plyfile``.
+- :func:`save_descriptor_collection` writes the descriptors of a collection as one ``.npz``
+  (``names`` and ``edgelbp``, the layout :func:`edgelbp.retrieval.load_collection` reads), a
+  JSON sidecar (parameters, input files and their SHA-256, package version) and a CSV.
+
+Every file is written atomically (:mod:`edgelbp._files`); no function overwrites an input, and
+an existing output only with ``force=True``.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io as _stdio
+import json
+import os
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._files import atomic_save_npz, atomic_write_text, atomic_writer
+from .descriptor import Descriptor
+from .errors import EdgeLBPError, IncompatibleDescriptorsError, MeshError, ParameterError
+from .mesh import validate_mesh
+
+__all__ = [
+    "MeshData",
+    "DescriptorCollection",
+    "load_mesh",
+    "MeshCodes",
+    "compute_codes",
+    "save_codes_ply",
+    "code_colors",
+    "check_output_path",
+    "file_sha256",
+    "save_descriptor_collection",
+    "load_descriptor_collection",
+    "read_descriptor_csv",
+    "package_version",
+]
+
+COLLECTION_FORMAT = "edgelbp.DescriptorCollection"
+COLLECTION_VERSION = 1
+#: Key of the descriptor matrices in a collection ``.npz`` (the method name for evaluation).
+METHOD_KEY = "edgelbp"
+#: Code written for the vertices that are not admissible (quality and ring properties).
+NOT_ADMISSIBLE = -1
+
+
+def package_version() -> str:
+    """The installed edgelbp version (or the package's ``__version__`` in a source checkout)."""
+    try:
+        from importlib.metadata import PackageNotFoundError, version
+
+        return version("edgelbp")
+    except PackageNotFoundError:
+        import edgelbp
+
+        return str(getattr(edgelbp, "__version__", "unknown"))
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """SHA-256 of a file's bytes, as hex."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+# --- input ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class MeshData:
+    """A triangle mesh as plain arrays, as :func:`load_mesh` returns it.
+
+    Attributes
+    ----------
+    vertices : ndarray of float64, shape (n, 3)
+    faces : ndarray of int64, shape (m, 3)
+        Triangles (polygons of the file are fan-triangulated by PyMeshLab).
+    colors : ndarray of float64, shape (n, 4), or None
+        RGBA in [0, 1]; from the file's vertex colours, else its texture, else its face
+        colours. None when the file has no colour (or its texture image is missing).
+    quality : ndarray of float64, shape (n,), or None
+        The file's per-vertex quality (MeshLab's scalar), if any.
+    name : str
+        A label, by default the file's stem.
+    path : pathlib.Path or None
+        The file it was read from.
+    color_source : str
+        'vertex', 'texture', 'face' or 'none'.
+    notes : tuple of str
+        What the reader noticed and worked around (e.g. a texture image that is missing).
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    colors: np.ndarray | None = None
+    quality: np.ndarray | None = None
+    name: str = ""
+    path: Path | None = None
+    color_source: str = "none"
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.vertices.shape[0])
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.faces.shape[0])
+
+
+_DETAILS = re.compile(r"Error details:\s*(.+)", re.S)
+_OBJ_VERTEX = re.compile(rb"^[ \t]*v[ \t]", re.M)
+
+
+def _declared_vertex_count(path: Path) -> int | None:
+    """Number of vertices the file's header (or its ``v`` lines) declares; None if unknown.
+
+    MeshLab drops vertices with NaN or infinite coordinates (and their faces) while loading;
+    comparing with the declared count is how that damage is noticed.
+    """
+    ext = path.suffix.lower()
+    try:
+        if ext == ".ply":
+            with open(path, "rb") as fh:
+                head = fh.read(1 << 16)
+            header = head.split(b"end_header", 1)[0].decode("ascii", "replace")
+            match = re.search(r"^element\s+vertex\s+(\d+)", header, re.M)
+            return int(match.group(1)) if match else None
+        if ext == ".obj":
+            return len(_OBJ_VERTEX.findall(path.read_bytes()))
+        if ext == ".off":
+            with open(path, "rb") as fh:
+                text = fh.read(1 << 16).decode("ascii", "replace")
+            tokens = " ".join(line.split("#", 1)[0] for line in text.splitlines()[:50]).split()
+            if tokens and tokens[0].upper().endswith("OFF") and len(tokens) > 1:
+                return int(tokens[1])
+    except (OSError, ValueError):
+        return None
+    return None
+
+
+def _pymeshlab_message(exc: Exception) -> str:
+    text = str(exc)
+    match = _DETAILS.search(text)
+    detail = match.group(1) if match else text
+    return " ".join(detail.split()).rstrip(".")
+
+
+def _texture_missing(mesh: Any, folder: Path) -> list[str]:
+    """Texture names of ``mesh`` whose image file cannot be found."""
+    missing = []
+    for name in mesh.textures():
+        candidate = Path(name)
+        if not (candidate.is_file() or (folder / candidate).is_file()):
+            missing.append(name)
+    return missing
+
+
+def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshData:
+    """Read a triangle mesh with PyMeshLab.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Any format PyMeshLab reads (PLY, OBJ with its MTL and texture, OFF, STL, ...).
+    name : str, optional
+        Label of the mesh; default: the file's stem.
+
+    Returns
+    -------
+    MeshData
+        Triangles, and per-vertex colours from the vertex colours, the texture or the face
+        colours (in that order of preference).
+
+    Raises
+    ------
+    MeshError
+        Missing file, unsupported extension, unreadable or truncated file, an empty mesh, a
+        point cloud (no faces), vertices with NaN or infinite coordinates, bad face indices.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise MeshError(f"mesh file {p} does not exist: check the path")
+    if not p.is_file():
+        raise MeshError(f"{p} is not a file: pass a mesh file (PLY, OBJ, OFF, STL, ...)")
+    if not p.suffix:
+        raise MeshError(
+            f"{p} has no extension, and the reader is chosen by extension: rename it, e.g. "
+            f"to {p.name}.ply"
+        )
+    label = p.stem if name is None else name
+    import pymeshlab  # imported here: loading it takes a while and only I/O needs it
+
+    ms = pymeshlab.MeshSet()
+    try:
+        try:
+            ms.load_new_mesh(str(p))
+        except pymeshlab.PyMeshLabException as exc:
+            message = _pymeshlab_message(exc)
+            if message.startswith("Unknown format for load"):
+                raise MeshError(
+                    f"unsupported mesh format '{p.suffix}' ({p}): use a format PyMeshLab "
+                    "reads, such as PLY, OBJ, OFF or STL"
+                ) from None
+            raise MeshError(
+                f"cannot read {p} ({message}): the file is damaged, truncated or not a valid "
+                f"{p.suffix.lstrip('.').upper()} file; export it again"
+            ) from None
+        mesh = ms.current_mesh()
+        n = mesh.vertex_number()
+        if n == 0:
+            raise MeshError(f"{p} holds an empty mesh (no vertices): pass a mesh with a surface")
+        declared = _declared_vertex_count(p)
+        if declared is not None and n < declared:
+            raise MeshError(
+                f"{p}: {declared - n} of its {declared} vertices have NaN or infinite "
+                "coordinates (MeshLab drops them and their faces): repair or remove them"
+            )
+        if mesh.face_number() == 0:
+            raise MeshError(
+                f"{p} is a point cloud ({n} vertices, no faces): edgeLBP needs a triangle "
+                "mesh; reconstruct a surface first (e.g. MeshLab's screened Poisson filter)"
+            )
+        notes: list[str] = []
+        source = "none"
+        if mesh.has_vertex_color():
+            source = "vertex"
+        elif mesh.texture_number() > 0 and (
+            mesh.has_wedge_tex_coord() or mesh.has_vertex_tex_coord()
+        ):
+            # A failed PyMeshLab filter can leave the MeshSet in a state that crashes later,
+            # so the texture images are checked before the filter runs.
+            missing = _texture_missing(mesh, p.parent)
+            if missing:
+                notes.append(
+                    f"the texture image of {p.name} was not found beside it (MeshLab "
+                    f"substituted {', '.join(missing)}), so the mesh has no colour: put the "
+                    "image next to the mesh file"
+                )
+            else:
+                if not mesh.has_wedge_tex_coord():
+                    ms.compute_texcoord_transfer_vertex_to_wedge()
+                ms.compute_color_from_texture_per_vertex()
+                source = "texture"
+        elif mesh.has_face_color():
+            ms.compute_color_transfer_face_to_vertex()
+            source = "face"
+        mesh = ms.current_mesh()
+        colors = (
+            np.array(mesh.vertex_color_matrix(), dtype=np.float64) if source != "none" else None
+        )
+        quality = (
+            np.array(mesh.vertex_scalar_array(), dtype=np.float64)
+            if mesh.has_vertex_scalar()
+            else None
+        )
+        raw_v = mesh.vertex_matrix()
+        raw_f = mesh.face_matrix()
+    finally:
+        del ms  # released here, before any other MeshSet exists
+    try:
+        vertices, faces = validate_mesh(raw_v, raw_f)
+    except MeshError as exc:
+        raise MeshError(f"{p}: {exc}") from None
+    if quality is not None and not np.isfinite(quality).all():
+        notes.append(f"the vertex quality of {p.name} has NaN or infinite values; it is ignored")
+        quality = None
+    return MeshData(
+        vertices=vertices,
+        faces=faces,
+        colors=colors,
+        quality=quality,
+        name=label,
+        path=p,
+        color_source=source,
+        notes=tuple(notes),
+    )
+
+
+# --- codes of one mesh ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class MeshCodes:
+    """Per-vertex codes and the descriptor of one mesh, as :func:`compute_codes` returns them.
+
+    Attributes
+    ----------
+    result : edgelbp.rings.EdgeLBPResult
+        Per-vertex values, admissibility and reasons.
+    descriptor : Descriptor
+    radius : float
+        The absolute radius used (model units).
+    radius_given : str
+        The radius as the user gave it ('2%' or '0.05').
+    warnings : tuple of str
+        One line per topological problem that made vertices not admissible.
+    """
+
+    result: Any
+    descriptor: Descriptor
+    radius: float
+    radius_given: str
+    warnings: tuple[str, ...] = ()
+
+
+def _component_count(n: int, faces: np.ndarray) -> int:
+    """Number of connected components of the faces (vertices no face uses are ignored)."""
+    edges = faces[:, [0, 1, 1, 2]].reshape(-1, 2)
+    labels = np.arange(n)
+    while True:
+        low = np.minimum(labels[edges[:, 0]], labels[edges[:, 1]])
+        new = labels.copy()
+        np.minimum.at(new, edges[:, 0], low)
+        np.minimum.at(new, edges[:, 1], low)
+        new = new[new]  # pointer jumping: a label follows its own label's label
+        if np.array_equal(new, labels):
+            break
+        labels = new
+    return int(np.unique(labels[np.unique(faces)]).size)
+
+
+def _reasons_text(counts: dict[str, int]) -> str:
+    return ", ".join(
+        f"{name.replace('_', ' ')} {count:,}"
+        for name, count in counts.items()
+        if name != "admissible"
+    )
+
+
+def compute_codes(
+    mesh: MeshData,
+    *,
+    radius: Any,
+    rings: int = 5,
+    samples: int = 15,
+    signal: str = "lightness",
+    hole_tolerance: float = 0.5,
+) -> MeshCodes:
+    """Per-vertex edgeLBP codes and the descriptor of a loaded mesh, in one pass.
+
+    Parameters
+    ----------
+    mesh : MeshData
+    radius : str, float, Radius, PureValue or PercentageValue
+        Radius of the largest ring: a length, or a percentage of the bounding-box diagonal
+        ('2%'), see :func:`edgelbp.radius.parse_radius`.
+    rings, samples, signal, hole_tolerance
+        As in :func:`edgelbp.descriptor.describe`.
+
+    Returns
+    -------
+    MeshCodes
+
+    Raises
+    ------
+    ParameterError, SignalError, MeshError
+        Bad parameters; a colour signal on a mesh without colour; a malformed mesh. Messages
+        start with the mesh's name.
+    NoAdmissibleVertexError
+        No vertex is admissible (the message gives the reasons and a smaller radius to try).
+    """
+    from .descriptor import histogram_matrix
+    from .mesh import mean_edge_length, topology
+    from .radius import parse_radius
+    from .rings import edge_lbp
+    from .signals import compute_signal
+
+    label = mesh.name or (mesh.path.name if mesh.path else "the mesh")
+    spec = parse_radius(radius)
+    try:
+        absolute = spec.resolve(mesh.vertices)
+        h = compute_signal(
+            signal, mesh.vertices, mesh.faces, colors=mesh.colors, quality=mesh.quality
+        )
+        topo = topology(mesh.vertices, mesh.faces)
+        result = edge_lbp(
+            topo, None, h, absolute, rings=rings, samples=samples, hole_tolerance=hole_tolerance
+        )
+    except EdgeLBPError as exc:
+        notes = "".join(f" ({note})" for note in mesh.notes)
+        raise type(exc)(f"{label}: {exc}{notes}") from None
+    counts = result.reason_counts()
+    n = mesh.n_vertices
+    n_adm = result.n_admissible
+    if n_adm == 0:
+        from .errors import NoAdmissibleVertexError
+
+        edge = mean_edge_length(mesh.vertices, mesh.faces)
+        raise NoAdmissibleVertexError(
+            f"{label}: no vertex of the {n:,}-vertex mesh is admissible at radius {absolute:.4g}"
+            f" ({spec}; not admissible: {_reasons_text(counts)}): the radius is too large for "
+            f"the mesh or the mesh has no interior; use a smaller radius, e.g. a few mean edge "
+            f"lengths ({3 * edge:.4g} is 3 mean edges)"
+        )
+    warnings = []
+    nonmanifold = int(topo.nonmanifold_edges.sum())
+    components = _component_count(n, topo.faces)
+    if nonmanifold or components > 1:
+        parts = []
+        if components > 1:
+            parts.append(f"{components} connected components")
+        if nonmanifold:
+            plural = "s" if nonmanifold > 1 else ""
+            parts.append(f"{nonmanifold:,} non-manifold edge{plural}")
+        if n_adm < n:
+            consequence = (
+                f"{n - n_adm:,} of its {n:,} vertices are not admissible ({_reasons_text(counts)})"
+                f"; their codes are {NOT_ADMISSIBLE}"
+            )
+        else:
+            consequence = f"all {n:,} vertices are admissible and described together"
+        warnings.append(f"{label} has {' and '.join(parts)}: {consequence}")
+    descriptor = Descriptor(
+        matrix=histogram_matrix(result.values, result.admissible, samples),
+        n_admissible=n_adm,
+        n_vertices=n,
+        radius=absolute,
+        rings=rings,
+        samples=samples,
+        signal=signal,
+        hole_tolerance=hole_tolerance,
+        name=mesh.name,
+    )
+    return MeshCodes(result, descriptor, absolute, str(spec), tuple(warnings))
+
+
+# --- output paths --------------------------------------------------------------------------
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def check_output_path(
+    path: str | os.PathLike[str],
+    *,
+    inputs: Sequence[str | os.PathLike[str] | None] = (),
+    force: bool = False,
+    suffix: str | None = None,
+) -> Path:
+    """Check that ``path`` can be written, before any work is done.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The output file.
+    inputs : sequence of path-like
+        Files the output must never replace (even with ``force``).
+    force : bool
+        Allow replacing an existing output.
+    suffix : str, optional
+        Required extension, e.g. '.ply'.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    ParameterError
+        The output is an input, its folder does not exist, it exists already (without
+        ``force``), it is a folder, or it has the wrong extension.
+    """
+    out = Path(path)
+    for item in inputs:
+        if item is None:
+            continue
+        src = Path(item)
+        if _same_file(out, src) or out.resolve() == src.resolve():
+            raise ParameterError(
+                f"the output {out} is the input file: choose another output name (inputs are "
+                "never overwritten)"
+            )
+    if suffix is not None and out.suffix.lower() != suffix:
+        raise ParameterError(
+            f"the output {out} must end in {suffix}: name it e.g. {out.with_suffix(suffix).name}"
+        )
+    if not out.parent.is_dir():
+        raise ParameterError(
+            f"the output folder {out.parent} does not exist: create it first (mkdir -p "
+            f"{out.parent})"
+        )
+    if out.is_dir():
+        raise ParameterError(f"the output {out} is a folder: give a file name inside it")
+    if out.exists() and not force:
+        raise ParameterError(
+            f"the output {out} exists already: pass --force (force=True) to replace it, or "
+            "choose another name"
+        )
+    return out
+
+
+# --- per-vertex codes as PLY ---------------------------------------------------------------
+
+# Anchors of a viridis-like ramp: dark violet (value 0) to yellow (value P), perceptually ordered.
+_RAMP = np.array(
+    [
+        [0.267, 0.005, 0.329],
+        [0.283, 0.141, 0.458],
+        [0.254, 0.265, 0.530],
+        [0.207, 0.372, 0.553],
+        [0.164, 0.471, 0.558],
+        [0.128, 0.567, 0.551],
+        [0.135, 0.659, 0.518],
+        [0.267, 0.749, 0.441],
+        [0.478, 0.821, 0.318],
+        [0.741, 0.873, 0.150],
+        [0.993, 0.906, 0.144],
+    ]
+)
+_NOT_ADMISSIBLE_GREY = 0.55
+
+
+def code_colors(values: np.ndarray, samples: int) -> np.ndarray:
+    """RGBA colours (n, 4) in [0, 1] for edgeLBP values 0..samples; grey for -1."""
+    values = np.asarray(values)
+    t = np.clip(values, 0, samples) / float(samples)
+    x = t * (len(_RAMP) - 1)
+    lo = np.minimum(np.floor(x).astype(np.int64), len(_RAMP) - 2)
+    w = (x - lo)[:, None]
+    rgb = (1 - w) * _RAMP[lo] + w * _RAMP[lo + 1]
+    rgb[values < 0] = _NOT_ADMISSIBLE_GREY
+    return np.column_stack([rgb, np.ones(len(values))])
+
+
+def save_codes_ply(
+    path: str | os.PathLike[str],
+    mesh: MeshData,
+    result: Any,
+    *,
+    ring: int | None = None,
+    color_by: str = "mesh",
+    comments: Sequence[str] = (),
+    force: bool = False,
+) -> Path:
+    """Write a mesh with its per-vertex edgeLBP codes as a binary PLY.
+
+    Vertex properties: ``x y z`` (double), ``red green blue alpha`` (uchar, when there are
+    colours), ``quality`` (float: the value of ring ``ring``, -1 where not admissible),
+    ``edgelbp_ring1`` .. ``edgelbp_ring<N>`` (int: the value of each ring, -1 where not
+    admissible), ``edgelbp_admissible`` (uchar 0/1) and ``edgelbp_reason`` (uchar, a
+    :class:`edgelbp.rings.Reason`). Faces: ``vertex_indices`` (list uchar int). MeshLab reads
+    the quality (``save_vertex_quality`` round trip); Open3D's tensor API reads every property
+    (``open3d.t.io.read_point_cloud``).
+
+    Parameters
+    ----------
+    path : str or path-like
+        Output ``.ply``; its folder must exist.
+    mesh : MeshData
+        The mesh the codes were computed on.
+    result : edgelbp.rings.EdgeLBPResult
+        Output of :func:`edgelbp.rings.edge_lbp` on ``mesh``.
+    ring : int, optional
+        Which ring (1..N) goes into ``quality``; default the largest.
+    color_by : {'mesh', 'codes', 'none'}
+        Vertex colours: the mesh's own, the code of ``ring`` on a violet-to-yellow ramp
+        (viridis-like; grey where not admissible), or none.
+    comments : sequence of str
+        Extra header comments (parameters, provenance).
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    ParameterError
+        Bad ``ring`` or ``color_by``, a result of another mesh, or an output path that cannot be
+        used (see :func:`check_output_path`).
+    """
+    import plyfile
+
+    out = check_output_path(path, inputs=[mesh.path], force=force, suffix=".ply")
+    values = np.asarray(result.values)
+    n = mesh.n_vertices
+    if values.ndim != 2 or values.shape[0] != n:
+        raise ParameterError(
+            f"the codes are for {values.shape[0]} vertices but the mesh has {n}: pass the "
+            "result computed on this mesh"
+        )
+    rings = values.shape[1]
+    ring = rings if ring is None else ring
+    if isinstance(ring, bool) or not isinstance(ring, (int, np.integer)) or not 1 <= ring <= rings:
+        raise ParameterError(f"ring must be an integer in 1..{rings}, got {ring!r}")
+    if color_by not in ("mesh", "codes", "none"):
+        raise ParameterError(f"color_by must be 'mesh', 'codes' or 'none', got {color_by!r}")
+    if color_by == "codes":
+        colors = code_colors(values[:, ring - 1], int(result.samples))
+    elif color_by == "mesh":
+        colors = mesh.colors
+    else:
+        colors = None
+
+    dtype: list[tuple[str, str]] = [("x", "f8"), ("y", "f8"), ("z", "f8")]
+    if colors is not None:
+        dtype += [("red", "u1"), ("green", "u1"), ("blue", "u1"), ("alpha", "u1")]
+    dtype += [("quality", "f4")]
+    dtype += [(f"edgelbp_ring{k}", "i4") for k in range(1, rings + 1)]
+    dtype += [("edgelbp_admissible", "u1"), ("edgelbp_reason", "u1")]
+    vertex = np.empty(n, dtype=dtype)
+    vertex["x"], vertex["y"], vertex["z"] = mesh.vertices.T
+    if colors is not None:
+        rgba = np.clip(np.rint(np.asarray(colors, dtype=np.float64) * 255.0), 0, 255)
+        if rgba.shape[1] == 3:
+            rgba = np.column_stack([rgba, np.full(n, 255.0)])
+        for j, channel in enumerate(("red", "green", "blue", "alpha")):
+            vertex[channel] = rgba[:, j].astype(np.uint8)
+    vertex["quality"] = values[:, ring - 1].astype(np.float32)
+    for k in range(rings):
+        vertex[f"edgelbp_ring{k + 1}"] = values[:, k]
+    vertex["edgelbp_admissible"] = np.asarray(result.admissible, dtype=np.uint8)
+    vertex["edgelbp_reason"] = np.asarray(result.reason, dtype=np.uint8)
+    face = np.empty(mesh.n_faces, dtype=[("vertex_indices", "i4", (3,))])
+    face["vertex_indices"] = mesh.faces
+    header = [f"edgelbp {package_version()}", f"quality = edgelbp_ring{ring}"]
+    header += [" ".join(str(c).split()) for c in comments]
+    data = plyfile.PlyData(
+        [
+            plyfile.PlyElement.describe(vertex, "vertex"),
+            plyfile.PlyElement.describe(face, "face", len_types={"vertex_indices": "u1"}),
+        ],
+        text=False,
+        byte_order="<",
+        comments=header,
+    )
+    with atomic_writer(out, "wb") as fh:
+        data.write(fh)
+    return out
+
+
+# --- descriptor collections ----------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class DescriptorCollection:
+    """The descriptors of a collection of meshes, in input order, with their provenance.
+
+    Attributes
+    ----------
+    descriptors : tuple of Descriptor
+    files : tuple of str
+        The input file of each descriptor, as given ('' when unknown).
+    hashes : tuple of str
+        SHA-256 of each input file ('' when unknown).
+    parameters : dict
+        Shared parameters: rings, samples, mapping, signal, radius (as given, e.g. '2%'),
+        hole_tolerance.
+    failed : tuple of dict
+        Inputs that could not be described: ``{'file': ..., 'error': ...}``.
+    edgelbp_version : str
+    """
+
+    descriptors: tuple[Descriptor, ...]
+    files: tuple[str, ...]
+    hashes: tuple[str, ...]
+    parameters: dict[str, Any]
+    failed: tuple[dict[str, str], ...] = ()
+    edgelbp_version: str = ""
+
+    def __len__(self) -> int:
+        return len(self.descriptors)
+
+    @property
+    def names(self) -> list[str]:
+        return [d.name for d in self.descriptors]
+
+    @property
+    def matrices(self) -> np.ndarray:
+        """All descriptor matrices, shape (N, rings, samples + 1)."""
+        return np.stack([d.matrix for d in self.descriptors])
+
+    def index(self, key: str) -> int:
+        """Position of the model called ``key`` (its name, file name or path).
+
+        Raises
+        ------
+        ParameterError
+            When no model or several models match.
+        """
+        hits = [i for i, d in enumerate(self.descriptors) if d.name == key]
+        if not hits:
+            hits = [
+                i
+                for i, f in enumerate(self.files)
+                if f and (f == key or Path(f).name == key or Path(f) == Path(key))
+            ]
+        if len(hits) == 1:
+            return hits[0]
+        if not hits:
+            some = ", ".join(self.names[:5]) + (", ..." if len(self) > 5 else "")
+            raise ParameterError(
+                f"no model called {key!r} in the collection ({some}): pass one of its names, "
+                "or a mesh file to describe as the query"
+            )
+        raise ParameterError(
+            f"{len(hits)} models are called {key!r}: pass the file path to tell them apart"
+        )
+
+
+def _sidecar(path: Path, suffix: str) -> Path:
+    return path.with_suffix(suffix)
+
+
+def _csv_text(descriptors: Sequence[Descriptor], files: Sequence[str]) -> str:
+    rings, samples = descriptors[0].rings, descriptors[0].samples
+    buffer = _stdio.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    bins = [f"ring{k}_bin{m}" for k in range(1, rings + 1) for m in range(samples + 1)]
+    writer.writerow(["name", "file", "n_vertices", "n_admissible", "radius", *bins])
+    for d, f in zip(descriptors, files, strict=True):
+        # repr() of a float round-trips exactly.
+        cells = [repr(float(x)) for x in d.matrix.ravel()]
+        writer.writerow([d.name, f, d.n_vertices, d.n_admissible, repr(d.radius), *cells])
+    return buffer.getvalue()
+
+
+def save_descriptor_collection(
+    path: str | os.PathLike[str],
+    descriptors: Sequence[Descriptor],
+    *,
+    files: Sequence[str | os.PathLike[str] | None] | None = None,
+    hashes: Sequence[str] | None = None,
+    parameters: dict[str, Any] | None = None,
+    failed: Sequence[dict[str, str]] = (),
+    force: bool = False,
+) -> tuple[Path, Path, Path]:
+    """Write the descriptors of a collection: ``.npz``, ``.json`` sidecar and ``.csv``.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The ``.npz`` file; the sidecars take the same name with ``.json`` and ``.csv``.
+    descriptors : sequence of Descriptor
+        In the order they should be listed; all with the same rings, samples and mapping.
+    files : sequence of path-like, optional
+        The input mesh of each descriptor (recorded, and hashed when ``hashes`` is None).
+    hashes : sequence of str, optional
+        SHA-256 of each input.
+    parameters : dict, optional
+        Extra shared parameters to record (e.g. ``{'radius': '2%'}``: the radius as given).
+    failed : sequence of dict
+        Inputs that could not be described, recorded in the sidecar.
+    force : bool
+        Replace existing outputs.
+
+    Returns
+    -------
+    (npz, json, csv) : tuple of pathlib.Path
+
+    Raises
+    ------
+    ParameterError
+        No descriptor, mismatched lengths, an output path that cannot be used.
+    IncompatibleDescriptorsError
+        Descriptors with different rings, samples or mapping.
+
+    Notes
+    -----
+    The ``.npz`` holds ``names`` (N,) and ``edgelbp`` (N, rings, samples + 1), so that
+    ``edgelbp evaluate`` reads it as the method 'edgelbp'. Everything else (counts, radii,
+    parameters, provenance) is in the JSON sidecar, which :func:`load_descriptor_collection`
+    needs. No timestamp is written: the same inputs give byte-identical files.
+    """
+    descriptors = list(descriptors)
+    if not descriptors:
+        raise ParameterError("no descriptor to save: describe at least one mesh")
+    for d in descriptors:
+        if not isinstance(d, Descriptor):
+            raise ParameterError(f"expected Descriptor objects, got {type(d).__name__}")
+    first = descriptors[0]
+    key = (first.rings, first.samples, first.mapping)
+    for d in descriptors[1:]:
+        if (d.rings, d.samples, d.mapping) != key:
+            raise IncompatibleDescriptorsError(
+                f"descriptor {d.name!r} has (rings, samples, mapping) = "
+                f"{(d.rings, d.samples, d.mapping)}, the first has {key}: describe the whole "
+                "collection with the same parameters"
+            )
+    n = len(descriptors)
+    file_list = [("" if f is None else str(f)) for f in (files or [None] * n)]
+    if len(file_list) != n:
+        raise ParameterError(f"{len(file_list)} files for {n} descriptors: pass one per descriptor")
+    if hashes is None:
+        hash_list = [file_sha256(f) if f and Path(f).is_file() else "" for f in file_list]
+    else:
+        hash_list = [str(h) for h in hashes]
+        if len(hash_list) != n:
+            raise ParameterError(f"{len(hash_list)} hashes for {n} descriptors")
+
+    npz_path = Path(path)
+    if npz_path.suffix.lower() != ".npz":
+        raise ParameterError(
+            f"the descriptor file {npz_path} must end in .npz: name it e.g. "
+            f"{npz_path.with_suffix('.npz').name}"
+        )
+    json_path, csv_path = _sidecar(npz_path, ".json"), _sidecar(npz_path, ".csv")
+    for out in (npz_path, json_path, csv_path):
+        check_output_path(out, inputs=file_list, force=force)
+
+    shared = {
+        "rings": first.rings,
+        "samples": first.samples,
+        "mapping": first.mapping,
+        "signal": first.signal if len({d.signal for d in descriptors}) == 1 else "mixed",
+        "hole_tolerance": first.hole_tolerance
+        if len({d.hole_tolerance for d in descriptors}) == 1
+        else "mixed",
+    }
+    shared.update(parameters or {})
+    sidecar = {
+        "format": COLLECTION_FORMAT,
+        "version": COLLECTION_VERSION,
+        "edgelbp_version": package_version(),
+        "npz": npz_path.name,
+        "method": METHOD_KEY,
+        "parameters": shared,
+        "count": n,
+        "items": [
+            {
+                "name": d.name,
+                "file": f,
+                "sha256": h,
+                "n_vertices": d.n_vertices,
+                "n_admissible": d.n_admissible,
+                "radius": d.radius,
+                "signal": d.signal,
+                "hole_tolerance": d.hole_tolerance,
+            }
+            for d, f, h in zip(descriptors, file_list, hash_list, strict=True)
+        ],
+        "failed": [dict(item) for item in failed],
+    }
+    atomic_write_text(csv_path, _csv_text(descriptors, file_list))
+    atomic_write_text(json_path, json.dumps(sidecar, indent=2, sort_keys=False) + "\n")
+    atomic_save_npz(
+        npz_path,
+        {
+            "names": np.array([d.name for d in descriptors], dtype=str),
+            METHOD_KEY: np.stack([d.matrix for d in descriptors]),
+        },
+    )
+    return npz_path, json_path, csv_path
+
+
+def load_descriptor_collection(path: str | os.PathLike[str]) -> DescriptorCollection:
+    """Read a collection written by :func:`save_descriptor_collection`.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The ``.npz``; its ``.json`` sidecar must be beside it.
+
+    Returns
+    -------
+    DescriptorCollection
+
+    Raises
+    ------
+    ParameterError
+        A missing file or sidecar.
+    EdgeLBPError
+        Files that are not a descriptor collection, or that disagree with each other.
+    """
+    import zipfile
+
+    npz_path = Path(path)
+    json_path = _sidecar(npz_path, ".json")
+    fix = "pass the .npz written by `edgelbp describe` (with its .json beside it)"
+    if not npz_path.is_file():
+        raise ParameterError(f"descriptor file {npz_path} does not exist: {fix}")
+    if not json_path.is_file():
+        raise ParameterError(
+            f"{npz_path} has no sidecar {json_path.name} beside it, which holds the parameters "
+            "and counts: keep the .json next to the .npz, or run `edgelbp describe` again"
+        )
+    try:
+        meta = json.loads(json_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise EdgeLBPError(f"{json_path} is not readable JSON ({exc}): {fix}") from None
+    if not isinstance(meta, dict) or meta.get("format") != COLLECTION_FORMAT:
+        raise EdgeLBPError(f"{json_path} is not an edgelbp collection sidecar: {fix}")
+    if meta.get("version") != COLLECTION_VERSION:
+        raise EdgeLBPError(
+            f"{json_path} has collection format version {meta.get('version')!r}; this edgelbp "
+            f"reads version {COLLECTION_VERSION}: run `edgelbp describe` again"
+        )
+    try:
+        with np.load(npz_path, allow_pickle=False) as archive:
+            names = [str(x) for x in archive["names"].tolist()]
+            matrices = np.asarray(archive[METHOD_KEY], dtype=np.float64)
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        raise EdgeLBPError(f"{npz_path} is not a descriptor collection ({exc}): {fix}") from None
+    items = meta.get("items", [])
+    params = meta.get("parameters", {})
+    if len(items) != len(names) or [it.get("name") for it in items] != names:
+        raise EdgeLBPError(
+            f"{npz_path} and {json_path.name} list different models: they were not written "
+            "together; run `edgelbp describe` again"
+        )
+    try:
+        descriptors = tuple(
+            Descriptor(
+                matrix=matrix,
+                n_admissible=it["n_admissible"],
+                n_vertices=it["n_vertices"],
+                radius=it["radius"],
+                rings=params["rings"],
+                samples=params["samples"],
+                signal=it["signal"],
+                hole_tolerance=it["hole_tolerance"],
+                mapping=params.get("mapping", "sum"),
+                name=it["name"],
+            )
+            for it, matrix in zip(items, matrices, strict=True)
+        )
+    except (KeyError, TypeError) as exc:
+        raise EdgeLBPError(f"{json_path} lacks the field {exc}: {fix}") from None
+    except EdgeLBPError as exc:
+        raise EdgeLBPError(f"{npz_path} holds an invalid descriptor: {exc}") from None
+    return DescriptorCollection(
+        descriptors=descriptors,
+        files=tuple(str(it.get("file", "")) for it in items),
+        hashes=tuple(str(it.get("sha256", "")) for it in items),
+        parameters=dict(params),
+        failed=tuple(meta.get("failed", [])),
+        edgelbp_version=str(meta.get("edgelbp_version", "")),
+    )
+
+
+def read_descriptor_csv(path: str | os.PathLike[str]) -> tuple[list[str], np.ndarray]:
+    """Read the CSV sidecar back: names and matrices (N, rings, samples + 1).
+
+    Raises
+    ------
+    EdgeLBPError
+        A file that is not an edgelbp descriptor CSV.
+    """
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    if not rows or rows[0][:5] != ["name", "file", "n_vertices", "n_admissible", "radius"]:
+        raise EdgeLBPError(f"{path} is not an edgelbp descriptor CSV (unexpected header)")
+    bins = rows[0][5:]
+    rings = len({b.split("_")[0] for b in bins})
+    if rings == 0 or len(bins) % rings:
+        raise EdgeLBPError(f"{path}: cannot tell the rings from the header")
+    names = [r[0] for r in rows[1:]]
+    matrices = np.array([[float(x) for x in r[5:]] for r in rows[1:]], dtype=np.float64)
+    return names, matrices.reshape(len(names), rings, len(bins) // rings)

@@ -1,0 +1,242 @@
+"""Mesh topology from plain arrays: edges, CSR adjacency, boundary, normals.
+
+Everything here takes ``vertices (n, 3)`` and ``faces (m, 3)`` numpy arrays and returns numpy
+arrays; there is no hidden state and no dependency on PyMeshLab or Open3D.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import MeshError
+
+__all__ = ["Topology", "topology", "validate_mesh", "vertex_normals", "mean_edge_length"]
+
+
+def validate_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
+    """Check a triangle mesh and return it as ``float64 (n, 3)`` and ``int64 (m, 3)`` arrays.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 3)
+        Vertex coordinates.
+    faces : array_like, shape (m, 3)
+        Triangles as vertex indices (0-based).
+
+    Returns
+    -------
+    vertices : ndarray of float64, shape (n, 3), C-contiguous
+    faces : ndarray of int64, shape (m, 3), C-contiguous
+
+    Raises
+    ------
+    MeshError
+        Empty mesh, wrong shapes, NaN or infinite coordinates, face indices out of range.
+    """
+    v = np.asarray(vertices)
+    f = np.asarray(faces)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise MeshError(
+            f"vertices must have shape (n, 3), got {v.shape}: pass one x, y, z row per vertex"
+        )
+    if v.shape[0] == 0:
+        raise MeshError("the mesh has no vertices: load a non-empty triangle mesh")
+    if f.size == 0:
+        raise MeshError(
+            "the mesh has no faces (a point cloud?): edgeLBP needs a triangle mesh; "
+            "reconstruct a surface first (e.g. MeshLab's screened Poisson filter)"
+        )
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise MeshError(
+            f"faces must have shape (m, 3), got {f.shape}: triangulate polygons before calling"
+        )
+    if not np.issubdtype(v.dtype, np.number):
+        raise MeshError(f"vertices must be numbers, got dtype {v.dtype}")
+    if not np.issubdtype(f.dtype, np.integer):
+        if (
+            np.issubdtype(f.dtype, np.floating)
+            and np.all(np.isfinite(f))
+            and np.all(f == np.round(f))
+        ):
+            f = f.astype(np.int64)
+        else:
+            raise MeshError(f"faces must hold integer vertex indices, got dtype {f.dtype}")
+    v = np.ascontiguousarray(v, dtype=np.float64)
+    bad = ~np.isfinite(v).all(axis=1)
+    if bad.any():
+        raise MeshError(
+            f"{int(bad.sum())} vertices have NaN or infinite coordinates (first: vertex "
+            f"{int(np.flatnonzero(bad)[0])}): remove or repair them before computing edgeLBP"
+        )
+    f = np.ascontiguousarray(f, dtype=np.int64)
+    lo, hi = int(f.min()), int(f.max())
+    if lo < 0 or hi >= v.shape[0]:
+        raise MeshError(
+            f"face indices must lie in [0, {v.shape[0] - 1}], found {lo if lo < 0 else hi}: "
+            "the faces refer to vertices that do not exist (0-based indices expected)"
+        )
+    return v, f
+
+
+@dataclass(frozen=True)
+class Topology:
+    """Adjacency of a triangle mesh, as flat arrays the kernels can read.
+
+    ``faces`` is the input without faces that repeat a vertex index and without duplicate faces
+    (the same three vertices twice), which carry no surface and would otherwise look
+    non-manifold. Edge ``e`` joins ``edges[e, 0] < edges[e, 1]``; ``face_edges[f, j]`` is the
+    edge between ``faces[f, j]`` and ``faces[f, (j + 1) % 3]``. The ``*_ptr``/``*_idx`` pairs are
+    CSR: the faces of edge ``e`` are ``edge_face_idx[edge_face_ptr[e]:edge_face_ptr[e + 1]]``.
+    ``face_neighbors[f, j]`` is the face across ``face_edges[f, j]``: -1 on a boundary edge, -2 on
+    a non-manifold one.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    edges: np.ndarray
+    face_edges: np.ndarray
+    edge_face_ptr: np.ndarray
+    edge_face_idx: np.ndarray
+    face_neighbors: np.ndarray
+    vertex_face_ptr: np.ndarray
+    vertex_face_idx: np.ndarray
+    vertex_edge_ptr: np.ndarray
+    vertex_edge_idx: np.ndarray
+    boundary_edges: np.ndarray
+    nonmanifold_edges: np.ndarray
+    normals: np.ndarray
+    referenced: np.ndarray
+
+    @property
+    def n_vertices(self) -> int:
+        return self.vertices.shape[0]
+
+    @property
+    def n_faces(self) -> int:
+        return self.faces.shape[0]
+
+    @property
+    def n_edges(self) -> int:
+        return self.edges.shape[0]
+
+
+def _csr(keys: np.ndarray, values: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    order = np.argsort(keys, kind="stable")
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(keys, minlength=n), out=ptr[1:])
+    return ptr, np.ascontiguousarray(values[order], dtype=np.int32)
+
+
+def clean_faces(faces: np.ndarray) -> np.ndarray:
+    """Drop faces that repeat a vertex index and later copies of duplicate faces (order kept)."""
+    f = np.asarray(faces, dtype=np.int64)
+    ok = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
+    f = f[ok]
+    if f.shape[0] == 0:
+        return f.reshape(0, 3)
+    _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+    return f[np.sort(first)]
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals (unit length; zero where the normal is undefined).
+
+    The weight of a face is its area because the face normal is taken from the unnormalised
+    cross product. Sums use ``np.bincount``, so the result does not depend on threads.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    n = v.shape[0]
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    idx = f.ravel()
+    out = np.empty((n, 3))
+    for c in range(3):
+        out[:, c] = np.bincount(idx, weights=np.repeat(fn[:, c], 3), minlength=n)
+    length = np.linalg.norm(out, axis=1)
+    # Below this the direction is rounding noise (opposite faces cancelling), not a normal.
+    scale = np.repeat(np.linalg.norm(fn, axis=1), 3)
+    ref = np.bincount(idx, weights=scale, minlength=n)
+    good = length > 1e-12 * np.maximum(ref, np.finfo(float).tiny)
+    out[good] /= length[good, None]
+    out[~good] = 0.0
+    return out
+
+
+def topology(vertices, faces) -> Topology:
+    """Build the adjacency of a triangle mesh.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 3)
+    faces : array_like, shape (m, 3)
+
+    Returns
+    -------
+    Topology
+        Unique edges, edge-face, vertex-face and vertex-edge adjacency as CSR arrays, boundary
+        (one face) and non-manifold (three or more faces) edge flags, area-weighted unit normals
+        and which vertices any face references.
+
+    Raises
+    ------
+    MeshError
+        As :func:`validate_mesh`, or when no face is left after dropping degenerate ones.
+    """
+    v, f = validate_mesh(vertices, faces)
+    f = clean_faces(f)
+    n, m = v.shape[0], f.shape[0]
+    if m == 0:
+        raise MeshError(
+            "every face repeats a vertex index, so the mesh has no surface: check the face list"
+        )
+    half = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    lo = half.min(axis=1)
+    hi = half.max(axis=1)
+    uniq, inverse = np.unique(lo * n + hi, return_inverse=True)
+    edges = np.stack([uniq // n, uniq % n], axis=1).astype(np.int32)
+    n_edges = edges.shape[0]
+    face_edges = inverse.reshape(m, 3).astype(np.int32)
+
+    face_of_half = np.repeat(np.arange(m, dtype=np.int32), 3)
+    ef_ptr, ef_idx = _csr(inverse.ravel(), face_of_half, n_edges)
+    count = np.diff(ef_ptr)
+    first = ef_idx[ef_ptr[:-1]]
+    second = ef_idx[np.minimum(ef_ptr[:-1] + 1, len(ef_idx) - 1)]
+    he_edge = inverse.ravel()
+    other = np.where(first[he_edge] == face_of_half, second[he_edge], first[he_edge])
+    face_neighbors = np.where(
+        count[he_edge] == 2, other, np.where(count[he_edge] == 1, -1, -2)
+    ).astype(np.int32)
+    vf_ptr, vf_idx = _csr(f.ravel(), face_of_half, n)
+    ve_ptr, ve_idx = _csr(
+        edges.ravel().astype(np.int64), np.repeat(np.arange(n_edges, dtype=np.int32), 2), n
+    )
+    referenced = np.diff(vf_ptr) > 0
+    return Topology(
+        vertices=v,
+        faces=np.ascontiguousarray(f, dtype=np.int32),
+        edges=edges,
+        face_edges=face_edges,
+        edge_face_ptr=ef_ptr,
+        edge_face_idx=ef_idx,
+        face_neighbors=face_neighbors.reshape(m, 3),
+        vertex_face_ptr=vf_ptr,
+        vertex_face_idx=vf_idx,
+        vertex_edge_ptr=ve_ptr,
+        vertex_edge_idx=ve_idx,
+        boundary_edges=count == 1,
+        nonmanifold_edges=count > 2,
+        normals=vertex_normals(v, f),
+        referenced=referenced,
+    )
+
+
+def mean_edge_length(vertices, faces) -> float:
+    """Mean length of the unique edges of a triangle mesh."""
+    v, f = validate_mesh(vertices, faces)
+    f = clean_faces(f)
+    half = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    e = np.unique(np.sort(half, axis=1), axis=0)
+    return float(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1).mean())

@@ -1,0 +1,134 @@
+"""The ring radius as users give it: an absolute length or a percentage of the bounding box.
+
+MeshLab states lengths either as absolute values (``pymeshlab.PureValue``) or as a percentage
+of the bounding-box diagonal (``pymeshlab.PercentageValue``); the command line writes the same
+two forms as ``0.05`` and ``2%``. :class:`Radius` keeps which form was given so that a
+collection described with ``2%`` can record it and use it again on a new query mesh.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .errors import ParameterError
+
+__all__ = ["Radius", "parse_radius", "bounding_box_diagonal"]
+
+_FIX = (
+    "pass the radius of the largest ring as a length in model units (e.g. 0.05) or as a "
+    "percentage of the bounding-box diagonal (e.g. 2%)"
+)
+
+
+@dataclass(frozen=True)
+class Radius:
+    """A radius given as an absolute length or as a percentage of the bounding-box diagonal.
+
+    Attributes
+    ----------
+    value : float
+        The length (model units), or the percentage in (0, 100].
+    relative : bool
+        True when ``value`` is a percentage of the bounding-box diagonal.
+    """
+
+    value: float
+    relative: bool = False
+
+    def resolve(self, vertices: Any) -> float:
+        """The absolute radius for a mesh with these vertices.
+
+        Parameters
+        ----------
+        vertices : array_like, shape (n, 3)
+            Every vertex counts for the bounding box, as in MeshLab.
+
+        Returns
+        -------
+        float
+            A positive finite length.
+        """
+        if not self.relative:
+            return self.value
+        diagonal = bounding_box_diagonal(vertices)
+        if not diagonal > 0:
+            raise ParameterError(
+                f"a radius of {self} of the bounding-box diagonal is 0 for a mesh whose "
+                "vertices all coincide: give an absolute radius, or load a real surface"
+            )
+        return self.value / 100.0 * diagonal
+
+    def __str__(self) -> str:
+        return f"{self.value:g}%" if self.relative else f"{self.value:g}"
+
+
+def bounding_box_diagonal(vertices: Any) -> float:
+    """Length of the diagonal of the axis-aligned bounding box of ``vertices``."""
+    v = np.asarray(vertices, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
+        raise ParameterError(f"vertices must be a non-empty (n, 3) array, got shape {v.shape}")
+    return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+
+
+def _checked(value: float, relative: bool, given: Any) -> Radius:
+    if not math.isfinite(value) or value <= 0:
+        raise ParameterError(f"radius must be positive and finite, got {given!r}: {_FIX}")
+    if relative and value > 100:
+        raise ParameterError(
+            f"a percentage radius must lie in (0, 100], got {given!r}: a ring larger than the "
+            "whole bounding box leaves no vertex admissible; use a few percent"
+        )
+    return Radius(float(value), relative)
+
+
+def parse_radius(radius: Any) -> Radius:
+    """Read a radius in any of the forms users give it.
+
+    Parameters
+    ----------
+    radius : str, float, Radius, pymeshlab.PureValue or pymeshlab.PercentageValue
+        ``'2%'`` / ``PercentageValue(2)``: 2 percent of the bounding-box diagonal;
+        ``'0.05'`` / ``0.05`` / ``PureValue(0.05)``: an absolute length.
+
+    Returns
+    -------
+    Radius
+
+    Raises
+    ------
+    ParameterError
+        For anything else, a non-positive or non-finite value, or a percentage above 100.
+
+    Examples
+    --------
+    >>> parse_radius("2%")
+    Radius(value=2.0, relative=True)
+    >>> parse_radius(0.5)
+    Radius(value=0.5, relative=False)
+    """
+    if isinstance(radius, Radius):
+        return _checked(radius.value, radius.relative, radius)
+    # PyMeshLab's length types, recognised by name so this module does not import pymeshlab.
+    kind = type(radius).__name__
+    if kind in ("PercentageValue", "PureValue") and callable(getattr(radius, "value", None)):
+        return _checked(float(radius.value()), kind == "PercentageValue", radius)
+    if isinstance(radius, bool):
+        raise ParameterError(f"radius must be a number, got {radius!r}: {_FIX}")
+    if isinstance(radius, (int, float, np.integer, np.floating)):
+        return _checked(float(radius), False, radius)
+    if isinstance(radius, str):
+        text = radius.strip()
+        relative = text.endswith("%")
+        number = text[:-1].strip() if relative else text
+        try:
+            value = float(number)
+        except ValueError:
+            raise ParameterError(f"cannot read the radius {radius!r}: {_FIX}") from None
+        return _checked(value, relative, radius)
+    raise ParameterError(
+        f"radius must be a number or a string, got {type(radius).__name__}: {_FIX}"
+    )

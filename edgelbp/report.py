@@ -1,0 +1,298 @@
+"""Retrieval reports: metrics tables (Markdown, JSON) and figures (PNG, matplotlib 'Agg').
+
+:func:`write_report` writes, into one folder, what the paper's CPP results figure shows:
+
+- ``metrics.md`` and ``metrics.json``: NN, FT, ST, E, mAP, nDCG for every method (the JSON also
+  holds the precision-recall curves and confusion matrices);
+- ``pr_curves.png``: the precision-recall curves of all methods;
+- ``confusion_<method>.png`` and ``tiers_<method>.png``: the nearest-neighbour confusion matrix
+  and the tier image (black NN, red first tier, blue second tier) of each method;
+- ``results.png``: all of the above in one figure.
+
+Every file is written atomically (temporary file in the same folder, then ``os.replace``).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ._files import atomic_write_bytes, atomic_write_text
+from .retrieval import RetrievalMetrics, tier_image
+
+__all__ = [
+    "MEASURES",
+    "PAPER_CPP",
+    "PAPER_CPP_40K",
+    "metrics_table",
+    "write_report",
+    "plot_pr_curves",
+    "plot_confusion",
+    "plot_tier_image",
+    "save_figure",
+]
+
+#: Column order of the tables, as in the paper.
+MEASURES = ("NN", "FT", "ST", "E", "mAP", "nDCG")
+
+#: The paper's CPP figures (200 models, Bhattacharyya distance), SPEC.md.
+PAPER_CPP = {
+    "edgeLBP (paper)": {
+        "NN": 0.985,
+        "FT": 0.801,
+        "ST": 0.97,
+        "E": 0.66,
+        "mAP": 0.859,
+        "nDCG": 0.94,
+    },
+    "meshLBP (paper)": {
+        "NN": 0.94,
+        "FT": 0.615,
+        "ST": 0.805,
+        "E": 0.54,
+        "mAP": 0.691,
+        "nDCG": 0.87,
+    },
+    "Hist1 (paper)": {"NN": 0.3, "FT": 0.301, "ST": 0.415, "E": 0.27, "mAP": 0.354, "nDCG": 0.58},
+    "Hist2 (paper)": {"NN": 0.61, "FT": 0.522, "ST": 0.774, "E": 0.51, "mAP": 0.57, "nDCG": 0.76},
+}
+#: The paper's figures on the CPP set resampled to 40K vertices.
+PAPER_CPP_40K = {
+    "edgeLBP (paper, 40K)": {
+        "NN": 0.95,
+        "FT": 0.688,
+        "ST": 0.857,
+        "E": 0.59,
+        "mAP": 0.761,
+        "nDCG": 0.9,
+    },
+    "meshLBP (paper, 40K)": {
+        "NN": 0.77,
+        "FT": 0.517,
+        "ST": 0.703,
+        "E": 0.47,
+        "mAP": 0.58,
+        "nDCG": 0.79,
+    },
+}
+
+#: Tier image colours, indexed by the categories of ``retrieval.tier_image``: none, NN, first
+#: tier, second tier.
+TIER_COLOURS = ("#ffffff", "#000000", "#d62728", "#1f4fd6")
+
+
+def _label(name: str) -> str:
+    from .methods import label_of
+
+    return label_of(name)
+
+
+def metrics_table(
+    results: Mapping[str, RetrievalMetrics | Mapping[str, float]],
+    reference: Mapping[str, Mapping[str, float]] | None = None,
+    digits: int = 3,
+) -> str:
+    """Markdown table of the six measures, one row per method.
+
+    Parameters
+    ----------
+    results : mapping of method name to RetrievalMetrics (or to a dict of the six measures)
+    reference : mapping of row label to measures, optional
+        Extra rows (for example the paper's figures), labelled as given.
+    """
+    lines = ["| method | " + " | ".join(MEASURES) + " |", "|---" * (len(MEASURES) + 1) + "|"]
+
+    def row(label, values):
+        cells = [f"{values[m]:.{digits}f}" if m in values else "" for m in MEASURES]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+
+    for name, res in results.items():
+        row(_label(name), res.summary() if isinstance(res, RetrievalMetrics) else res)
+    for label, values in (reference or {}).items():
+        row(label, values)
+    return "\n".join(lines) + "\n"
+
+
+def _figure_bytes(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    return buf.getvalue()
+
+
+def save_figure(fig, path: str | os.PathLike[str]) -> Path:
+    """Save a matplotlib figure as PNG atomically and close it."""
+    import matplotlib.pyplot as plt
+
+    try:
+        return atomic_write_bytes(path, _figure_bytes(fig))
+    finally:
+        plt.close(fig)
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_pr_curves(results: Mapping[str, RetrievalMetrics], ax=None, title: str | None = None):
+    """Precision-recall curves of several methods on one axes; returns the figure."""
+    plt = _pyplot()
+    fig = None
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    for name, res in results.items():
+        ax.plot(res.recall, res.precision, marker="o", markersize=3, label=_label(name))
+    ax.set_xlabel("recall")
+    ax.set_ylabel("precision")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1.02)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower left")
+    if title:
+        ax.set_title(title)
+    return fig if fig is not None else ax.figure
+
+
+def _class_ticks(ax, classes: Sequence[str]) -> None:
+    k = len(classes)
+    ax.set_xticks(range(k))
+    ax.set_yticks(range(k))
+    short = [c if len(c) <= 10 else c[:9] + "." for c in classes]
+    ax.set_xticklabels(short, rotation=90, fontsize=7)
+    ax.set_yticklabels(short, fontsize=7)
+
+
+def plot_confusion(res: RetrievalMetrics, ax=None, title: str | None = None):
+    """Confusion matrix of nearest-neighbour classification (rows: true class)."""
+    plt = _pyplot()
+    fig = None
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(4.6, 4.2))
+    cm = res.confusion
+    ax.imshow(cm, cmap="Greys", vmin=0, vmax=max(1, int(cm.sum(axis=1).max())))
+    for i, j in zip(*np.nonzero(cm), strict=True):
+        colour = "white" if cm[i, j] > 0.5 * cm.sum(axis=1).max() else "black"
+        ax.text(j, i, str(cm[i, j]), ha="center", va="center", fontsize=7, color=colour)
+    _class_ticks(ax, res.classes)
+    ax.set_xlabel("nearest neighbour's class")
+    ax.set_ylabel("class")
+    if title:
+        ax.set_title(title)
+    return fig if fig is not None else ax.figure
+
+
+def plot_tier_image(distances, labels, ax=None, title: str | None = None):
+    """Tier image: black NN, red first tier, blue second tier; models sorted by class."""
+    from matplotlib.colors import ListedColormap
+
+    plt = _pyplot()
+    fig = None
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(4.4, 4.2))
+    image = tier_image(distances, labels)
+    ax.imshow(image, cmap=ListedColormap(TIER_COLOURS), vmin=0, vmax=3, interpolation="nearest")
+    lab = np.array([str(x) for x in np.asarray(labels).tolist()])
+    ordered = lab[np.argsort(lab, kind="stable")]
+    edges = np.flatnonzero(ordered[1:] != ordered[:-1]) + 0.5
+    for e in edges:
+        ax.axhline(e, color="0.6", lw=0.5)
+        ax.axvline(e, color="0.6", lw=0.5)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_xlabel("retrieved model (sorted by class)")
+    ax.set_ylabel("query")
+    if title:
+        ax.set_title(title)
+    return fig if fig is not None else ax.figure
+
+
+def write_report(
+    out_dir: str | os.PathLike[str],
+    results: Mapping[str, RetrievalMetrics],
+    distances: Mapping[str, np.ndarray],
+    labels: Sequence | np.ndarray,
+    names: Sequence[str] | None = None,
+    reference: Mapping[str, Mapping[str, float]] | None = None,
+    title: str = "Retrieval",
+    extra: Mapping[str, object] | None = None,
+) -> dict[str, Path]:
+    """Write the metrics tables and figures of several methods into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : path
+        Created if it does not exist.
+    results : mapping of method name to RetrievalMetrics
+    distances : mapping of method name to its (N, N) distance matrix (for the tier images)
+    labels : (N,) class of each model
+    names : (N,) model names, optional (stored in the JSON)
+    reference : extra table rows (e.g. the paper's figures), optional
+    title : str
+        Heading of the Markdown file and of the combined figure.
+    extra : mapping, optional
+        More JSON-able fields for ``metrics.json`` (parameters, timings).
+
+    Returns
+    -------
+    dict of str to Path
+        The files written.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written: dict[str, Path] = {}
+    md = f"# {title}\n\n" + metrics_table(results)
+    if reference:
+        md += "\nFor comparison:\n\n" + metrics_table({}, reference=reference)
+    written["metrics.md"] = atomic_write_text(out / "metrics.md", md)
+    payload = {
+        "title": title,
+        "methods": {k: {"label": _label(k), **v.to_dict()} for k, v in results.items()},
+        "names": list(names) if names is not None else None,
+        "labels": [str(x) for x in np.asarray(labels).tolist()],
+    }
+    if reference:
+        payload["reference"] = {k: dict(v) for k, v in reference.items()}
+    if extra:
+        payload.update(extra)
+    written["metrics.json"] = atomic_write_text(
+        out / "metrics.json", json.dumps(payload, indent=2) + "\n"
+    )
+    written["pr_curves.png"] = save_figure(
+        plot_pr_curves(results, title=title), out / "pr_curves.png"
+    )
+    for name, res in results.items():
+        p = out / f"confusion_{name}.png"
+        written[p.name] = save_figure(plot_confusion(res, title=_label(name)), p)
+        p = out / f"tiers_{name}.png"
+        written[p.name] = save_figure(
+            plot_tier_image(distances[name], labels, title=_label(name)), p
+        )
+
+    # The paper's figure: PR curves of every method above the confusion matrices and tier
+    # images of edgeLBP and meshLBP (or of the first two methods).
+    plt = _pyplot()
+    shown = [m for m in ("edgelbp", "meshlbp") if m in results] or list(results)[:2]
+    fig = plt.figure(figsize=(5.2 * max(2, len(shown)), 8.5), layout="constrained")
+    grid = fig.add_gridspec(2, 2 * len(shown), height_ratios=[0.8, 1.0])
+    plot_pr_curves(results, ax=fig.add_subplot(grid[0, :]), title=title)
+    for i, name in enumerate(shown):
+        plot_confusion(
+            results[name], ax=fig.add_subplot(grid[1, 2 * i]), title=f"{_label(name)}: confusion"
+        )
+        plot_tier_image(
+            distances[name],
+            labels,
+            ax=fig.add_subplot(grid[1, 2 * i + 1]),
+            title=f"{_label(name)}: tier image",
+        )
+    written["results.png"] = save_figure(fig, out / "results.png")
+    return written

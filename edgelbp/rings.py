@@ -1,0 +1,309 @@
+"""The edgeLBP operator: validated wrappers over the Numba ring kernel.
+
+``edge_lbp`` computes, for every vertex, the edgeLBP value of each of the ``rings`` concentric
+rings (SPEC.md): the ring of radius r is the boundary of the connected component, containing
+the vertex, of the part of the surface inside the open ball of radius r; it is walked
+counter-clockwise about the vertex normal from a start point, sampled at ``samples``
+equidistant points, and each sample whose h is strictly greater than h(v) sets one bit.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from . import _kernels
+from .errors import MeshError, NoAdmissibleVertexError, ParameterError, SignalError
+from .mesh import Topology, topology
+
+__all__ = ["Reason", "EdgeLBPResult", "RingGeometry", "edge_lbp", "ring_geometry", "ring_radii"]
+
+
+class Reason(enum.IntEnum):
+    """Why a vertex is (not) admissible."""
+
+    ADMISSIBLE = _kernels.ADMISSIBLE
+    BOUNDARY = _kernels.BOUNDARY  # a ring region reaches the mesh boundary
+    MULTIPLY_CONNECTED = _kernels.MULTIPLY_CONNECTED  # a second loop at least hole_tolerance long
+    NON_MANIFOLD = _kernels.NON_MANIFOLD  # a ring region reaches a non-manifold edge
+    DEGENERATE = _kernels.DEGENERATE  # no normal, fewer than 3 distinct ring points, no ring
+    UNREFERENCED = _kernels.UNREFERENCED  # no face uses the vertex
+
+
+@dataclass(frozen=True)
+class EdgeLBPResult:
+    """Per-vertex edgeLBP codes.
+
+    Attributes
+    ----------
+    values : ndarray of int16, shape (n, rings)
+        edgeLBP value of ring k (0..samples), -1 where the vertex is not admissible.
+    transitions : ndarray of int16, shape (n, rings)
+        Circular 0/1 transitions of ring k's bits, -1 where not admissible.
+    admissible : ndarray of bool, shape (n,)
+    reason : ndarray of int8, shape (n,)
+        A :class:`Reason` per vertex.
+    start : ndarray of float64, shape (n, 3)
+        Start point on the largest ring, NaN where not admissible.
+    radii : ndarray of float64, shape (rings,)
+    samples : int
+    hole_tolerance : float
+    """
+
+    values: np.ndarray
+    transitions: np.ndarray
+    admissible: np.ndarray
+    reason: np.ndarray
+    start: np.ndarray
+    radii: np.ndarray
+    samples: int
+    hole_tolerance: float
+
+    @property
+    def n_admissible(self) -> int:
+        return int(self.admissible.sum())
+
+    def reason_counts(self) -> dict[str, int]:
+        """Number of vertices per :class:`Reason` name (only the reasons that occur)."""
+        counts = np.bincount(self.reason.astype(np.int64), minlength=len(Reason))
+        return {r.name.lower(): int(counts[r]) for r in Reason if counts[r] > 0}
+
+
+@dataclass(frozen=True)
+class RingGeometry:
+    """The rings of one vertex, for pictures and checks.
+
+    ``polylines[k]`` is ring k's closed polyline (last point not repeated), counter-clockwise
+    about ``normal`` and starting at that ring's start point; ``samples[k, j]`` and
+    ``sample_h[k, j]`` are its P samples in the same order and ``bits[k, j]`` their bits.
+    """
+
+    vertex: int
+    admissible: bool
+    reason: Reason
+    normal: np.ndarray
+    start: np.ndarray
+    radii: np.ndarray
+    polylines: list[np.ndarray]
+    samples: np.ndarray
+    sample_h: np.ndarray
+    bits: np.ndarray
+    values: np.ndarray
+    transitions: np.ndarray
+
+    def perimeters(self) -> np.ndarray:
+        """Length of each closed ring polyline."""
+        return np.array(
+            [np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1).sum() for p in self.polylines]
+        )
+
+
+def _block_size(n: int, nthreads: int) -> int:
+    # Blocks are handed to threads dynamically (load balance); each allocates its workspace
+    # once, so blocks are kept large enough for that to vanish in the per-vertex work.
+    return max(256, -(-n // (16 * nthreads)))
+
+
+def ring_radii(radius: float, rings: int) -> np.ndarray:
+    """Uniform radii r_k = k * radius / rings, k = 1..rings (the paper's choice)."""
+    return radius * np.arange(1, rings + 1, dtype=np.float64) / rings
+
+
+def _check_parameters(radius, rings, samples, hole_tolerance) -> tuple[float, int, int, float]:
+    try:
+        radius = float(radius)
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"radius must be a number, got {radius!r}: pass the largest ring's radius "
+            "in model units"
+        ) from None
+    if not math.isfinite(radius) or radius <= 0:
+        raise ParameterError(
+            f"radius must be a positive finite length, got {radius}: pass the radius of the "
+            "largest ring in model units (a few mean edge lengths is a good start)"
+        )
+    if isinstance(rings, bool) or int(rings) != rings or rings < 1:
+        raise ParameterError(f"rings must be an integer >= 1, got {rings!r} (the paper uses 5)")
+    if isinstance(samples, bool) or int(samples) != samples or samples < 3:
+        raise ParameterError(
+            f"samples must be an integer >= 3, got {samples!r} (the paper uses 15)"
+        )
+    if samples > 32767:
+        raise ParameterError(f"samples must be at most 32767, got {samples}")
+    hole_tolerance = float(hole_tolerance)
+    if not 0.0 <= hole_tolerance <= 1.0:
+        raise ParameterError(
+            f"hole_tolerance must lie in [0, 1], got {hole_tolerance}: 0 rejects any second "
+            "loop (strictest), 0.5 is the default"
+        )
+    return radius, int(rings), int(samples), hole_tolerance
+
+
+def _check_signal(h, n: int) -> np.ndarray:
+    try:
+        h = np.asarray(h, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise SignalError("h must be a numeric array with one value per vertex") from None
+    if h.ndim != 1 or h.shape[0] != n:
+        raise SignalError(
+            f"h must have one value per vertex ({n}), got shape {h.shape}: compute the signal "
+            "on the same vertex array (see edgelbp.compute_signal)"
+        )
+    bad = ~np.isfinite(h)
+    if bad.any():
+        raise SignalError(
+            f"h has {int(bad.sum())} NaN or infinite values (first at vertex "
+            f"{int(np.flatnonzero(bad)[0])}): fill or remove them before computing edgeLBP"
+        )
+    return np.ascontiguousarray(h)
+
+
+def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance):
+    radius, rings, samples, hole_tolerance = _check_parameters(
+        radius, rings, samples, hole_tolerance
+    )
+    topo = vertices if isinstance(vertices, Topology) else topology(vertices, faces)
+    h = _check_signal(h, topo.n_vertices)
+    args = (
+        topo.vertices,
+        topo.faces,
+        topo.face_edges,
+        topo.edges,
+        topo.face_neighbors,
+        topo.vertex_face_ptr,
+        topo.vertex_face_idx,
+        topo.normals,
+        h,
+        ring_radii(radius, rings),
+        samples,
+        hole_tolerance,
+    )
+    return topo, args
+
+
+def edge_lbp(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    h: np.ndarray,
+    radius: float,
+    rings: int = 5,
+    samples: int = 15,
+    hole_tolerance: float = 0.5,
+) -> EdgeLBPResult:
+    """Per-vertex edgeLBP values of a triangle mesh.
+
+    Parameters
+    ----------
+    vertices : ndarray, shape (n, 3)
+        Vertex coordinates (or a :class:`~edgelbp.mesh.Topology`, then ``faces`` is ignored).
+    faces : ndarray, shape (m, 3)
+        Triangles (0-based vertex indices). Faces repeating an index and duplicate faces are
+        ignored.
+    h : ndarray, shape (n,)
+        The scalar the pattern lives in (L*, grey, curvature, ...).
+    radius : float
+        R_max, the radius of the largest ring, in model units. Ring k has radius
+        k * radius / rings.
+    rings : int, default 5
+        N_r, number of concentric rings.
+    samples : int, default 15
+        P, samples per ring; values lie in 0..P.
+    hole_tolerance : float, default 0.5
+        A second boundary loop of a ring region at least this fraction of the longest loop
+        makes the vertex multiply connected (not admissible); shorter loops are holes and are
+        ignored. 0 rejects any second loop.
+
+    Returns
+    -------
+    EdgeLBPResult
+        Values, circular transitions, admissibility with its reason, and start points.
+
+    Raises
+    ------
+    ParameterError, MeshError, SignalError
+        On invalid parameters, meshes or signals (each message says what to do).
+
+    Notes
+    -----
+    Choices where the paper is open follow SPEC.md: a vertex at distance exactly r is outside
+    the ball (and stays admissible); the start point is the maximum of h on the largest ring,
+    ties broken by the largest sum of distances to the other ring points, then by the lowest
+    index in a canonical traversal (from the cut point on the lowest-numbered edge); inner rings
+    start at their point closest to it; samples are spaced L / P along the perimeter L. Values
+    and transitions do not depend on the walking direction, so the kernel samples in the
+    canonical direction and relabels samples into counter-clockwise order.
+
+    References
+    ----------
+    .. [1] E. Moscoso Thompson and S. Biasotti, "Edge-based LBP description of surfaces with
+       colorimetric patterns", Eurographics Workshop on 3D Object Retrieval, 2018.
+    """
+    topo, args = _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance)
+    nthreads = numba.get_num_threads()
+    values, transitions, reason, start = _kernels.edge_lbp_all(
+        *args, _block_size(topo.n_vertices, nthreads), nthreads
+    )
+    return EdgeLBPResult(
+        values=values,
+        transitions=transitions,
+        admissible=reason == Reason.ADMISSIBLE,
+        reason=reason,
+        start=start,
+        radii=args[9],
+        samples=args[10],
+        hole_tolerance=args[11],
+    )
+
+
+def ring_geometry(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    h: np.ndarray,
+    vertex: int,
+    radius: float,
+    rings: int = 5,
+    samples: int = 15,
+    hole_tolerance: float = 0.5,
+) -> RingGeometry:
+    """The rings, samples and bits of one vertex (the paper's ring figure).
+
+    Parameters are those of :func:`edge_lbp`, plus ``vertex``, the index of the vertex.
+    Where the vertex is not admissible, ``polylines`` is empty and the arrays are NaN.
+    """
+    topo, args = _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance)
+    if isinstance(vertex, bool) or int(vertex) != vertex or not 0 <= vertex < topo.n_vertices:
+        raise MeshError(f"vertex must be an index in [0, {topo.n_vertices - 1}], got {vertex!r}")
+    vertex = int(vertex)
+    res, val, tr, st, pts, counts, samp, samp_h = _kernels.edge_lbp_one(vertex, *args)
+    reason = Reason(int(res))
+    ok = reason == Reason.ADMISSIBLE
+    polylines = [pts[k, : counts[k]].copy() for k in range(len(counts))] if ok else []
+    hv = args[8][vertex]
+    return RingGeometry(
+        vertex=vertex,
+        admissible=ok,
+        reason=reason,
+        normal=topo.normals[vertex].copy(),
+        start=st,
+        radii=args[9],
+        polylines=polylines,
+        samples=samp,
+        sample_h=samp_h,
+        bits=(hv < samp_h) if ok else np.zeros(samp_h.shape, bool),
+        values=val.astype(np.int16),
+        transitions=tr.astype(np.int16),
+    )
+
+
+def require_admissible(result: EdgeLBPResult, radius: float) -> None:
+    """Raise :class:`NoAdmissibleVertexError` when no vertex is admissible."""
+    if result.n_admissible == 0:
+        counts = ", ".join(f"{k}: {v}" for k, v in result.reason_counts().items())
+        raise NoAdmissibleVertexError(
+            f"no vertex is admissible at radius {radius:g} ({counts}): the radius is too large "
+            "for the mesh, or the mesh has no interior; use a smaller radius"
+        )

@@ -1,0 +1,446 @@
+"""The scalar h on the vertices that edgeLBP encodes.
+
+Colour signals (the conference paper): ``lightness``, the CIELab L* of the sRGB colour, and
+``gray``, 0.21 R + 0.72 G + 0.07 B. Geometric signals for relief patterns (the journal paper):
+``mean_curvature`` and ``shape_index``. ``quality`` is the mesh's own per-vertex scalar, and any
+finite array of length n is accepted as it is.
+
+Everything here is plain numpy (``np.bincount``), with no scipy.
+
+References
+----------
+.. [1] IEC 61966-2-1:1999, "Default RGB colour space - sRGB".
+.. [2] M. Meyer, M. Desbrun, P. Schroeder, A. H. Barr, "Discrete differential-geometry operators
+   for triangulated 2-manifolds", Visualization and Mathematics III (2003).
+.. [3] J. J. Koenderink, A. J. van Doorn, "Surface shape and curvature scales", Image and Vision
+   Computing 10(8) (1992).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .errors import MeshError, SignalError
+from .mesh import clean_faces, validate_mesh, vertex_normals
+
+__all__ = [
+    "SIGNALS",
+    "compute_signal",
+    "gaussian_curvature",
+    "gray",
+    "lightness",
+    "mean_curvature",
+    "shape_index",
+]
+
+SIGNALS = ("lightness", "gray", "quality", "mean_curvature", "shape_index")
+_COLOUR_SIGNALS = ("lightness", "gray")
+
+# Y row of the sRGB (linear) -> XYZ matrix for the D65 white, normalised so that white has Y = 1
+# (the values scikit-image uses). L* needs only Y: X and Z enter a* and b*.
+_SRGB_TO_Y = np.array([0.212671, 0.715160, 0.072169])
+_GRAY_WEIGHTS = np.array([0.21, 0.72, 0.07])
+_LAB_EPSILON = (6.0 / 29.0) ** 3
+_LAB_KAPPA = (29.0 / 3.0) ** 3
+
+
+# --------------------------------------------------------------------------------------------
+# Colours
+# --------------------------------------------------------------------------------------------
+
+
+def _unit_rgb(colors: ArrayLike) -> np.ndarray:
+    """Validate per-vertex colours and return their RGB channels as float64 in [0, 1]."""
+    c = np.asarray(colors)
+    if c.ndim != 2 or c.shape[1] not in (3, 4):
+        raise SignalError(
+            f"colours must be an (n, 3) RGB or (n, 4) RGBA array, got shape {c.shape}: "
+            "pass one colour per vertex"
+        )
+    c = c[:, :3]  # alpha plays no part in the signal
+    if c.dtype == np.bool_ or not (
+        np.issubdtype(c.dtype, np.integer) or np.issubdtype(c.dtype, np.floating)
+    ):
+        raise SignalError(
+            f"colours must be floats in [0, 1] or 8-bit integers, got dtype {c.dtype}: "
+            "convert them with np.asarray(colors, dtype=float) / 255 or .astype(np.uint8)"
+        )
+    if np.issubdtype(c.dtype, np.integer):
+        if c.size and (c.min() < 0 or c.max() > 255):
+            raise SignalError(
+                f"integer colours are read as 8-bit values in [0, 255], but they span "
+                f"[{c.min()}, {c.max()}]: rescale them to 0..255 (e.g. 16-bit values // 257) "
+                "or pass floats in [0, 1]"
+            )
+        return c.astype(np.float64) / 255.0
+    c = c.astype(np.float64)
+    bad = ~np.isfinite(c)
+    if bad.any():
+        raise SignalError(
+            f"colours contain {int(bad.sum())} NaN or infinite values (first at vertex "
+            f"{int(np.nonzero(bad.any(axis=1))[0][0])}): fill them (e.g. with 0) or colour "
+            "those vertices before computing the signal"
+        )
+    outside = (c < 0.0) | (c > 1.0)
+    if outside.any():
+        hint = (
+            "they look like 8-bit values: divide by 255 or pass a uint8 array"
+            if c.min() >= 0.0 and c.max() <= 255.0 and np.all(c == np.round(c))
+            else "clip them with np.clip(colors, 0, 1) or rescale them to [0, 1]"
+        )
+        raise SignalError(
+            f"float colours must lie in [0, 1], but {int(outside.sum())} value(s) do not "
+            f"(range [{c.min():.6g}, {c.max():.6g}]): {hint}"
+        )
+    return c
+
+
+def lightness(colors: ArrayLike) -> np.ndarray:
+    """CIELab lightness L* of sRGB vertex colours (D65 white).
+
+    The sRGB values are linearised with the sRGB transfer function (linear below 0.04045, a 2.4
+    power above), the relative luminance Y is taken with the sRGB primaries, and
+    L* = 116 f(Y) - 16 with the CIE f (cube root, linear near black).
+
+    Parameters
+    ----------
+    colors : array_like, shape (n, 3) or (n, 4)
+        Gamma-encoded sRGB colours, as floats in [0, 1] or as 8-bit integers (uint8) in
+        [0, 255]. An alpha channel is ignored.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,), float64
+        L* in [0, 100]: 0 for black, 100 for white, about 53.39 for sRGB mid-grey (0.5).
+
+    Raises
+    ------
+    SignalError
+        On a wrong shape or dtype, NaN/inf, or float values outside [0, 1].
+
+    References
+    ----------
+    .. [1] IEC 61966-2-1:1999; CIE 15:2004 (CIELab).
+    """
+    rgb = _unit_rgb(colors)
+    linear = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    y = linear @ _SRGB_TO_Y
+    lstar = np.where(y > _LAB_EPSILON, 116.0 * np.cbrt(y) - 16.0, _LAB_KAPPA * y)
+    return np.clip(lstar, 0.0, 100.0)
+
+
+def gray(colors: ArrayLike) -> np.ndarray:
+    """Gray level 0.21 R + 0.72 G + 0.07 B of the (gamma-encoded) vertex colours.
+
+    Parameters
+    ----------
+    colors : array_like, shape (n, 3) or (n, 4)
+        Floats in [0, 1] or 8-bit integers in [0, 255] (scaled to [0, 1]); alpha is ignored.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,), float64
+        Values in [0, 1].
+
+    Raises
+    ------
+    SignalError
+        As :func:`lightness`.
+    """
+    return np.clip(_unit_rgb(colors) @ _GRAY_WEIGHTS, 0.0, 1.0)
+
+
+# --------------------------------------------------------------------------------------------
+# Geometry
+# --------------------------------------------------------------------------------------------
+
+
+def _face_terms(v: np.ndarray, f: np.ndarray):
+    """Per-corner quantities of every triangle.
+
+    Returns the cotangent of each corner angle (m, 3), the corner angles (m, 3), the face areas
+    (m,) and the two edge vectors leaving each corner, towards corners c+1 and c+2 (m, 3, 3).
+    Degenerate faces (zero area) get cotangent 0 and area 0, so they add nothing to the
+    Laplacian or the areas; a sliver's angles (0, 0, pi) still count in the angle sums, where
+    they fill the angle the sliver occupies.
+    """
+    p = v[f]  # (m, 3 corners, 3 coords)
+    # At corner c, the two edges leave towards corners c+1 and c+2.
+    u = np.roll(p, -1, axis=1) - p
+    w = np.roll(p, -2, axis=1) - p
+    cross = np.cross(u, w)  # the same face normal (times 2A) at every corner
+    sin2a = np.linalg.norm(cross, axis=2)  # |u x w| = 2A, for each corner
+    dot = np.einsum("mcj,mcj->mc", u, w)
+    # A face is degenerate when its area is negligible next to its edge lengths.
+    scale = np.einsum("mcj,mcj->mc", u, u).max(axis=1)
+    degenerate = sin2a[:, 0] <= 1e-12 * scale
+    safe = np.where(degenerate[:, None], 1.0, sin2a)
+    cot = np.where(degenerate[:, None], 0.0, dot / safe)
+    angle = np.arctan2(sin2a, dot)
+    area = np.where(degenerate, 0.0, 0.5 * sin2a[:, 0])
+    return cot, angle, area, u, w
+
+
+def _mixed_area(n: int, f: np.ndarray, cot: np.ndarray, area: np.ndarray, u, w) -> np.ndarray:
+    """Mixed Voronoi area of every vertex (Meyer et al. 2003, Fig. 4)."""
+    # Voronoi part of corner c: (|u|^2 cot(angle at c+2) + |w|^2 cot(angle at c+1)) / 8, where
+    # u runs c -> c+1 (opposite corner c+2) and w runs c -> c+2 (opposite corner c+1).
+    uu = np.einsum("mcj,mcj->mc", u, u)
+    ww = np.einsum("mcj,mcj->mc", w, w)
+    voronoi = (uu * np.roll(cot, -2, axis=1) + ww * np.roll(cot, -1, axis=1)) / 8.0
+    obtuse = cot < 0.0
+    face_obtuse = obtuse.any(axis=1)
+    corner_area = np.where(
+        face_obtuse[:, None],
+        np.where(obtuse, area[:, None] / 2.0, area[:, None] / 4.0),
+        voronoi,
+    )
+    return np.bincount(f.ravel(), weights=corner_area.ravel(), minlength=n)
+
+
+def _boundary_vertices(n: int, f: np.ndarray) -> np.ndarray:
+    """Vertices on an edge that belongs to exactly one face."""
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    edges = edges[edges[:, 0] != edges[:, 1]]  # faces with a repeated index are not edges
+    keys = edges[:, 0] * np.int64(n) + edges[:, 1]
+    unique, counts = np.unique(keys, return_counts=True)
+    single = unique[counts == 1]
+    boundary = np.zeros(n, dtype=bool)
+    boundary[single // n] = True
+    boundary[single % n] = True
+    return boundary
+
+
+def _curvatures(vertices: ArrayLike, faces: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and Gaussian curvature of every vertex (see the public functions)."""
+    v, f = validate_mesh(vertices, faces)
+    f = clean_faces(f)  # a duplicated face would count twice in every sum
+    n = len(v)
+    cot, angle, area, u, w = _face_terms(v, f)
+    mixed = _mixed_area(n, f, cot, area, u, w)
+    normals = vertex_normals(v, f)
+
+    # Cotangent Laplacian L(x_i) = sum_j (cot a_ij + cot b_ij) (x_i - x_j): the edge from
+    # corner c+1 to corner c+2 is weighted by the cotangent at corner c.
+    i = np.roll(f, -1, axis=1).ravel()
+    j = np.roll(f, -2, axis=1).ravel()
+    weight = cot.ravel()
+    diff = v[i] - v[j]
+    lap = np.zeros((n, 3))
+    for k in range(3):
+        lap[:, k] = np.bincount(i, weights=weight * diff[:, k], minlength=n) - np.bincount(
+            j, weights=weight * diff[:, k], minlength=n
+        )
+    ok = mixed > 0
+    # Mean-curvature normal K = L / (2A) = 2 H n, so H = (L . n) / (4A); projecting onto the
+    # normal gives H its sign (positive where the surface bends away from the normal).
+    mean = np.zeros(n)
+    mean[ok] = np.einsum("ij,ij->i", lap[ok], normals[ok]) / (4.0 * mixed[ok])
+
+    angle_sum = np.bincount(f.ravel(), weights=angle.ravel(), minlength=n)
+    full = np.where(_boundary_vertices(n, f), np.pi, 2.0 * np.pi)
+    gauss = np.zeros(n)
+    gauss[ok] = (full[ok] - angle_sum[ok]) / mixed[ok]
+    return mean, gauss
+
+
+def mean_curvature(vertices: ArrayLike, faces: ArrayLike) -> np.ndarray:
+    """Discrete mean curvature H = (k1 + k2) / 2 at every vertex.
+
+    The cotangent Laplacian over the mixed Voronoi area gives the mean-curvature normal
+    K = 2 H n (Meyer et al. 2003); H is its projection onto the area-weighted vertex normal,
+    divided by 2. Sign: a sphere whose faces are oriented with outward normals has H = +1/R;
+    flipping the face orientation flips the sign.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 3)
+    faces : array_like, shape (m, 3)
+        Consistently oriented triangles.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,), float64
+        H in inverse model units. Vertices in no (non-degenerate) face get 0. On mesh-boundary
+        vertices the estimate is one-sided and unreliable; edgeLBP never makes them admissible.
+
+    Raises
+    ------
+    MeshError
+        On malformed vertices or faces.
+
+    References
+    ----------
+    .. [1] Meyer, Desbrun, Schroeder, Barr (2003), section 3.
+    """
+    return _curvatures(vertices, faces)[0]
+
+
+def gaussian_curvature(vertices: ArrayLike, faces: ArrayLike) -> np.ndarray:
+    """Discrete Gaussian curvature K = k1 k2: angle defect over the mixed Voronoi area.
+
+    The defect is 2 pi minus the sum of the corner angles at the vertex (pi minus the sum on the
+    mesh boundary). Vertices in no (non-degenerate) face get 0.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 3)
+    faces : array_like, shape (m, 3)
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,), float64
+        K in inverse squared model units (1/R^2 on a sphere of radius R).
+
+    Raises
+    ------
+    MeshError
+        On malformed vertices or faces.
+    """
+    return _curvatures(vertices, faces)[1]
+
+
+def shape_index(vertices: ArrayLike, faces: ArrayLike) -> np.ndarray:
+    """Koenderink's shape index S in [-1, 1] at every vertex.
+
+    With the principal curvatures k1,2 = H +- sqrt(max(H^2 - K, 0)) (so k1 >= k2),
+    S = (2 / pi) arctan((k1 + k2) / (k1 - k2)), evaluated as (2 / pi) arctan2(H, sqrt(...)) so
+    that umbilics (k1 = k2) get S = sign(H): +1 on a sphere with outward normals (a cap), -1 on
+    a cup, +0.5 on a cylinder (a ridge), -0.5 on a rut, 0 on a saddle, and 0 where the surface
+    is flat (H = K = 0, where S is undefined). The sign follows :func:`mean_curvature`, hence the
+    face orientation.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 3)
+    faces : array_like, shape (m, 3)
+        Consistently oriented triangles.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,), float64
+
+    Raises
+    ------
+    MeshError
+        On malformed vertices or faces.
+
+    References
+    ----------
+    .. [1] Koenderink, van Doorn (1992).
+    """
+    mean, gauss = _curvatures(vertices, faces)
+    half_gap = np.sqrt(np.maximum(mean * mean - gauss, 0.0))  # (k1 - k2) / 2
+    return (2.0 / np.pi) * np.arctan2(mean, half_gap)
+
+
+# --------------------------------------------------------------------------------------------
+# Dispatch
+# --------------------------------------------------------------------------------------------
+
+
+def _per_vertex(values: ArrayLike, n: int, what: str) -> np.ndarray:
+    """Validate a user-supplied per-vertex scalar array."""
+    a = np.asarray(values)
+    if a.ndim == 2 and a.shape[1] == 1:
+        a = a[:, 0]
+    if a.ndim != 1:
+        raise SignalError(
+            f"{what} must be a 1-D array with one value per vertex, got shape {a.shape}: "
+            "for colours pass colors=... with signal='lightness' or 'gray'"
+        )
+    if a.dtype == np.bool_:
+        a = a.astype(np.float64)
+    if not (np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating)):
+        raise SignalError(f"{what} must be numeric, got dtype {a.dtype}: pass a float array")
+    if len(a) != n:
+        raise SignalError(
+            f"{what} has {len(a)} values but the mesh has {n} vertices: pass one value per "
+            "vertex, in vertex order (the array must not be per face)"
+        )
+    a = a.astype(np.float64)
+    bad = ~np.isfinite(a)
+    if bad.any():
+        raise SignalError(
+            f"{what} contains {int(bad.sum())} NaN or infinite values (first at vertex "
+            f"{int(np.nonzero(bad)[0][0])}): replace them with finite values "
+            "(e.g. np.nan_to_num, or the mean of the neighbours)"
+        )
+    return a
+
+
+def compute_signal(
+    signal: str | ArrayLike,
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    colors: ArrayLike | None = None,
+    quality: ArrayLike | None = None,
+) -> np.ndarray:
+    """The scalar h on the vertices, by name or from an array.
+
+    Parameters
+    ----------
+    signal : str or array_like
+        One of :data:`SIGNALS` -- ``'lightness'`` (CIELab L*, needs ``colors``), ``'gray'``
+        (needs ``colors``), ``'quality'`` (needs ``quality``), ``'mean_curvature'``,
+        ``'shape_index'`` -- or an array with one finite value per vertex, used as it is.
+    vertices : array_like, shape (n, 3)
+    faces : array_like, shape (m, 3)
+        Only the geometric signals read the faces.
+    colors : array_like, shape (n, 3) or (n, 4), optional
+        Vertex colours, floats in [0, 1] or uint8.
+    quality : array_like, shape (n,), optional
+        The mesh's per-vertex quality.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,), float64
+        Finite values.
+
+    Raises
+    ------
+    SignalError
+        Unknown signal name; a colour signal without colours or ``'quality'`` without quality;
+        an array of the wrong length, shape or dtype, or with NaN/inf.
+    MeshError
+        Malformed vertices (or faces, for the geometric signals).
+    """
+    v = np.asarray(vertices)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise MeshError(
+            f"vertices must be an (n, 3) array of coordinates, got shape {v.shape}: "
+            "pass one x, y, z row per vertex"
+        )
+    n = len(v)
+    if not isinstance(signal, str):
+        return _per_vertex(signal, n, "the signal array")
+    if signal not in SIGNALS:
+        raise SignalError(
+            f"unknown signal {signal!r}: use one of {', '.join(SIGNALS)}, or pass an array "
+            "with one value per vertex"
+        )
+    if signal in _COLOUR_SIGNALS:
+        if colors is None:
+            raise SignalError(
+                f"signal {signal!r} needs per-vertex colours, but the mesh has none: use "
+                "signal='quality' or a geometric signal ('mean_curvature', 'shape_index'), "
+                "or colour the mesh first"
+            )
+        c = np.asarray(colors)
+        if c.ndim >= 1 and len(c) != n:
+            raise SignalError(
+                f"there are {len(c)} colours but the mesh has {n} vertices: pass one colour "
+                "per vertex (per-face or texture colours must be transferred to the vertices "
+                "first)"
+            )
+        return lightness(c) if signal == "lightness" else gray(c)
+    if signal == "quality":
+        if quality is None:
+            raise SignalError(
+                "signal 'quality' needs a per-vertex quality array, but none was given: pass "
+                "quality=..., or use 'lightness'/'gray' with colours or a geometric signal"
+            )
+        return _per_vertex(quality, n, "the vertex quality")
+    h = mean_curvature(v, faces) if signal == "mean_curvature" else shape_index(v, faces)
+    return h

@@ -1,0 +1,291 @@
+"""The edgeLBP filters, written as PyMeshLab filters are: MeshSet methods with MeshLab names.
+
+Each filter reads the arrays of the MeshSet's meshes, runs :mod:`edgelbp` and writes back
+through PyMeshLab's own API, so the MeshSet stays the user's: the current mesh keeps its id,
+name, colours, texture and every other attribute. A failure raises :class:`FilterError`, a
+``pymeshlab.PyMeshLabException`` (as a failed PyMeshLab filter does) that is also an
+:class:`edgelbp.errors.EdgeLBPError`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pymeshlab
+
+from edgelbp.distances import distance_matrix
+from edgelbp.errors import EdgeLBPError
+from edgelbp.io import MeshData, compute_codes
+
+__all__ = [
+    "FilterError",
+    "compute_scalar_by_edgelbp_per_vertex",
+    "get_edgelbp_distance_matrix",
+    "FILTERS",
+]
+
+#: Names of the per-vertex custom scalar attributes the per-vertex filter writes.
+RING_ATTRIBUTE = "edgelbp_ring{}"
+ADMISSIBLE_ATTRIBUTE = "edgelbp_admissible"
+REASON_ATTRIBUTE = "edgelbp_reason"
+#: Default radius of the largest ring: 2% of the bounding-box diagonal.
+DEFAULT_RADIUS = pymeshlab.PercentageValue(2.0)
+
+
+class FilterError(pymeshlab.PyMeshLabException, EdgeLBPError):
+    """An edgeLBP filter failed; the message says why and what to do."""
+
+
+def _fail(filter_name: str, exc: Exception) -> FilterError:
+    # The two-line form of PyMeshLab's own "Failed to apply filter" messages.
+    return FilterError(f"Failed to apply filter: {filter_name}\nDetails: {exc}")
+
+
+def _mesh_data(mesh: Any, name: str) -> MeshData:
+    if mesh.vertex_number() == 0:
+        raise EdgeLBPError(f"mesh {name!r} is empty: load a mesh with faces first")
+    if mesh.face_number() == 0:
+        raise EdgeLBPError(
+            f"mesh {name!r} is a point cloud: edgeLBP needs faces; reconstruct a surface first "
+            "(e.g. generate_surface_reconstruction_screened_poisson)"
+        )
+    if not mesh.is_compact():
+        raise EdgeLBPError(
+            f"mesh {name!r} has deleted elements: call its compact() method (or save and "
+            "reload it) first"
+        )
+    colors = np.array(mesh.vertex_color_matrix()) if mesh.has_vertex_color() else None
+    notes = ()
+    if colors is None and mesh.texture_number() > 0:
+        notes = ("the mesh is textured: run compute_color_from_texture_per_vertex() first",)
+    return MeshData(
+        vertices=np.array(mesh.vertex_matrix(), dtype=np.float64),
+        faces=np.array(mesh.face_matrix(), dtype=np.int64),
+        colors=colors,
+        quality=np.array(mesh.vertex_scalar_array()) if mesh.has_vertex_scalar() else None,
+        name=name,
+        notes=notes,
+    )
+
+
+def _has_attribute(mesh: Any, name: str) -> bool:
+    try:
+        mesh.vertex_custom_scalar_attribute_array(name)
+    except pymeshlab.PyMeshLabException:
+        return False
+    return True
+
+
+def _set_attribute(ms: Any, mesh: Any, name: str, values: np.ndarray) -> None:
+    """Create or overwrite a per-vertex custom scalar attribute of the current mesh."""
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    if not _has_attribute(mesh, name):
+        mesh.add_vertex_custom_scalar_attribute(values, name)
+        return
+    # PyMeshLab cannot overwrite an attribute from Python; MeshLab's attribute filter can,
+    # from an expression naming another attribute, so the values pass through a fresh one.
+    # (PyMeshLab has no way to remove it afterwards.)
+    i = 1
+    while _has_attribute(mesh, f"{name}_previous{i}"):
+        i += 1
+    scratch = f"{name}_previous{i}"
+    mesh.add_vertex_custom_scalar_attribute(values, scratch)
+    ms.compute_new_custom_scalar_attribute_per_vertex(name=name, expr=scratch)
+
+
+def compute_scalar_by_edgelbp_per_vertex(
+    self: pymeshlab.MeshSet,
+    radius: pymeshlab.PercentageValue | pymeshlab.PureValue | float = DEFAULT_RADIUS,
+    rings: int = 5,
+    samples: int = 15,
+    signal: str = "lightness",
+    ring: int = -1,
+    holetolerance: float = 0.5,
+) -> dict[str, Any]:
+    """edgeLBP per vertex: the local binary pattern of colour or relief around each vertex.
+
+    Computes the edgeLBP code of every vertex of the current mesh (Moscoso Thompson and
+    Biasotti, 3DOR 2018): ``rings`` concentric rings where spheres of radius
+    k * radius / rings about the vertex cut the surface, ``samples`` equidistant points on each
+    ring, and the number of them whose signal exceeds the vertex's. The code of ring ``ring``
+    is stored in the vertex **quality** (so *compute_color_from_scalar_per_vertex* colours it
+    and *save_current_mesh(..., save_vertex_quality=True)* saves it); every ring is stored in
+    the custom scalar attribute ``edgelbp_ring<k>``, admissibility in ``edgelbp_admissible``
+    (1/0) and the reason a vertex is not admissible in ``edgelbp_reason`` (0 admissible,
+    1 boundary, 2 multiply connected, 3 non-manifold, 4 degenerate, 5 unreferenced). Vertices
+    that are not admissible get -1. The mesh is changed in place: it keeps its id, name,
+    colours and texture.
+
+    Parameters
+    ----------
+    radius : PercentageValue | PureValue | float = 2%
+        *Radius*: radius of the largest ring, as a percentage of the bounding-box diagonal or
+        as an absolute length (a float or PureValue) in model units. A few mean edge lengths
+        is a good start.
+    rings : int = 5
+        *Rings*: number of concentric rings.
+    samples : int = 15
+        *Samples*: points per ring; codes lie in 0..samples.
+    signal : str = 'lightness'
+        *Signal*: the per-vertex scalar the pattern lives in: 'lightness' (CIELab L* of the
+        vertex colour), 'gray', 'quality' (the current vertex quality), 'mean_curvature' or
+        'shape_index' (relief patterns).
+    ring : int = -1
+        *Ring in quality*: which ring's code (1..rings) goes into the vertex quality; -1 means
+        the largest.
+    holetolerance : float = 0.5
+        *Hole tolerance*: a second loop of a ring at least this fraction as long as the ring
+        makes the vertex multiply connected (not admissible); 0 rejects any second loop.
+
+    Returns
+    -------
+    dict
+        ``descriptor`` (rings x (samples + 1) ndarray, each row the histogram of one ring's
+        codes over the admissible vertices), ``n_admissible``, ``n_vertices``,
+        ``not_admissible`` (dict of reason to vertex count), and the parameters: ``radius``
+        (absolute), ``radius_given``, ``rings``, ``samples``, ``signal``, ``ring``,
+        ``holetolerance``.
+
+    Notes
+    -----
+    The attributes and quality are written with MeshLab's own filters (*Define New Per Vertex
+    Attribute* and *Per Vertex Quality Function*), which therefore appear in the MeshSet's
+    filter script.
+    """
+    name = "compute_scalar_by_edgelbp_per_vertex"
+    try:
+        if self.mesh_number() == 0:
+            raise EdgeLBPError("the MeshSet is empty: load a mesh first (load_new_mesh)")
+        mesh = self.current_mesh()
+        data = _mesh_data(mesh, mesh.label())
+        if isinstance(ring, bool) or not isinstance(ring, (int, np.integer)):
+            raise EdgeLBPError(f"ring must be an integer, got {ring!r}")
+        codes = compute_codes(
+            data,
+            radius=radius,
+            rings=rings,
+            samples=samples,
+            signal=signal,
+            hole_tolerance=holetolerance,
+        )
+        chosen = codes.descriptor.rings if ring == -1 else int(ring)
+        if not 1 <= chosen <= codes.descriptor.rings:
+            raise EdgeLBPError(
+                f"ring must lie in 1..{codes.descriptor.rings} (or be -1, the largest), got {ring}"
+            )
+    except EdgeLBPError as exc:
+        raise _fail(name, exc) from None
+    result = codes.result
+    values = np.asarray(result.values)
+    for k in range(values.shape[1]):
+        _set_attribute(self, mesh, RING_ATTRIBUTE.format(k + 1), values[:, k])
+    k = values.shape[1] + 1
+    while _has_attribute(mesh, RING_ATTRIBUTE.format(k)):  # rings of an earlier, larger run
+        self.compute_new_custom_scalar_attribute_per_vertex(
+            name=RING_ATTRIBUTE.format(k), expr="-1"
+        )
+        k += 1
+    _set_attribute(self, mesh, ADMISSIBLE_ATTRIBUTE, result.admissible)
+    _set_attribute(self, mesh, REASON_ATTRIBUTE, result.reason)
+    self.compute_scalar_by_function_per_vertex(q=RING_ATTRIBUTE.format(chosen))
+    return {
+        "descriptor": np.array(codes.descriptor.matrix),
+        "n_admissible": codes.descriptor.n_admissible,
+        "n_vertices": codes.descriptor.n_vertices,
+        "not_admissible": {k: v for k, v in result.reason_counts().items() if k != "admissible"},
+        "radius": codes.radius,
+        "radius_given": codes.radius_given,
+        "rings": codes.descriptor.rings,
+        "samples": codes.descriptor.samples,
+        "signal": codes.descriptor.signal,
+        "ring": chosen,
+        "holetolerance": codes.descriptor.hole_tolerance,
+    }
+
+
+def get_edgelbp_distance_matrix(
+    self: pymeshlab.MeshSet,
+    radius: pymeshlab.PercentageValue | pymeshlab.PureValue | float = DEFAULT_RADIUS,
+    rings: int = 5,
+    samples: int = 15,
+    signal: str = "lightness",
+    metric: str = "bhattacharyya",
+    holetolerance: float = 0.5,
+) -> dict[str, Any]:
+    """edgeLBP distances: compare the patterns of every visible mesh of the MeshSet.
+
+    Describes every visible mesh with the edgeLBP descriptor (one histogram of codes per
+    ring) and returns the matrix of distances between them: the retrieval of similar
+    patterns inside one MeshLab project. The meshes are not changed.
+
+    Parameters
+    ----------
+    radius : PercentageValue | PureValue | float = 2%
+        *Radius*: radius of the largest ring; a percentage is taken of each mesh's own
+        bounding-box diagonal, an absolute length (float or PureValue) is the same for all.
+    rings : int = 5
+        *Rings*: number of concentric rings.
+    samples : int = 15
+        *Samples*: points per ring.
+    signal : str = 'lightness'
+        *Signal*: 'lightness', 'gray', 'quality', 'mean_curvature' or 'shape_index'.
+    metric : str = 'bhattacharyya'
+        *Distance*: 'bhattacharyya' (the paper's), 'euclidean' or 'emd'.
+    holetolerance : float = 0.5
+        *Hole tolerance*: see *compute_scalar_by_edgelbp_per_vertex*.
+
+    Returns
+    -------
+    dict
+        ``distance_matrix`` (N x N ndarray, in the order of ``mesh_ids``), ``mesh_ids``
+        (list of int), ``mesh_names`` (list of str), ``descriptors`` (N x rings x
+        (samples + 1) ndarray), ``n_admissible`` (list of int), ``radius`` (list of the
+        absolute radii), and the parameters ``rings``, ``samples``, ``signal``, ``metric``.
+    """
+    name = "get_edgelbp_distance_matrix"
+    ids: list[int] = []
+    names: list[str] = []
+    found = []
+    try:
+        for mesh in self:
+            if not mesh.is_visible():
+                continue
+            label = mesh.label()
+            codes = compute_codes(
+                _mesh_data(mesh, label),
+                radius=radius,
+                rings=rings,
+                samples=samples,
+                signal=signal,
+                hole_tolerance=holetolerance,
+            )
+            ids.append(mesh.id())
+            names.append(label)
+            found.append(codes)
+        if not found:
+            raise EdgeLBPError(
+                "the MeshSet has no visible mesh: load meshes (or make them visible) first"
+            )
+        descriptors = [c.descriptor for c in found]
+        distances = distance_matrix(descriptors, metric=metric)
+    except EdgeLBPError as exc:
+        raise _fail(name, exc) from None
+    return {
+        "distance_matrix": distances,
+        "mesh_ids": ids,
+        "mesh_names": names,
+        "descriptors": np.stack([d.matrix for d in descriptors]),
+        "n_admissible": [d.n_admissible for d in descriptors],
+        "radius": [c.radius for c in found],
+        "rings": descriptors[0].rings,
+        "samples": descriptors[0].samples,
+        "signal": descriptors[0].signal,
+        "metric": metric,
+    }
+
+
+#: The plugin's filters, by name.
+FILTERS = {
+    f.__name__: f for f in (compute_scalar_by_edgelbp_per_vertex, get_edgelbp_distance_matrix)
+}

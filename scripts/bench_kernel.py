@@ -1,0 +1,144 @@
+"""Benchmark of the edgeLBP ring kernel. Prints its figures; asserts nothing.
+
+    python scripts/bench_kernel.py            # 100K and 1M vertices (a few minutes)
+    python scripts/bench_kernel.py --quick    # 100K only
+
+Figures (P = 15, N_r = 5, R_max = 6 mean edge lengths, on coloured tori):
+- compile time: cold (empty Numba cache) and warm (from the cache), each in a fresh process;
+- vertices per second with 1 thread and with all threads, and the speed-up;
+- peak resident memory of a process that loads the mesh and computes its codes;
+- scikit-image's ``local_binary_pattern`` over the same 5 radii on an image against edgeLBP on
+  that image's grid mesh (one vertex per pixel), and the ratio of the two times.
+Every measure runs in its own subprocess so that compile time, memory and threads do not mix.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import textwrap
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# Runs inside a fresh interpreter; prints one JSON line.
+_CHILD = textwrap.dedent(
+    """
+    import json, resource, sys, time
+    t0 = time.perf_counter()
+    import numba, numpy as np
+    sys.path.insert(0, {root!r})
+    from edgelbp import edge_lbp, lightness, mean_edge_length, topology
+    from edgelbp.synthetic import torus
+    task = {task!r}
+    out = {{}}
+    if task["kind"] == "mesh":
+        nmaj, nmin = task["grid"]
+        V, F = torus(3.0, 1.0, nmaj, nmin)
+        # A coloured pattern: stripes and checks with noise, as vertex colours.
+        rng = np.random.default_rng(0)
+        x, y, z = V.T
+        s = np.sin(18 * np.arctan2(y, x)) * np.sin(9 * z) + 0.3 * rng.standard_normal(len(V))
+        rgb = np.clip(np.stack([0.5 + 0.4 * np.tanh(3 * s)] * 3, axis=1), 0, 1)
+        h = lightness(rgb)
+        topo = topology(V, F)
+        radius = 6 * mean_edge_length(V, F)
+        numba.set_num_threads(task["threads"])
+        t1 = time.perf_counter()
+        res = edge_lbp(topo, None, h, radius, rings=5, samples=15)
+        t2 = time.perf_counter()
+        if task.get("repeat"):
+            t1 = time.perf_counter()
+            res = edge_lbp(topo, None, h, radius, rings=5, samples=15)
+            t2 = time.perf_counter()
+        out.update(n=len(V), seconds=t2 - t1, first_call=t2 - t0,
+                   admissible=res.n_admissible, threads=numba.get_num_threads())
+    else:
+        from skimage import data
+        from skimage.feature import local_binary_pattern
+        from edgelbp.synthetic import grid_mesh
+        img = data.brick().astype(np.float64)[: task["size"], : task["size"]]
+        img += 1e-6 * np.random.default_rng(0).random(img.shape)
+        V, F = grid_mesh(*img.shape)
+        topo = topology(V, F)
+        radii = [1.5, 3.0, 4.5, 6.0, 7.5]
+        edge_lbp(topo, None, img.ravel(), 7.5)
+        local_binary_pattern(img, 15, 1.5)
+        t1 = time.perf_counter()
+        for r in radii:
+            local_binary_pattern(img, 15, r)
+        t2 = time.perf_counter()
+        edge_lbp(topo, None, img.ravel(), 7.5, rings=5, samples=15)
+        t3 = time.perf_counter()
+        out.update(pixels=img.size, skimage=t2 - t1, edgelbp=t3 - t2,
+                   threads=numba.get_num_threads())
+    out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps(out))
+    """
+)
+
+
+def _run(task: dict, cache_dir: str, threads: int | None = None) -> dict:
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONWARNINGS="ignore")
+    if threads is not None:
+        env["NUMBA_NUM_THREADS"] = str(threads)
+    code = _CHILD.format(root=str(ROOT), task=task)
+    proc = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False
+    )
+    if proc.returncode != 0:
+        sys.exit(f"benchmark child failed:\n{proc.stderr[-2000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="skip the 1M-vertex mesh")
+    args = parser.parse_args()
+    ncpu = os.cpu_count() or 1
+    small = {"kind": "mesh", "grid": [500, 200]}  # 100,000 vertices
+    large = {"kind": "mesh", "grid": [2000, 500]}  # 1,000,000 vertices
+
+    with tempfile.TemporaryDirectory(prefix="edgelbp-numba-cache-") as cache:
+        tiny = {"kind": "mesh", "grid": [40, 20], "threads": ncpu}
+        cold = _run(tiny, cache)
+        warm = _run(tiny, cache)
+        print("compile + first call, 800-vertex mesh, fresh process:")
+        print(f"  cold cache : {cold['first_call']:7.2f} s")
+        print(f"  from cache : {warm['first_call']:7.2f} s   (target < 3 s)")
+
+        print("\nthroughput, P=15, N_r=5, R_max = 6 mean edge lengths, 100K-vertex torus:")
+        one = _run(dict(small, threads=1, repeat=True), cache)
+        allt = _run(dict(small, threads=ncpu, repeat=True), cache)
+        for r in (one, allt):
+            print(
+                f"  {r['threads']} thread(s): {r['n'] / r['seconds']:10,.0f} vertices/s "
+                f"({r['seconds']:.2f} s, {r['admissible']:,} admissible)"
+            )
+        print(f"  speed-up 1 -> {ncpu} threads: {one['seconds'] / allt['seconds']:.2f}x")
+        print(f"  target: >= 100,000 vertices/s with {ncpu} threads, >= 1.8x")
+
+        if not args.quick:
+            big = _run(dict(large, threads=ncpu), cache)
+            print("\n1M-vertex torus, all threads, one fresh process (includes import):")
+            print(
+                f"  {big['n'] / big['seconds']:10,.0f} vertices/s ({big['seconds']:.1f} s), "
+                f"peak RSS {big['peak_rss_mib']:,.0f} MiB (target < 2048 MiB)"
+            )
+
+        img = _run({"kind": "image", "size": 512}, cache)
+        print(f"\nimage LBP, brick 512x512, 5 radii 1.5..7.5, P=15 ({img['threads']} threads):")
+        print(f"  skimage local_binary_pattern : {img['skimage']:.3f} s")
+        print(f"  edgeLBP on the grid mesh     : {img['edgelbp']:.3f} s")
+        print(
+            f"  ratio edgeLBP / skimage      : {img['edgelbp'] / img['skimage']:.1f}x "
+            "(target <= 10x)"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,719 @@
+#!/usr/bin/env python3
+"""Build a pattern-retrieval dataset in the spirit of the paper's CPP set (Cups, Pots and Pans).
+
+Every model is a base shape carrying one pattern; the class of a model is its pattern.
+
+Base shapes. The closed meshes that ship with PyMeshLab (cow, bunny, bone, airplane, cube) and
+procedural solids of revolution (cups, mugs, bowls, pans, pots, vases, a goblet, a plate, a
+jar, a bottle, an amphora, a flask, a bell, a lampshade, a torus): thin-walled vessels are one
+closed surface (outer wall, rounded rim, inner wall). Each is centred, scaled to unit surface
+area (so that one pattern period means the same on every shape, and a vertex count means the
+same edge length) and remeshed isotropically with PyMeshLab to the target vertex count (edge
+length sqrt(2 A / (sqrt(3) n)), corrected once from the count of a first pass). All the models
+of one shape share its tessellation, as in the paper where the same base mesh took every
+texture.
+
+Patterns (black-and-white, ``--variant bw``). Ten functions of the position, at a physical
+period ``T`` (default 0.1 model units on the unit-area shapes: about 6.5 edges at 5K vertices,
+30 at 100K): stripes, checks, dots, waves, zigzag, rings, crosses, hexagons, grid, blobs. The
+planar ones are laid with a triplanar projection (each vertex projects along the axis of a
+randomly rotated frame closest to its normal, with a random offset), which keeps their scale
+within a factor 1.7 on any surface; "blobs" is a solid band-limited noise thresholded at 0.
+A pattern covers the part of the surface on one side of a plane of random direction, placed so
+that a random fraction in [0.3, 0.7] of the area is covered (the paper: "at least 30%"); the
+rest is plain black or plain white (random). Vertex colours are sRGB uint8, exactly 0 or 255.
+
+Photographs (``--variant photo``). The texture photographs that ship with scikit-image (brick,
+grass, gravel, moon, cell, coins, text, immunohistochemistry, hubble_deep_field, retina), one
+class each, projected the same way (a 512-pixel tile spans 0.5 model units, prefiltered to the
+vertex spacing) and degraded like the paper's archaeological fragments: coloured with a random
+earthy palette (reds, ochres, browns), faded by a low-frequency contrast field, worn away in
+patches to the base colour, with noise; the rest of the surface is the plain base colour.
+
+Sizes. ``tiny``: 2 patterns x 2 shapes at about 2K vertices (tests, seconds). ``small``: 10
+patterns x 4 shapes (cow, bunny, cup, vase) at about 5K vertices (CI, minutes). ``full``: 10 x 20
+= 200 models at about 100K vertices, like the paper (a script run, not CI).
+
+Output: ``models/<pattern>__<shape>.ply`` (binary PLY, float32 positions, uchar RGB vertex
+colours), ``labels.csv`` (``name,class``) and ``meta.json`` (parameters and, per model, the
+vertex count, covered fraction and background). The same arguments give byte-identical files.
+
+Usage::
+
+    python scripts/make_pattern_dataset.py --size small -o data/cpp-small
+    python scripts/make_pattern_dataset.py --size full -o data/cpp-full --variant bw
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from edgelbp._files import atomic_write_bytes, atomic_write_text  # noqa: E402
+from edgelbp.mesh import vertex_normals  # noqa: E402
+from edgelbp.synthetic import surface_of_revolution  # noqa: E402
+
+SIZES = {
+    "tiny": {"patterns": ("stripes", "dots"), "shapes": ("bone", "cup"), "vertices": 2000},
+    "small": {"patterns": None, "shapes": ("cow", "bunny", "cup", "vase"), "vertices": 5000},
+    "full": {"patterns": None, "shapes": None, "vertices": 100_000},
+}
+DEFAULT_PERIOD = 0.1
+COVERAGE = (0.3, 0.7)
+PHOTO_TILE = 0.5  # model units spanned by a 512-pixel photograph tile
+
+
+# --- base shapes -----------------------------------------------------------------------------
+
+
+def _sample_mesh(name: str) -> Path:
+    import pymeshlab
+
+    return Path(pymeshlab.__file__).parent / "tests" / "sample_meshes" / name
+
+
+def _chaikin(points: np.ndarray, iterations: int = 4) -> np.ndarray:
+    """Corner-cutting subdivision of an open polyline; keeps both end points."""
+    p = np.asarray(points, dtype=np.float64)
+    for _ in range(iterations):
+        q = 0.75 * p[:-1] + 0.25 * p[1:]
+        r = 0.25 * p[:-1] + 0.75 * p[1:]
+        inner = np.empty((2 * (len(p) - 1), 2))
+        inner[0::2], inner[1::2] = q, r
+        p = np.vstack([p[:1], inner[1:-1], p[-1:]])
+    return p
+
+
+def _resample(points: np.ndarray, count: int) -> np.ndarray:
+    """``count`` points equally spaced along a polyline (by arc length)."""
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    t = np.linspace(0.0, s[-1], count)
+    return np.column_stack([np.interp(t, s, points[:, 0]), np.interp(t, s, points[:, 1])])
+
+
+def _vessel(outer: list[tuple[float, float]], thickness: float) -> np.ndarray:
+    """Closed profile of a thin-walled open vessel.
+
+    ``outer`` runs from the bottom centre ``(0, 0)`` to the rim; the inner wall is the outer
+    wall offset inward by ``thickness``, joined to it by a half-circle rim, and ends on the axis.
+    """
+    o = _resample(_chaikin(np.array(outer, dtype=np.float64)), 400)
+    d = np.gradient(o, axis=0)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    inward = np.column_stack([-d[:, 1], d[:, 0]])  # left of the direction of travel
+    inner = o + thickness * inward
+    inner[0, 0] = 0.0
+    centre = 0.5 * (o[-1] + inner[-1])
+    a0 = np.arctan2(*(o[-1] - centre)[::-1])
+    angles = a0 + np.linspace(0.0, np.pi, 24)[1:-1]
+    rim = centre + 0.5 * thickness * np.column_stack([np.cos(angles), np.sin(angles)])
+    # The inner wall may fold near the bottom centre where the outer wall curves sharply:
+    # keep it off the axis except at its end.
+    profile = np.vstack([o, rim, inner[::-1]])
+    profile[1:-1, 0] = np.maximum(profile[1:-1, 0], 1e-3)
+    profile[0, 0] = profile[-1, 0] = 0.0
+    return profile
+
+
+def _upside_down(profile: np.ndarray) -> np.ndarray:
+    """Mirror a profile in z; reversed too, so that the normals still point outward."""
+    return np.column_stack([profile[::-1, 0], -profile[::-1, 1]])
+
+
+def _solid(outline: list[tuple[float, float]]) -> np.ndarray:
+    """Closed profile of a solid of revolution, from ``(0, z0)`` round to ``(0, z1)``."""
+    p = _resample(_chaikin(np.array(outline, dtype=np.float64)), 500)
+    p[1:-1, 0] = np.maximum(p[1:-1, 0], 1e-3)
+    p[0, 0] = p[-1, 0] = 0.0
+    return p
+
+
+def _revolve(
+    profile: np.ndarray, n_target: int, closed: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Revolve a profile at a spacing about the edge length that ``n_target`` vertices give
+    on the unit-area shape (so the base has roughly twice the target's vertices)."""
+    seg = np.linalg.norm(np.diff(profile, axis=0), axis=1)
+    area = float(np.sum(np.pi * (profile[1:, 0] + profile[:-1, 0]) * seg))  # lateral area
+    edge = np.sqrt(2.0 / (np.sqrt(3.0) * n_target)) * np.sqrt(area)  # in profile units
+    around = int(np.clip(np.ceil(2 * np.pi * profile[:, 0].max() / edge), 48, 2000))
+    count = int(np.clip(np.ceil(seg.sum() / edge), 64, 8000))
+    p = _resample(profile, count)
+    if closed:
+        p = p[:-1]
+    return surface_of_revolution(p[:, 0], p[:, 1], around, closed_profile=closed)
+
+
+#: Profiles of the solids of revolution (r, z), and whether the profile is a closed loop.
+PROFILES: dict[str, Callable[[], np.ndarray]] = {
+    "cup": lambda: _vessel([(0, 0), (0.7, 0), (0.8, 0.05), (0.95, 0.6), (1.05, 1.2)], 0.07),
+    "mug": lambda: _vessel([(0, 0), (0.85, 0), (0.9, 0.05), (0.9, 1.4)], 0.08),
+    "bowl": lambda: _vessel([(0, 0), (0.45, 0), (0.55, 0.05), (1.0, 0.35), (1.3, 0.8)], 0.06),
+    "pan": lambda: _vessel([(0, 0), (1.3, 0), (1.4, 0.05), (1.45, 0.25), (1.55, 0.45)], 0.06),
+    "pot": lambda: _vessel(
+        [(0, 0), (0.9, 0), (1.0, 0.1), (1.05, 0.6), (1.0, 1.1), (1.1, 1.2)], 0.07
+    ),
+    "vase": lambda: _vessel(
+        [(0, 0), (0.4, 0), (0.5, 0.1), (0.75, 0.5), (0.6, 1.0), (0.3, 1.4), (0.45, 1.8)],
+        0.05,
+    ),
+    "goblet": lambda: _vessel(
+        [(0, 0), (0.6, 0), (0.6, 0.06), (0.12, 0.12), (0.1, 0.7), (0.55, 0.9), (0.75, 1.5)],
+        0.05,
+    ),
+    "plate": lambda: _vessel([(0, 0), (0.9, 0), (1.3, 0.1), (1.6, 0.22)], 0.05),
+    "amphora": lambda: _vessel(
+        [(0, 0), (0.25, 0), (0.35, 0.2), (0.8, 0.9), (0.7, 1.4), (0.3, 1.7), (0.35, 2.0)],
+        0.05,
+    ),
+    "flask": lambda: _vessel(
+        [(0, 0), (0.5, 0), (0.95, 0.3), (0.9, 0.8), (0.3, 1.2), (0.25, 1.7)], 0.05
+    ),
+    "bell": lambda: _upside_down(
+        _vessel([(0, 0), (0.35, 0), (0.4, 0.05), (0.45, 0.6), (0.7, 1.0), (1.0, 1.1)], 0.06)
+    ),
+    "jar": lambda: _solid(
+        [
+            (0, 0),
+            (0.8, 0),
+            (0.9, 0.1),
+            (0.95, 0.9),
+            (0.7, 1.05),
+            (0.7, 1.2),
+            (0.3, 1.25),
+            (0.15, 1.4),
+            (0, 1.4),
+        ]
+    ),  # fmt: skip
+    "bottle": lambda: _solid(
+        [
+            (0, 0),
+            (0.5, 0),
+            (0.55, 0.05),
+            (0.55, 1.1),
+            (0.2, 1.5),
+            (0.18, 1.9),
+            (0.22, 1.95),
+            (0, 1.95),
+        ]
+    ),  # fmt: skip
+    "lampshade": lambda: _lampshade(),
+    "torus": lambda: _circle(1.0, 0.35),
+}
+
+REAL = {
+    "cow": "cow.obj",
+    "bunny": "bunny.obj",
+    "bone": "bone.ply",
+    "airplane": "airplane.obj",
+    "box": "cube.obj",
+}
+
+#: Table order of the full set: 5 shipped meshes and 15 solids of revolution.
+ALL_SHAPES = (
+    "cow", "bunny", "bone", "airplane", "box", "cup", "mug", "bowl", "pan", "pot", "vase",
+    "goblet", "plate", "jar", "bottle", "amphora", "flask", "bell", "lampshade", "torus",
+)  # fmt: skip
+
+
+CLOSED_PROFILES = ("lampshade", "torus")
+
+
+def _circle(centre_r: float, radius: float) -> np.ndarray:
+    """A circle in the (r, z) half plane, counter-clockwise (outward normals), first point
+    repeated at the end."""
+    t = np.linspace(0.0, 2 * np.pi, 721)
+    return np.column_stack([centre_r + radius * np.cos(t), radius * np.sin(t)])
+
+
+def _lampshade() -> np.ndarray:
+    """A truncated-cone tube (open at both ends): a closed profile loop off the axis."""
+    outer = _resample(np.array([(1.0, 0.0), (0.55, 1.0)]), 200)
+    t = 0.05
+    d = outer[-1] - outer[0]
+    inward = np.array([-d[1], d[0]]) / np.linalg.norm(d) * t
+    inner = outer[::-1] + inward
+    arc = lambda a, b: a + (b - a) * np.linspace(0, 1, 12)[1:-1, None]  # noqa: E731
+    return np.vstack([outer, arc(outer[-1], inner[0]), inner, arc(inner[-1], outer[0]), outer[:1]])
+
+
+def base_mesh(name: str, n_target: int = 5000) -> tuple[np.ndarray, np.ndarray]:
+    """The raw base shape ``name`` (before normalisation and remeshing)."""
+    if name in REAL:
+        import pymeshlab
+
+        ms = pymeshlab.MeshSet()
+        ms.load_new_mesh(str(_sample_mesh(REAL[name])))
+        m = ms.current_mesh()
+        return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
+    if name in PROFILES:
+        return _revolve(PROFILES[name](), n_target, closed=name in CLOSED_PROFILES)
+    raise SystemExit(f"unknown shape {name!r}: choose among {', '.join(ALL_SHAPES)}")
+
+
+def _area(v: np.ndarray, f: np.ndarray) -> tuple[float, np.ndarray]:
+    cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    a = 0.5 * np.linalg.norm(cross, axis=1)
+    return float(a.sum()), a
+
+
+def normalise(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Centre at the area centroid and scale to unit surface area."""
+    total, a = _area(v, f)
+    centroid = (a[:, None] * v[f].mean(axis=1)).sum(axis=0) / total
+    return (v - centroid) / np.sqrt(total)
+
+
+def remesh(v: np.ndarray, f: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """Isotropic remeshing (PyMeshLab) of a unit-area mesh to about ``n_vertices`` vertices."""
+    import pymeshlab
+
+    def run(length: float) -> tuple[np.ndarray, np.ndarray]:
+        ms = pymeshlab.MeshSet()
+        ms.add_mesh(pymeshlab.Mesh(vertex_matrix=v, face_matrix=f.astype(np.int32)))
+        ms.meshing_remove_duplicate_vertices()
+        ms.meshing_isotropic_explicit_remeshing(
+            targetlen=pymeshlab.PureValue(length), iterations=6, featuredeg=40
+        )
+        ms.meshing_remove_unreferenced_vertices()
+        m = ms.current_mesh()
+        return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
+
+    area, _ = _area(v, f)
+    length = float(np.sqrt(2.0 * area / (np.sqrt(3.0) * n_vertices)))
+    v1, f1 = run(length)
+    length *= float(np.sqrt(len(v1) / n_vertices))
+    return run(length)
+
+
+# --- patterns ----------------------------------------------------------------------------------
+
+
+def _frac(x: np.ndarray) -> np.ndarray:
+    return x - np.floor(x)
+
+
+def _stripes(u, v):
+    return _frac(u) < 0.5
+
+
+def _checks(u, v):
+    return (np.floor(2 * u) + np.floor(2 * v)) % 2 == 0
+
+
+def _dots(u, v):
+    return (_frac(u) - 0.5) ** 2 + (_frac(v) - 0.5) ** 2 < 0.3**2
+
+
+def _waves(u, v):
+    return _frac(v + 0.35 * np.sin(2 * np.pi * u)) < 0.5
+
+
+def _zigzag(u, v):
+    return _frac(v + 1.2 * np.abs(2 * _frac(0.5 * u) - 1)) < 0.5
+
+
+def _rings(u, v):
+    r = np.hypot(_frac(u) - 0.5, _frac(v) - 0.5)
+    return (r > 0.2) & (r < 0.42)
+
+
+def _crosses(u, v):
+    du, dv = np.abs(_frac(u) - 0.5), np.abs(_frac(v) - 0.5)
+    return ((du < 0.14) & (dv < 0.4)) | ((dv < 0.14) & (du < 0.4))
+
+
+def _hexagons(u, v):
+    # Honeycomb outlines. Cell centres form a triangular lattice of spacing 1, the union of two
+    # rectangular lattices of periods (1, sqrt 3); the nearer centre gives the hexagonal cell,
+    # and the hexagon metric (largest projection on the 3 neighbour directions) is 0.5 on the
+    # cell's edges.
+    s3 = np.sqrt(3.0)
+    qa = (u - np.round(u), v - np.round(v / s3) * s3)
+    ub, vb = u - 0.5, v - 0.5 * s3
+    qb = (ub - np.round(ub), vb - np.round(vb / s3) * s3)
+    near_a = np.hypot(*qa) <= np.hypot(*qb)
+    qu = np.where(near_a, qa[0], qb[0])
+    qv = np.where(near_a, qa[1], qb[1])
+    hexd = np.maximum.reduce(
+        [np.abs(qu), np.abs(0.5 * qu + 0.5 * s3 * qv), np.abs(-0.5 * qu + 0.5 * s3 * qv)]
+    )
+    return hexd > 0.5 - 0.13
+
+
+def _grid(u, v):
+    return (_frac(u) < 0.28) | (_frac(v) < 0.28)
+
+
+PLANAR: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+    "stripes": _stripes,
+    "checks": _checks,
+    "dots": _dots,
+    "waves": _waves,
+    "zigzag": _zigzag,
+    "rings": _rings,
+    "crosses": _crosses,
+    "hexagons": _hexagons,
+    "grid": _grid,
+}
+PATTERNS = (*PLANAR, "blobs")
+
+PHOTOS = (
+    "brick", "grass", "gravel", "moon", "cell", "coins", "text", "immunohistochemistry",
+    "hubble_deep_field", "retina",
+)  # fmt: skip
+
+
+def _rotation(rng: np.random.Generator) -> np.ndarray:
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q *= np.sign(np.diag(r))
+    if np.linalg.det(q) < 0:
+        q[:, 0] = -q[:, 0]
+    return q
+
+
+def triplanar(
+    points: np.ndarray, normals: np.ndarray, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Planar coordinates: project along the axis of a random frame closest to each normal."""
+    rot = _rotation(rng)
+    p = points @ rot + rng.uniform(0.0, 10.0, size=3)
+    n = normals @ rot
+    axis = np.argmax(np.abs(n), axis=1)
+    others = np.array([[1, 2], [2, 0], [0, 1]])[axis]
+    rows = np.arange(len(p))
+    return p[rows, others[:, 0]], p[rows, others[:, 1]]
+
+
+def _blobs(points: np.ndarray, period: float, rng: np.random.Generator) -> np.ndarray:
+    # Sum of 24 plane waves with random directions, wavelength ~ period, thresholded at 0.
+    k = rng.normal(size=(24, 3))
+    k /= np.linalg.norm(k, axis=1, keepdims=True)
+    k *= (2 * np.pi / period) * rng.uniform(0.8, 1.25, size=(24, 1))
+    phase = rng.uniform(0, 2 * np.pi, size=24)
+    return np.cos(points @ k.T + phase).sum(axis=1) > 0
+
+
+def pattern_ink(
+    name: str,
+    points: np.ndarray,
+    normals: np.ndarray,
+    period: float,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Boolean ink (black) of pattern ``name`` at each point."""
+    if name == "blobs":
+        return _blobs(points, period, rng)
+    u, v = triplanar(points, normals, rng)
+    return PLANAR[name](u / period, v / period)
+
+
+def covered_region(
+    points: np.ndarray, weights: np.ndarray, fraction: float, rng: np.random.Generator
+) -> np.ndarray:
+    """Points on one side of a plane of random direction holding ``fraction`` of the weight."""
+    d = rng.normal(size=3)
+    d /= np.linalg.norm(d)
+    s = points @ d
+    order = np.argsort(s, kind="stable")[::-1]
+    cum = np.cumsum(weights[order]) / weights.sum()
+    keep = np.zeros(len(points), dtype=bool)
+    keep[order[: int(np.searchsorted(cum, fraction)) + 1]] = True
+    return keep
+
+
+def vertex_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    _, a = _area(v, f)
+    return np.bincount(f.ravel(), weights=np.repeat(a / 3.0, 3), minlength=len(v))
+
+
+# --- photographs --------------------------------------------------------------------------------
+
+
+def _photo(name: str) -> np.ndarray:
+    """Grey-level texture in [0, 1] from a scikit-image photograph (512 x 512)."""
+    from skimage import color, data, transform
+
+    img = getattr(data, name)()
+    if img.ndim == 3:
+        img = color.rgb2gray(img[..., :3])
+    img = img.astype(np.float64)
+    if img.max() > 1.0:
+        img /= 255.0
+    if name == "retina":  # the vessels, not the black border
+        img = img[350:1050, 350:1050]
+    if name == "hubble_deep_field":
+        img = img[:800, :800]
+    img = transform.resize(img, (512, 512), anti_aliasing=True)
+    lo, hi = np.percentile(img, [1, 99])
+    return np.clip((img - lo) / max(hi - lo, 1e-6), 0.0, 1.0)
+
+
+def _sample_image(img: np.ndarray, u: np.ndarray, v: np.ndarray, sigma_px: float) -> np.ndarray:
+    """Bilinear sample of a mirror-tiled image at (u, v) in tile units, prefiltered."""
+    from scipy.ndimage import gaussian_filter, map_coordinates
+
+    smooth = gaussian_filter(img, sigma=max(sigma_px, 0.0), mode="mirror")
+    n = img.shape[0]
+
+    # Mirror tiling: period 2 tiles, reflected, so that there is no seam.
+    def fold(x):
+        x = np.mod(x, 2.0)
+        return np.where(x > 1.0, 2.0 - x, x) * (n - 1)
+
+    return map_coordinates(smooth, [fold(v), fold(u)], order=1, mode="nearest")
+
+
+def _noise(points: np.ndarray, scale: float, rng: np.random.Generator, waves: int = 16):
+    k = rng.normal(size=(waves, 3))
+    k /= np.linalg.norm(k, axis=1, keepdims=True)
+    k *= 2 * np.pi / scale
+    phase = rng.uniform(0, 2 * np.pi, size=waves)
+    return np.cos(points @ k.T + phase).sum(axis=1) / np.sqrt(waves / 2)
+
+
+EARTH = np.array(
+    [
+        [(0.35, 0.12, 0.07), (0.80, 0.45, 0.28)],  # terracotta
+        [(0.30, 0.20, 0.10), (0.85, 0.70, 0.45)],  # ochre
+        [(0.20, 0.12, 0.08), (0.65, 0.50, 0.35)],  # brown
+        [(0.45, 0.15, 0.10), (0.90, 0.60, 0.40)],  # red
+    ]
+)
+
+
+def photo_colours(
+    name: str, points: np.ndarray, normals: np.ndarray, edge: float, rng: np.random.Generator
+) -> np.ndarray:
+    """Degraded, earth-coloured photograph ``name`` at each point, floats in [0, 1] (n, 3)."""
+    img = _photo(name)
+    u, v = triplanar(points, normals, rng)
+    px = PHOTO_TILE / img.shape[0]
+    g = _sample_image(img, u / PHOTO_TILE, v / PHOTO_TILE, 0.5 * edge / px)
+    fade = 0.55 + 0.45 * np.clip(0.5 + 0.35 * _noise(points, 0.6, rng), 0.0, 1.0)
+    g = 0.5 + (g - 0.5) * fade
+    worn = _noise(points, 0.35, rng) > 1.1
+    g = g + rng.normal(0.0, 0.04, size=g.shape)
+    dark, light = EARTH[rng.integers(len(EARTH))] * rng.uniform(0.9, 1.1)
+    rgb = dark + np.clip(g, 0, 1)[:, None] * (light - dark)
+    base = 0.5 * (dark + light)
+    rgb[worn] = base + rng.normal(0.0, 0.02, size=(int(worn.sum()), 3))
+    return np.clip(rgb, 0.0, 1.0)
+
+
+# --- models ------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Model:
+    name: str
+    pattern: str
+    shape: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    colors: np.ndarray  # uint8 (n, 3)
+    coverage: float
+    background: str
+
+
+def colour_model(
+    shape: str,
+    pattern: str,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    *,
+    seed: int,
+    shape_index: int,
+    pattern_index: int,
+    variant: str = "bw",
+    period: float = DEFAULT_PERIOD,
+    coverage: tuple[float, float] = COVERAGE,
+) -> Model:
+    """Imprint ``pattern`` on a remeshed base shape (deterministic in the seed and indices)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, shape_index, pattern_index]))
+    normals = vertex_normals(vertices, faces)
+    fraction = float(rng.uniform(*coverage))
+    region = covered_region(vertices, vertex_areas(vertices, faces), fraction, rng)
+    if variant == "bw":
+        background = "white" if rng.random() < 0.5 else "black"
+        ink = pattern_ink(pattern, vertices, normals, period, rng)
+        grey = np.where(ink, 0, 255).astype(np.uint8)
+        grey[~region] = 255 if background == "white" else 0
+        colors = np.repeat(grey[:, None], 3, axis=1)
+    else:
+        edge = float(np.sqrt(2.0 / (np.sqrt(3.0) * len(vertices))))
+        rgb = photo_colours(pattern, vertices, normals, edge, rng)
+        plain = np.median(rgb, axis=0)
+        rgb[~region] = plain + rng.normal(0.0, 0.01, size=(int((~region).sum()), 3))
+        colors = np.round(np.clip(rgb, 0, 1) * 255).astype(np.uint8)
+        background = "plain"
+    return Model(
+        name=f"{pattern}__{shape}",
+        pattern=pattern,
+        shape=shape,
+        vertices=vertices,
+        faces=faces,
+        colors=colors,
+        coverage=float(vertex_areas(vertices, faces)[region].sum()),
+        background=background,
+    )
+
+
+def ply_bytes(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray) -> bytes:
+    """Binary little-endian PLY with float32 positions and uchar RGB vertex colours."""
+    n, m = len(vertices), len(faces)
+    header = (
+        "ply\nformat binary_little_endian 1.0\ncomment edgelbp pattern dataset\n"
+        f"element vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+        f"element face {m}\nproperty list uchar int vertex_indices\nend_header\n"
+    ).encode("ascii")
+    vert = np.zeros(n, dtype=[("p", "<f4", 3), ("c", "u1", 3)])
+    vert["p"] = vertices
+    vert["c"] = colors[:, :3]
+    face = np.zeros(m, dtype=[("k", "u1"), ("i", "<i4", 3)])
+    face["k"] = 3
+    face["i"] = faces
+    return header + vert.tobytes() + face.tobytes()
+
+
+def make_dataset(
+    out: str | os.PathLike[str],
+    *,
+    size: str = "small",
+    seed: int = 0,
+    variant: str = "bw",
+    period: float = DEFAULT_PERIOD,
+    shapes: tuple[str, ...] | None = None,
+    patterns: tuple[str, ...] | None = None,
+    vertices: int | None = None,
+    coverage: tuple[float, float] = COVERAGE,
+    progress: bool = True,
+) -> dict:
+    """Build the dataset into ``out``; returns the metadata written to ``meta.json``."""
+    from tqdm import tqdm
+
+    spec = SIZES[size]
+    shapes = tuple(shapes or spec["shapes"] or ALL_SHAPES)
+    classes = PHOTOS if variant == "photo" else PATTERNS
+    if not patterns:
+        # The tiny size takes the first classes of the variant.
+        patterns = classes if spec["patterns"] is None else classes[: len(spec["patterns"])]
+        if variant == "bw" and spec["patterns"] is not None:
+            patterns = spec["patterns"]
+    patterns = tuple(patterns)
+    unknown = [p for p in patterns if p not in classes]
+    if unknown:
+        raise SystemExit(f"unknown pattern(s) {unknown}: choose among {', '.join(classes)}")
+    n_target = int(vertices or spec["vertices"])
+    root = Path(out)
+    (root / "models").mkdir(parents=True, exist_ok=True)
+    meta: dict = {
+        "size": size,
+        "seed": seed,
+        "variant": variant,
+        "period": period,
+        "coverage_range": list(coverage),
+        "target_vertices": n_target,
+        "normalisation": "unit surface area, centred at the area centroid",
+        "shapes": list(shapes),
+        "patterns": list(patterns),
+        "models": [],
+    }
+    rows = ["name,class"]
+    started = time.perf_counter()
+    bar = tqdm(total=len(shapes) * len(patterns), disable=not progress, desc="models")
+    for s_name in shapes:
+        s_index = ALL_SHAPES.index(s_name)
+        v0, f0 = base_mesh(s_name, n_target)
+        v, f = remesh(normalise(v0, f0), f0, n_target)
+        v = normalise(v, f)
+        for p_name in patterns:
+            model = colour_model(
+                s_name,
+                p_name,
+                v,
+                f,
+                seed=seed,
+                shape_index=s_index,
+                pattern_index=classes.index(p_name),
+                variant=variant,
+                period=period,
+                coverage=coverage,
+            )
+            atomic_write_bytes(
+                root / "models" / f"{model.name}.ply", ply_bytes(model.vertices, f, model.colors)
+            )
+            rows.append(f"{model.name},{p_name}")
+            meta["models"].append(
+                {
+                    "name": model.name,
+                    "class": p_name,
+                    "shape": s_name,
+                    "file": f"models/{model.name}.ply",
+                    "n_vertices": int(len(v)),
+                    "n_faces": int(len(f)),
+                    "coverage": round(model.coverage, 6),
+                    "background": model.background,
+                }
+            )
+            bar.update(1)
+    bar.close()
+    atomic_write_text(root / "labels.csv", "\n".join(rows) + "\n")
+    atomic_write_text(root / "meta.json", json.dumps(meta, indent=2) + "\n")
+    if progress:
+        print(f"{len(meta['models'])} models in {time.perf_counter() - started:.0f} s -> {root}")
+    return meta
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("-o", "--output", required=True, help="output folder")
+    parser.add_argument("--size", choices=tuple(SIZES), default="small")
+    parser.add_argument("--variant", choices=("bw", "photo"), default="bw")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--period", type=float, default=DEFAULT_PERIOD, help="pattern period")
+    parser.add_argument("--vertices", type=int, default=None, help="override the vertex count")
+    parser.add_argument("--shapes", nargs="+", default=None, help="override the base shapes")
+    parser.add_argument("--patterns", nargs="+", default=None, help="override the patterns")
+    parser.add_argument(
+        "--coverage",
+        nargs=2,
+        type=float,
+        default=COVERAGE,
+        metavar=("LOW", "HIGH"),
+        help="range of the covered area fraction (default 0.3 0.7)",
+    )
+    parser.add_argument("--quiet", action="store_true")
+    args = parser.parse_args(argv)
+    lo, hi = args.coverage
+    if not 0.0 < lo <= hi <= 1.0:
+        parser.error("--coverage needs 0 < LOW <= HIGH <= 1")
+    make_dataset(
+        args.output,
+        size=args.size,
+        seed=args.seed,
+        variant=args.variant,
+        period=args.period,
+        shapes=tuple(args.shapes) if args.shapes else None,
+        patterns=tuple(args.patterns) if args.patterns else None,
+        vertices=args.vertices,
+        coverage=(lo, hi),
+        progress=not args.quiet,
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

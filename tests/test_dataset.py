@@ -1,0 +1,162 @@
+"""The pattern dataset generator (scripts/make_pattern_dataset.py), on its tiny size."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from edgelbp.io import load_mesh
+from edgelbp.mesh import topology
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "make_pattern_dataset.py"
+
+
+@pytest.fixture(scope="module")
+def gen():
+    spec = importlib.util.spec_from_file_location("make_pattern_dataset", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def tiny(gen, tmp_path_factory):
+    out = tmp_path_factory.mktemp("tiny")
+    meta = gen.make_dataset(out, size="tiny", seed=3, progress=False)
+    return out, meta
+
+
+def test_tiny_dataset_layout(tiny):
+    out, meta = tiny
+    lines = (out / "labels.csv").read_text().splitlines()
+    assert lines[0] == "name,class"
+    rows = [line.split(",") for line in lines[1:]]
+    assert len(rows) == 4
+    assert {c for _, c in rows} == {"stripes", "dots"}
+    assert {n for n, _ in rows} == {"stripes__bone", "dots__bone", "stripes__cup", "dots__cup"}
+    saved = json.loads((out / "meta.json").read_text())
+    assert saved == json.loads(json.dumps(meta))
+    assert saved["period"] == 0.1 and saved["target_vertices"] == 2000
+    for item in saved["models"]:
+        assert 0.3 <= item["coverage"] <= 0.75
+        assert item["background"] in ("black", "white")
+        assert 1700 <= item["n_vertices"] <= 2300
+
+
+def test_models_are_closed_unit_area_black_and_white(tiny):
+    out, meta = tiny
+    for item in meta["models"]:
+        mesh = load_mesh(out / item["file"])
+        assert mesh.color_source == "vertex"
+        assert set(np.unique(mesh.colors[:, :3])) <= {0.0, 1.0}
+        # Grey: R = G = B.
+        assert np.array_equal(mesh.colors[:, 0], mesh.colors[:, 1])
+        topo = topology(mesh.vertices, mesh.faces)
+        assert not topo.boundary_edges.any() and not topo.nonmanifold_edges.any()
+        v, f = mesh.vertices, mesh.faces
+        area = 0.5 * np.linalg.norm(
+            np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1
+        )
+        assert area.sum() == pytest.approx(1.0, rel=1e-3)
+        # Both colours occur: the pattern is there.
+        black = (mesh.colors[:, 0] == 0).mean()
+        assert 0.05 < black < 0.95
+
+
+def test_same_seed_same_bytes_other_seed_other_colours(gen, tiny, tmp_path):
+    out, _ = tiny
+    again = tmp_path / "again"
+    gen.make_dataset(again, size="tiny", seed=3, progress=False)
+    for f in sorted((out / "models").iterdir()):
+        assert (again / "models" / f.name).read_bytes() == f.read_bytes(), f.name
+    assert (again / "labels.csv").read_bytes() == (out / "labels.csv").read_bytes()
+    assert (again / "meta.json").read_bytes() == (out / "meta.json").read_bytes()
+    other = tmp_path / "other"
+    gen.make_dataset(other, size="tiny", seed=4, progress=False, shapes=("bone",))
+    a = (out / "models" / "stripes__bone.ply").read_bytes()
+    b = (other / "models" / "stripes__bone.ply").read_bytes()
+    assert len(a) == len(b) and a != b  # same tessellation, other pattern placement
+
+
+def test_every_pattern_is_a_real_pattern(gen):
+    # On a flat square of 8 x 8 periods every pattern inks a sizeable fraction, in pieces.
+    rng = np.random.default_rng(0)
+    side = np.linspace(0.0, 0.8, 161)
+    x, y = np.meshgrid(side, side)
+    points = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+    normals = np.tile([0.0, 0.0, 1.0], (x.size, 1))
+    inks = {}
+    for name in gen.PATTERNS:
+        ink = gen.pattern_ink(name, points, normals, 0.1, rng).reshape(x.shape)
+        assert 0.15 < ink.mean() < 0.85, name
+        # Many black/white changes along rows: a pattern at the period's scale.
+        changes = np.abs(np.diff(ink.astype(int), axis=1)).sum() / x.shape[0]
+        assert changes >= 4, name
+        inks[name] = ink
+    assert len(gen.PATTERNS) == 10
+    assert len({ink.tobytes() for ink in inks.values()}) == 10
+
+
+def test_covered_region_holds_the_fraction(gen):
+    rng = np.random.default_rng(1)
+    points = rng.normal(size=(5000, 3))
+    weights = rng.random(5000)
+    for fraction in (0.3, 0.5, 0.7):
+        keep = gen.covered_region(points, weights, fraction, rng)
+        assert weights[keep].sum() / weights.sum() == pytest.approx(fraction, abs=0.01)
+
+
+def test_photo_variant(gen, tmp_path):
+    meta = gen.make_dataset(
+        tmp_path, size="tiny", variant="photo", shapes=("bone",), progress=False, seed=0
+    )
+    assert [m["class"] for m in meta["models"]] == ["brick", "grass"]
+    mesh = load_mesh(tmp_path / meta["models"][0]["file"])
+    rgb = mesh.colors[:, :3]
+    # Full colour, earthy: red above blue on average, and many distinct colours.
+    assert rgb[:, 0].mean() > rgb[:, 2].mean()
+    assert len(np.unique(rgb, axis=0)) > 200
+
+
+def _script(name: str):
+    path = SCRIPT.parent / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_experiment_scripts_end_to_end(tiny, tmp_path):
+    data, _ = tiny
+    cpp = _script("run_cpp_experiment")
+    out = tmp_path / "cpp"
+    assert cpp.main([str(data), "-o", str(out), "--quiet"]) == 0
+    report = json.loads((out / "metrics.json").read_text())
+    assert list(report["methods"]) == ["edgelbp", "meshlbp", "hist1", "hist2"]
+    assert report["run"]["parameters"]["edgelbp"]["radius"] == 0.05  # half the period
+    for name in ("results.png", "pr_curves.png", "tiers_meshlbp.png", "descriptors.npz"):
+        assert (out / name).stat().st_size > 0
+    with np.load(out / "descriptors.npz") as d:
+        assert d["edgelbp"].shape == (4, 5, 16) and d["meshlbp"].shape == (4, 7, 13)
+
+    res = _script("run_resampling_experiment")
+    out2 = tmp_path / "resampling"
+    args = [str(data), "-o", str(out2), "--quiet", "--fractions", "0.6", "0.3"]
+    assert res.main([*args, "--originals", str(out / "descriptors.npz")]) == 0
+    rob = json.loads((out2 / "robustness.json").read_text())
+    assert set(rob["settings"]) == {"run1", "run2"}
+    for per in rob["settings"].values():
+        for m in ("edgelbp", "meshlbp"):
+            dist = np.array(per[m]["distance"])
+            assert dist.shape == (4, 2) and np.all(dist >= 0)
+    counts = np.array(rob["vertices"])
+    assert np.all(np.abs(counts[:, 1] / counts[:, 0] - 0.6) < 0.05)
+    assert (out2 / "robustness.png").read_bytes()[:4] == b"\x89PNG"
+    assert "meshLBP (original" in (out2 / "table" / "metrics.md").read_text()
