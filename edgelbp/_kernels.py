@@ -63,16 +63,15 @@ def _edge_meets(V, a, b, vx, vy, vz, r2):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _edge_cuts(V, a, b, vx, vy, vz, r2):
+def _edge_cuts(V, a, b, ca, cb, vx, vy, vz, r2):
     """Parameters t (along a -> b, a < b) where the segment crosses the sphere.
 
     Returns (count, t_lo, t_hi). A vertex at distance exactly r is outside and its cut is the
     vertex itself (t exactly 0 or 1). The roots use the cancellation-free forms of the
     quadratic A t^2 + 2 B t + C = 0, and the two-cut test uses the same d_min^2 < r^2 as
-    ``_edge_meets``, so faces sharing the edge always agree.
+    ``_edge_meets``, so faces sharing the edge always agree. ``ca`` and ``cb`` are the squared
+    distances of a and b to the vertex, as ``_d2`` computes them.
     """
-    ca = _d2(V, a, vx, vy, vz)
-    cb = _d2(V, b, vx, vy, vz)
     ina = ca < r2
     inb = cb < r2
     if ina and inb:
@@ -128,6 +127,9 @@ def _alloc_workspace(cap, nr, P):
     loop = np.empty(6 * cap, np.int32)
     best = np.empty(6 * cap, np.int32)
     ring_pos = np.empty((nr, 6 * cap, 3), np.float64)
+    ring_seg = np.empty((nr, 6 * cap), np.float64)
+    loop_seg = np.empty(6 * cap, np.float64)
+    best_seg = np.empty(6 * cap, np.float64)
     ring_h = np.empty((nr, 6 * cap), np.float64)
     ring_n = np.empty(nr, np.int64)
     ring_rev = np.empty(nr, np.bool_)
@@ -157,6 +159,9 @@ def _alloc_workspace(cap, nr, P):
         samp_pos,
         samp_h,
         evs,
+        ring_seg,
+        loop_seg,
+        best_seg,
     )
 
 
@@ -207,6 +212,9 @@ def _vertex(
         samp_pos,
         samp_h,
         evs,
+        ring_seg,
+        loop_seg,
+        best_seg,
     ) = ws
     cap = faces.shape[0]
     nr = radii.shape[0]
@@ -291,8 +299,11 @@ def _vertex(
         for i in range(nact):
             f = act[i]
             i0, i1, i2 = F[f, 0], F[f, 1], F[f, 2]
-            in0 = _d2(V, i0, vx, vy, vz) < r2
-            if in0 and _d2(V, i1, vx, vy, vz) < r2 and _d2(V, i2, vx, vy, vz) < r2:
+            dd0 = _d2(V, i0, vx, vy, vz)
+            dd1 = _d2(V, i1, vx, vy, vz)
+            dd2 = _d2(V, i2, vx, vy, vz)
+            in0 = dd0 < r2
+            if in0 and dd1 < r2 and dd2 < r2:
                 continue
             act[keep] = f
             keep += 1
@@ -308,7 +319,12 @@ def _vertex(
                     slot_edge[s] = e
                     a = edges[e, 0]
                     b = edges[e, 1]
-                    c, tlo, thi = _edge_cuts(V, a, b, vx, vy, vz, r2)
+                    dp = dd0 if j == 0 else (dd1 if j == 1 else dd2)
+                    dq = dd1 if j == 0 else (dd2 if j == 1 else dd0)
+                    if F[f, j] == a:
+                        c, tlo, thi = _edge_cuts(V, a, b, dp, dq, vx, vy, vz, r2)
+                    else:
+                        c, tlo, thi = _edge_cuts(V, a, b, dq, dp, vx, vy, vz, r2)
                     slot_n[s] = c
                     for rt in range(c):
                         t = tlo if rt == 0 else thi
@@ -384,7 +400,9 @@ def _vertex(
                 dx = cut_pos[cur, 0] - cut_pos[loop[nl - 1], 0]
                 dy = cut_pos[cur, 1] - cut_pos[loop[nl - 1], 1]
                 dz = cut_pos[cur, 2] - cut_pos[loop[nl - 1], 2]
-                length += np.sqrt(dx * dx + dy * dy + dz * dz)
+                sl = np.sqrt(dx * dx + dy * dy + dz * dz)
+                loop_seg[nl - 1] = sl
+                length += sl
                 if cur == cfirst:
                     break
                 loop[nl] = cur
@@ -400,6 +418,7 @@ def _vertex(
                 best_len = length
                 for q in range(nl):
                     best[q] = loop[q]
+                    best_seg[q] = loop_seg[q]
                 nbest = nl
             elif length > second:
                 second = length
@@ -423,6 +442,11 @@ def _vertex(
             for d in range(3):
                 ring_pos[k, q, d] = cut_pos[cid, d]
             ring_h[k, q] = cut_h[cid]
+            # Segment lengths come from the chaining, so sampling needs no square roots.
+            if step == 1:
+                ring_seg[k, q] = best_seg[(imin + q) % nbest]
+            else:
+                ring_seg[k, q] = best_seg[(imin - q - 1) % nbest]
         for q in range(nbest):
             q1 = (q + 1) % nbest
             ax = ring_pos[k, q, 0] - vx
@@ -485,19 +509,11 @@ def _vertex(
         # (counter-clockwise) order is a relabelling j -> P - j, applied below.
         total = 0.0
         for q in range(nk):
-            a = (i0 + q) % nk
-            b = (a + 1) % nk
-            dx = ring_pos[k, b, 0] - ring_pos[k, a, 0]
-            dy = ring_pos[k, b, 1] - ring_pos[k, a, 1]
-            dz = ring_pos[k, b, 2] - ring_pos[k, a, 2]
-            total += np.sqrt(dx * dx + dy * dy + dz * dz)
+            total += ring_seg[k, (i0 + q) % nk]
         seg = 0
         a = i0
         b = (a + 1) % nk
-        dx = ring_pos[k, b, 0] - ring_pos[k, a, 0]
-        dy = ring_pos[k, b, 1] - ring_pos[k, a, 1]
-        dz = ring_pos[k, b, 2] - ring_pos[k, a, 2]
-        seglen = np.sqrt(dx * dx + dy * dy + dz * dz)
+        seglen = ring_seg[k, a]
         acc = 0.0
         hv = h[v]
         ones = 0
@@ -511,10 +527,7 @@ def _vertex(
                 seg += 1
                 a = (i0 + seg) % nk
                 b = (a + 1) % nk
-                dx = ring_pos[k, b, 0] - ring_pos[k, a, 0]
-                dy = ring_pos[k, b, 1] - ring_pos[k, a, 1]
-                dz = ring_pos[k, b, 2] - ring_pos[k, a, 2]
-                seglen = np.sqrt(dx * dx + dy * dy + dz * dz)
+                seglen = ring_seg[k, a]
             if seglen > 0.0:
                 u = min(max((target - acc) / seglen, 0.0), 1.0)
             else:
