@@ -281,7 +281,7 @@ def write_report(
     # images of edgeLBP and meshLBP (or of the first two methods).
     plt = _pyplot()
     shown = [m for m in ("edgelbp", "meshlbp") if m in results] or list(results)[:2]
-    fig = plt.figure(figsize=(5.2 * max(2, len(shown)), 8.5), layout="constrained")
+    fig = plt.figure(figsize=(5.2 * max(2, len(shown)), 7.5), layout="constrained")
     grid = fig.add_gridspec(2, 2 * len(shown), height_ratios=[0.8, 1.0])
     plot_pr_curves(results, ax=fig.add_subplot(grid[0, :]), title=title)
     for i, name in enumerate(shown):

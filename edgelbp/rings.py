@@ -244,9 +244,14 @@ def edge_lbp(
     """
     topo, args = _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance)
     nthreads = numba.get_num_threads()
-    values, transitions, reason, start = _kernels.edge_lbp_all(
-        *args, _block_size(topo.n_vertices, nthreads), nthreads
-    )
+    # Blocks go to threads one at a time (dynamic scheduling): neighbourhood sizes vary.
+    previous = numba.set_parallel_chunksize(1)
+    try:
+        values, transitions, reason, start = _kernels.edge_lbp_all(
+            *args, _block_size(topo.n_vertices, nthreads), nthreads
+        )
+    finally:
+        numba.set_parallel_chunksize(previous)
     return EdgeLBPResult(
         values=values,
         transitions=transitions,

@@ -95,6 +95,24 @@ def _run(task: dict, cache_dir: str, threads: int | None = None) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+def _bench_distance_matrix() -> None:
+    import time
+
+    import numpy as np
+
+    sys.path.insert(0, str(ROOT))
+    from edgelbp import distance_matrix
+
+    rng = np.random.default_rng(0)
+    d = rng.random((1000, 5, 16))
+    d /= d.sum(axis=2, keepdims=True)
+    print("\ndistance_matrix, 1,000 descriptors (5 x 16), 1,000 x 1,000:")
+    for metric in ("bhattacharyya", "euclidean", "emd"):
+        t = time.perf_counter()
+        distance_matrix(d, metric=metric)
+        print(f"  {metric:13s}: {time.perf_counter() - t:.3f} s")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="skip the 1M-vertex mesh")
@@ -129,6 +147,8 @@ def main() -> None:
                 f"  {big['n'] / big['seconds']:10,.0f} vertices/s ({big['seconds']:.1f} s), "
                 f"peak RSS {big['peak_rss_mib']:,.0f} MiB (target < 2048 MiB)"
             )
+
+        _bench_distance_matrix()
 
         img = _run({"kind": "image", "size": 512}, cache)
         print(f"\nimage LBP, brick 512x512, 5 radii 1.5..7.5, P=15 ({img['threads']} threads):")
