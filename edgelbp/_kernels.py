@@ -112,25 +112,23 @@ def _edge_cuts(V, a, b, ca, cb, vx, vy, vz, r2):
 
 @njit(cache=True, error_model="numpy")
 def _alloc_workspace(cap, nr, P):
-    # Sizes follow from the face capacity: a face adds at most 3 edges, 6 cuts, 3 chords.
+    # Sizes follow from the face capacity: per ring a face adds at most 3 edges and 6 cuts;
+    # cut ids run on across the rings, so every ring's loop stays addressable until sampling.
     faces = np.empty(cap, np.int32)
     act = np.empty(cap, np.int32)
     pend = np.empty(3 * cap, np.int32)
-    slot_edge = np.empty(3 * cap, np.int32)
-    slot_n = np.empty(3 * cap, np.int8)
-    cut_pos = np.empty((6 * cap, 3), np.float64)
-    cut_h = np.empty(6 * cap, np.float64)
-    cut_key = np.empty(6 * cap, np.int64)
-    cut_inc = np.empty((6 * cap, 2), np.int32)
-    chord = np.empty((3 * cap, 2), np.int32)
-    used = np.empty(3 * cap, np.bool_)
+    slot_n = np.empty(3 * cap * nr, np.int8)
+    cut_pos = np.empty((6 * cap * nr, 3), np.float64)
+    cut_h = np.empty(6 * cap * nr, np.float64)
+    cut_key = np.empty(6 * cap * nr, np.int64)
+    cut_nb = np.empty((6 * cap * nr, 2), np.int32)
+    cut_seen = np.empty(6 * cap * nr, np.bool_)
     loop = np.empty(6 * cap, np.int32)
     best = np.empty(6 * cap, np.int32)
-    ring_pos = np.empty((nr, 6 * cap, 3), np.float64)
-    ring_seg = np.empty((nr, 6 * cap), np.float64)
     loop_seg = np.empty(6 * cap, np.float64)
     best_seg = np.empty(6 * cap, np.float64)
-    ring_h = np.empty((nr, 6 * cap), np.float64)
+    ring_ids = np.empty((nr, 6 * cap), np.int32)
+    ring_seg = np.empty((nr, 6 * cap), np.float64)
     ring_n = np.empty(nr, np.int64)
     ring_rev = np.empty(nr, np.bool_)
     ring_start = np.empty(nr, np.int64)
@@ -141,27 +139,24 @@ def _alloc_workspace(cap, nr, P):
         faces,
         act,
         pend,
-        slot_edge,
         slot_n,
         cut_pos,
         cut_h,
         cut_key,
-        cut_inc,
-        chord,
-        used,
+        cut_nb,
+        cut_seen,
         loop,
         best,
-        ring_pos,
-        ring_h,
+        loop_seg,
+        best_seg,
+        ring_ids,
+        ring_seg,
         ring_n,
         ring_rev,
         ring_start,
         samp_pos,
         samp_h,
         evs,
-        ring_seg,
-        loop_seg,
-        best_seg,
     )
 
 
@@ -188,33 +183,35 @@ def _vertex(
     out_val,
     out_tr,
     out_start,
+    oriented,
 ):
-    """edgeLBP of vertex v: fills out_val/out_tr (nr,) and out_start (3,); returns the reason."""
+    """edgeLBP of vertex v: fills out_val/out_tr (nr,) and out_start (3,); returns the reason.
+
+    With ``oriented`` the rings' counter-clockwise direction is also found (for pictures):
+    values and transitions do not depend on it.
+    """
     (
         faces,
         act,
         pend,
-        slot_edge,
         slot_n,
         cut_pos,
         cut_h,
         cut_key,
-        cut_inc,
-        chord,
-        used,
+        cut_nb,
+        cut_seen,
         loop,
         best,
-        ring_pos,
-        ring_h,
+        loop_seg,
+        best_seg,
+        ring_ids,
+        ring_seg,
         ring_n,
         ring_rev,
         ring_start,
         samp_pos,
         samp_h,
         evs,
-        ring_seg,
-        loop_seg,
-        best_seg,
     ) = ws
     cap = faces.shape[0]
     nr = radii.shape[0]
@@ -239,6 +236,7 @@ def _vertex(
     npend = 0
     nact = 0
     nact_from = 0
+    nslot = 0
     for k in range(nr):
         r = radii[k]
         r2 = r * r
@@ -251,7 +249,7 @@ def _vertex(
             g = face_nb[f, j]
             if g >= 0 and face_tag[g] == stamp:
                 continue
-            if _edge_meets(V, F[f, j], F[f, (j + 1) % 3], vx, vy, vz, r2):
+            if _edge_meets(V, F[f, j], F[f, j + 1 if j < 2 else 0], vx, vy, vz, r2):
                 if g == -1:
                     return BOUNDARY
                 if g < -1:
@@ -273,7 +271,7 @@ def _vertex(
                 # Most edges lead back into the region: skip them before any geometry.
                 if g >= 0 and face_tag[g] == stamp:
                     continue
-                if _edge_meets(V, F[f, j], F[f, (j + 1) % 3], vx, vy, vz, r2):
+                if _edge_meets(V, F[f, j], F[f, j + 1 if j < 2 else 0], vx, vy, vz, r2):
                     if g == -1:
                         return BOUNDARY
                     if g < -1:
@@ -293,8 +291,7 @@ def _vertex(
             nact += 1
         nact_from = nf
         estamp = stamp * nr + k
-        nslot = 0
-        nchord = 0
+        slot0 = nslot
         keep = 0
         for i in range(nact):
             f = act[i]
@@ -316,7 +313,6 @@ def _vertex(
                     s = nslot
                     nslot += 1
                     edge_slot[e] = s
-                    slot_edge[s] = e
                     a = edges[e, 0]
                     b = edges[e, 1]
                     dp = dd0 if j == 0 else (dd1 if j == 1 else dd2)
@@ -343,8 +339,9 @@ def _vertex(
                             # h(a) + t (h(b) - h(a)) is exactly h(a) on flat colour.
                             cut_h[cid] = h[a] + t * (h[b] - h[a])
                         cut_key[cid] = 2 * np.int64(e) + rt
-                        cut_inc[cid, 0] = -1
-                        cut_inc[cid, 1] = -1
+                        cut_nb[cid, 0] = -1
+                        cut_nb[cid, 1] = -1
+                        cut_seen[cid] = False
                 s = edge_slot[e]
                 c = slot_n[s]
                 if c == 0:
@@ -357,45 +354,48 @@ def _vertex(
                     nev += 1
             if nev == 0:
                 continue
-            if nev % 2 == 1:
+            if nev & 1:
                 return DEGENERATE
             # The first event is an exit when the walk starts inside; pair exit -> next entry.
             first = 0 if in0 else 1
             for q in range(nev // 2):
-                ca = evs[(first + 2 * q) % nev]
-                cb = evs[(first + 2 * q + 1) % nev]
-                chord[nchord, 0] = ca
-                chord[nchord, 1] = cb
-                used[nchord] = False
-                if cut_inc[ca, 0] < 0:
-                    cut_inc[ca, 0] = nchord
-                elif cut_inc[ca, 1] < 0:
-                    cut_inc[ca, 1] = nchord
+                # Wrap by comparison: an integer modulo here costs more than the geometry.
+                qa = first + 2 * q
+                qb = qa + 1
+                ca = evs[qa if qa < nev else qa - nev]
+                cb = evs[qb if qb < nev else qb - nev]
+                # A chord links two cut points; on a manifold each cut point has two.
+                if cut_nb[ca, 0] < 0:
+                    cut_nb[ca, 0] = cb
+                elif cut_nb[ca, 1] < 0:
+                    cut_nb[ca, 1] = cb
                 else:
                     return DEGENERATE
-                if cut_inc[cb, 0] < 0:
-                    cut_inc[cb, 0] = nchord
-                elif cut_inc[cb, 1] < 0:
-                    cut_inc[cb, 1] = nchord
+                if cut_nb[cb, 0] < 0:
+                    cut_nb[cb, 0] = ca
+                elif cut_nb[cb, 1] < 0:
+                    cut_nb[cb, 1] = ca
                 else:
                     return DEGENERATE
-                nchord += 1
         nact = keep
 
-        # Chain chords into closed loops; the longest is the ring, the others are holes.
+        # Chain the cut points into closed loops; the longest is the ring, the others holes.
         best_len = -1.0
         second = -1.0
         nbest = 0
-        for c0 in range(nchord):
-            if used[c0]:
+        dist_best = 0
+        for c0 in range(2 * slot0, 2 * nslot):
+            if (c0 & 1) >= slot_n[c0 >> 1] or cut_seen[c0]:
                 continue
-            used[c0] = True
-            cfirst = chord[c0, 0]
-            cur = chord[c0, 1]
-            prev = c0
-            loop[0] = cfirst
+            if cut_nb[c0, 1] < 0:
+                return DEGENERATE  # an open chain: the region is not a surface here
+            cut_seen[c0] = True
+            loop[0] = c0
             nl = 1
             length = 0.0
+            ndist = 0
+            prev = c0
+            cur = cut_nb[c0, 0]
             while True:
                 dx = cut_pos[cur, 0] - cut_pos[loop[nl - 1], 0]
                 dy = cut_pos[cur, 1] - cut_pos[loop[nl - 1], 1]
@@ -403,29 +403,33 @@ def _vertex(
                 sl = np.sqrt(dx * dx + dy * dy + dz * dz)
                 loop_seg[nl - 1] = sl
                 length += sl
-                if cur == cfirst:
+                if sl > 0.0:
+                    ndist += 1
+                if cur == c0:
                     break
+                if cut_seen[cur] or cut_nb[cur, 1] < 0:
+                    return DEGENERATE
+                cut_seen[cur] = True
                 loop[nl] = cur
                 nl += 1
-                nxt = cut_inc[cur, 1] if cut_inc[cur, 0] == prev else cut_inc[cur, 0]
-                if nxt < 0:
-                    return DEGENERATE
-                used[nxt] = True
-                cur = chord[nxt, 1] if chord[nxt, 0] == cur else chord[nxt, 0]
-                prev = nxt
+                nxt = cut_nb[cur, 1] if cut_nb[cur, 0] == prev else cut_nb[cur, 0]
+                prev = cur
+                cur = nxt
             if length > best_len:
                 second = best_len
                 best_len = length
-                for q in range(nl):
-                    best[q] = loop[q]
-                    best_seg[q] = loop_seg[q]
+                loop, best = best, loop
+                loop_seg, best_seg = best_seg, loop_seg
                 nbest = nl
+                dist_best = ndist
             elif length > second:
                 second = length
         if nbest == 0:
             return DEGENERATE  # the region is a closed surface inside the ball
         if second >= 0.0 and second >= hole_tol * best_len:
             return MULTIPLY_CONNECTED
+        if dist_best < 3:
+            return DEGENERATE
         # Canonical traversal: from the cut with the smallest key toward its smaller neighbour,
         # so the raw order depends neither on face orientation nor on the growth order.
         imin = 0
@@ -433,67 +437,68 @@ def _vertex(
             if cut_key[best[q]] < cut_key[best[imin]]:
                 imin = q
         step = 1
-        if nbest > 2 and cut_key[best[(imin - 1) % nbest]] < cut_key[best[(imin + 1) % nbest]]:
+        before = imin - 1 if imin > 0 else nbest - 1
+        after = imin + 1 if imin < nbest - 1 else 0
+        if nbest > 2 and cut_key[best[before]] < cut_key[best[after]]:
             step = -1
-        distinct = 0
-        ox, oy, oz = 0.0, 0.0, 0.0
+        # Segment lengths come from the chaining, so sampling needs no square roots.
+        idx = imin
         for q in range(nbest):
-            cid = best[(imin + step * q) % nbest]
-            for d in range(3):
-                ring_pos[k, q, d] = cut_pos[cid, d]
-            ring_h[k, q] = cut_h[cid]
-            # Segment lengths come from the chaining, so sampling needs no square roots.
+            ring_ids[k, q] = best[idx]
             if step == 1:
-                ring_seg[k, q] = best_seg[(imin + q) % nbest]
+                ring_seg[k, q] = best_seg[idx]
+                idx = idx + 1 if idx < nbest - 1 else 0
             else:
-                ring_seg[k, q] = best_seg[(imin - q - 1) % nbest]
-        for q in range(nbest):
-            q1 = (q + 1) % nbest
-            ax = ring_pos[k, q, 0] - vx
-            ay = ring_pos[k, q, 1] - vy
-            az = ring_pos[k, q, 2] - vz
-            bx = ring_pos[k, q1, 0] - vx
-            by = ring_pos[k, q1, 1] - vy
-            bz = ring_pos[k, q1, 2] - vz
-            if ax != bx or ay != by or az != bz:
-                distinct += 1
-            ox += ay * bz - az * by
-            oy += az * bx - ax * bz
-            oz += ax * by - ay * bx
-        if distinct < 3:
-            return DEGENERATE
+                idx = idx - 1 if idx > 0 else nbest - 1
+                ring_seg[k, q] = best_seg[idx]
         ring_n[k] = nbest
-        ring_rev[k] = nx * ox + ny * oy + nz * oz < 0.0
+        ring_rev[k] = False
+        if oriented:
+            ox, oy, oz = 0.0, 0.0, 0.0
+            for q in range(nbest):
+                ca = ring_ids[k, q]
+                cb = ring_ids[k, q + 1 if q < nbest - 1 else 0]
+                ax = cut_pos[ca, 0] - vx
+                ay = cut_pos[ca, 1] - vy
+                az = cut_pos[ca, 2] - vz
+                bx = cut_pos[cb, 0] - vx
+                by = cut_pos[cb, 1] - vy
+                bz = cut_pos[cb, 2] - vz
+                ox += ay * bz - az * by
+                oy += az * bx - ax * bz
+                oz += ax * by - ay * bx
+            ring_rev[k] = nx * ox + ny * oy + nz * oz < 0.0
 
     # Start point on the largest ring: max h, then farthest from the others, then lowest index.
     K = nr - 1
     nK = ring_n[K]
-    hmax = ring_h[K, 0]
+    hmax = cut_h[ring_ids[K, 0]]
     for q in range(1, nK):
-        if ring_h[K, q] > hmax:
-            hmax = ring_h[K, q]
+        if cut_h[ring_ids[K, q]] > hmax:
+            hmax = cut_h[ring_ids[K, q]]
     ibest = -1
     best_sum = -1.0
     ncand = 0
     for q in range(nK):
-        if ring_h[K, q] == hmax:
+        if cut_h[ring_ids[K, q]] == hmax:
             ncand += 1
             if ibest < 0:
                 ibest = q
     if ncand > 1:
         for q in range(nK):
-            if ring_h[K, q] != hmax:
+            if cut_h[ring_ids[K, q]] != hmax:
                 continue
             tot = 0.0
             for u in range(nK):
-                dx = ring_pos[K, u, 0] - ring_pos[K, q, 0]
-                dy = ring_pos[K, u, 1] - ring_pos[K, q, 1]
-                dz = ring_pos[K, u, 2] - ring_pos[K, q, 2]
+                dx = cut_pos[ring_ids[K, u], 0] - cut_pos[ring_ids[K, q], 0]
+                dy = cut_pos[ring_ids[K, u], 1] - cut_pos[ring_ids[K, q], 1]
+                dz = cut_pos[ring_ids[K, u], 2] - cut_pos[ring_ids[K, q], 2]
                 tot += np.sqrt(dx * dx + dy * dy + dz * dz)
             if tot > best_sum:
                 best_sum = tot
                 ibest = q
-    sx, sy, sz = ring_pos[K, ibest, 0], ring_pos[K, ibest, 1], ring_pos[K, ibest, 2]
+    cs = ring_ids[K, ibest]
+    sx, sy, sz = cut_pos[cs, 0], cut_pos[cs, 1], cut_pos[cs, 2]
     out_start[0] = sx
     out_start[1] = sy
     out_start[2] = sz
@@ -502,17 +507,19 @@ def _vertex(
         nk = ring_n[k]
         if k != K:
             ring_start[k] = _closest_to_start(
-                ring_pos[k], ring_h[k], nk, sx, sy, sz, vx, vy, vz, nx, ny, nz
+                cut_pos, cut_h, ring_ids[k], nk, sx, sy, sz, vx, vy, vz, nx, ny, nz
             )
         i0 = ring_start[k]
         # Samples at arc length j L / P, walked in the canonical direction; the oriented
         # (counter-clockwise) order is a relabelling j -> P - j, applied below.
         total = 0.0
-        for q in range(nk):
-            total += ring_seg[k, (i0 + q) % nk]
+        for q in range(i0, nk):
+            total += ring_seg[k, q]
+        for q in range(i0):
+            total += ring_seg[k, q]
         seg = 0
         a = i0
-        b = (a + 1) % nk
+        b = a + 1 if a < nk - 1 else 0
         seglen = ring_seg[k, a]
         acc = 0.0
         hv = h[v]
@@ -525,23 +532,26 @@ def _vertex(
             while acc + seglen < target and seg < nk - 1:
                 acc += seglen
                 seg += 1
-                a = (i0 + seg) % nk
-                b = (a + 1) % nk
+                a = b
+                b = a + 1 if a < nk - 1 else 0
                 seglen = ring_seg[k, a]
             if seglen > 0.0:
                 u = min(max((target - acc) / seglen, 0.0), 1.0)
             else:
                 u = 0.0
             if u == 0.0:
-                hs = ring_h[k, a]
+                hs = cut_h[ring_ids[k, a]]
             else:
-                hs = ring_h[k, a] + u * (ring_h[k, b] - ring_h[k, a])
+                hs = cut_h[ring_ids[k, a]] + u * (cut_h[ring_ids[k, b]] - cut_h[ring_ids[k, a]])
             jj = j
             if ring_rev[k] and j > 0:
                 jj = P - j
-            samp_h[k, jj] = hs
-            for d in range(3):
-                samp_pos[k, jj, d] = ring_pos[k, a, d] + u * (ring_pos[k, b, d] - ring_pos[k, a, d])
+            if oriented:
+                samp_h[k, jj] = hs
+                ia = ring_ids[k, a]
+                ib = ring_ids[k, b]
+                for d in range(3):
+                    samp_pos[k, jj, d] = cut_pos[ia, d] + u * (cut_pos[ib, d] - cut_pos[ia, d])
             bit = hv < hs
             if bit:
                 ones += 1
@@ -558,7 +568,7 @@ def _vertex(
 
 
 @njit(cache=True)
-def _closest_to_start(pos, hs, nk, sx, sy, sz, vx, vy, vz, nx, ny, nz):
+def _closest_to_start(pos, hs, ids, nk, sx, sy, sz, vx, vy, vz, nx, ny, nz):
     """Index of the ring point closest to the start point p~ of the largest ring.
 
     Mirror-symmetric neighbourhoods put two points at the same distance (up to rounding that
@@ -567,9 +577,9 @@ def _closest_to_start(pos, hs, nk, sx, sy, sz, vx, vy, vz, nx, ny, nz):
     """
     dbest = np.inf
     for q in range(nk):
-        dx = pos[q, 0] - sx
-        dy = pos[q, 1] - sy
-        dz = pos[q, 2] - sz
+        dx = pos[ids[q], 0] - sx
+        dy = pos[ids[q], 1] - sy
+        dz = pos[ids[q], 2] - sz
         dbest = min(dbest, dx * dx + dy * dy + dz * dz)
     tol = dbest * (1.0 + 1e-9)
     ux, uy, uz = sx - vx, sy - vy, sz - vz
@@ -577,13 +587,13 @@ def _closest_to_start(pos, hs, nk, sx, sy, sz, vx, vy, vz, nx, ny, nz):
     hbest = -np.inf
     abest = np.inf
     for q in range(nk):
-        dx = pos[q, 0] - sx
-        dy = pos[q, 1] - sy
-        dz = pos[q, 2] - sz
+        dx = pos[ids[q], 0] - sx
+        dy = pos[ids[q], 1] - sy
+        dz = pos[ids[q], 2] - sz
         if dx * dx + dy * dy + dz * dz > tol:
             continue
-        hq = hs[q]
-        wx, wy, wz = pos[q, 0] - vx, pos[q, 1] - vy, pos[q, 2] - vz
+        hq = hs[ids[q]]
+        wx, wy, wz = pos[ids[q], 0] - vx, pos[ids[q], 1] - vy, pos[ids[q], 2] - vz
         cx = uy * wz - uz * wy
         cy = uz * wx - ux * wz
         cz = ux * wy - uy * wx
@@ -666,6 +676,7 @@ def edge_lbp_all(
                 val,
                 tr,
                 st,
+                False,
             )
             if res == _OVERFLOW:
                 cap *= 2
@@ -727,12 +738,14 @@ def edge_lbp_one(
             val,
             tr,
             st,
+            True,
         )
         if res != _OVERFLOW:
             break
         cap *= 2
         attempt += 1
-    ring_pos, ring_h, ring_n, ring_rev, ring_start, samp_pos, samp_h = ws[13:20]
+    cut_pos = ws[4]
+    ring_ids, _, ring_n, ring_rev, ring_start, samp_pos, samp_h = ws[13:20]
     kmax = 1
     if res == ADMISSIBLE:
         for k in range(nr):
@@ -746,6 +759,6 @@ def edge_lbp_one(
             for q in range(nk):
                 src = (ring_start[k] - q) % nk if ring_rev[k] else (ring_start[k] + q) % nk
                 for d in range(3):
-                    pts[k, q, d] = ring_pos[k, src, d]
+                    pts[k, q, d] = cut_pos[ring_ids[k, src], d]
         return res, val, tr, st, pts, counts, samp_pos.copy(), samp_h.copy()
     return res, val, tr, st, pts, counts, np.full((nr, P, 3), np.nan), np.full((nr, P), np.nan)
