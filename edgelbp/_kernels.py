@@ -161,35 +161,16 @@ def _alloc_workspace(cap, nr, P):
 
 
 @njit(cache=True, error_model="numpy")
-def _vertex(
-    v,
-    attempt,
-    V,
-    F,
-    face_edges,
-    edges,
-    face_nb,
-    vf_ptr,
-    vf_idx,
-    normals,
-    h,
-    radii,
-    P,
-    hole_tol,
-    face_tag,
-    edge_tag,
-    edge_slot,
-    ws,
-    out_val,
-    out_tr,
-    out_start,
-    oriented,
-):
+def _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, oriented):
     """edgeLBP of vertex v: fills out_val/out_tr (nr,) and out_start (3,); returns the reason.
 
-    With ``oriented`` the rings' counter-clockwise direction is also found (for pictures):
-    values and transitions do not depend on it.
+    ``mesh`` is (V, F, face_edges, edges, face_nb, vf_ptr, vf_idx, normals, h) and ``tags`` the
+    per-thread (face_tag, edge_tag, edge_slot). With ``oriented`` the rings' counter-clockwise
+    direction and the sample positions are also found (for pictures): values and transitions
+    do not depend on them.
     """
+    V, F, face_edges, edges, face_nb, vf_ptr, vf_idx, normals, h = mesh
+    face_tag, edge_tag, edge_slot = tags
     (
         faces,
         act,
@@ -639,11 +620,10 @@ def edge_lbp_all(
     edge_tag = np.full((nthreads, edges.shape[0]), -1, np.int64)
     edge_slot = np.zeros((nthreads, edges.shape[0]), np.int32)
     nblocks = (n + block - 1) // block
+    mesh = (V, F, face_edges, edges, face_nb, vf_ptr, vf_idx, normals, h)
     for blk in prange(nblocks):
         tid = numba.get_thread_id()
-        ftag = face_tag[tid]
-        etag = edge_tag[tid]
-        eslot = edge_slot[tid]
+        tags = (face_tag[tid], edge_tag[tid], edge_slot[tid])
         cap = 512
         ws = _alloc_workspace(cap, nr, P)
         val = np.empty(nr, np.int64)
@@ -654,30 +634,7 @@ def edge_lbp_all(
         v = lo
         attempt = 0
         while v < hi:
-            res = _vertex(
-                v,
-                attempt,
-                V,
-                F,
-                face_edges,
-                edges,
-                face_nb,
-                vf_ptr,
-                vf_idx,
-                normals,
-                h,
-                radii,
-                P,
-                hole_tol,
-                ftag,
-                etag,
-                eslot,
-                ws,
-                val,
-                tr,
-                st,
-                False,
-            )
+            res = _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, val, tr, st, False)
             if res == _OVERFLOW:
                 cap *= 2
                 ws = _alloc_workspace(cap, nr, P)
@@ -706,9 +663,12 @@ def edge_lbp_one(
     their h (nr, P) in counter-clockwise order.
     """
     nr = radii.shape[0]
-    ftag = np.full(F.shape[0], -1, np.int64)
-    etag = np.full(edges.shape[0], -1, np.int64)
-    eslot = np.zeros(edges.shape[0], np.int32)
+    tags = (
+        np.full(F.shape[0], -1, np.int64),
+        np.full(edges.shape[0], -1, np.int64),
+        np.zeros(edges.shape[0], np.int32),
+    )
+    mesh = (V, F, face_edges, edges, face_nb, vf_ptr, vf_idx, normals, h)
     val = np.full(nr, -1, np.int64)
     tr = np.full(nr, -1, np.int64)
     st = np.full(3, np.nan)
@@ -716,30 +676,7 @@ def edge_lbp_one(
     attempt = 0
     while True:
         ws = _alloc_workspace(cap, nr, P)
-        res = _vertex(
-            v,
-            attempt,
-            V,
-            F,
-            face_edges,
-            edges,
-            face_nb,
-            vf_ptr,
-            vf_idx,
-            normals,
-            h,
-            radii,
-            P,
-            hole_tol,
-            ftag,
-            etag,
-            eslot,
-            ws,
-            val,
-            tr,
-            st,
-            True,
-        )
+        res = _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, val, tr, st, True)
         if res != _OVERFLOW:
             break
         cap *= 2
