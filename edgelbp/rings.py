@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from . import _kernels
-from .errors import MeshError, NoAdmissibleVertexError, ParameterError, SignalError
+from .errors import MeshError, ParameterError, SignalError
 from .mesh import Topology, topology
 
 __all__ = ["Reason", "EdgeLBPResult", "RingGeometry", "edge_lbp", "ring_geometry", "ring_radii"]
@@ -302,13 +302,3 @@ def ring_geometry(
         values=val.astype(np.int16),
         transitions=tr.astype(np.int16),
     )
-
-
-def require_admissible(result: EdgeLBPResult, radius: float) -> None:
-    """Raise :class:`NoAdmissibleVertexError` when no vertex is admissible."""
-    if result.n_admissible == 0:
-        counts = ", ".join(f"{k}: {v}" for k, v in result.reason_counts().items())
-        raise NoAdmissibleVertexError(
-            f"no vertex is admissible at radius {radius:g} ({counts}): the radius is too large "
-            "for the mesh, or the mesh has no interior; use a smaller radius"
-        )
