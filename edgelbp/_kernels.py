@@ -44,14 +44,15 @@ def _d2(V, i, vx, vy, vz):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _edge_meets(V, a, b, vx, vy, vz, r2):
-    """Does segment (a, b) meet the open ball? The same arithmetic as ``_edge_cuts``."""
-    ca = _d2(V, a, vx, vy, vz)
-    if ca < r2:
+def _edge_meets(V, p, q, dp, dq, vx, vy, vz, r2):
+    """Does segment (p, q) meet the open ball? ``dp``, ``dq`` are their squared distances.
+
+    Evaluated from the lower-numbered endpoint, with the arithmetic of ``_edge_cuts``, so that
+    growing the region and cutting the edge always agree.
+    """
+    if dp < r2 or dq < r2:
         return True
-    cb = _d2(V, b, vx, vy, vz)
-    if cb < r2:
-        return True
+    a, b, ca = (p, q, dp) if p < q else (q, p, dq)
     dx = V[b, 0] - V[a, 0]
     dy = V[b, 1] - V[a, 1]
     dz = V[b, 2] - V[a, 2]
@@ -60,6 +61,14 @@ def _edge_meets(V, a, b, vx, vy, vz, r2):
     if B >= 0.0 or -B >= A:
         return False
     return ca - B * B / A < r2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _face_d2(V, F, f, vx, vy, vz, face_d2, slot):
+    # Squared distances of a face's vertices, computed once per vertex v and reused by every
+    # ring (region growth, inside test, cuts).
+    for j in range(3):
+        face_d2[slot, j] = _d2(V, F[f, j], vx, vy, vz)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -115,6 +124,7 @@ def _alloc_workspace(cap, nr, P):
     # Sizes follow from the face capacity: per ring a face adds at most 3 edges and 6 cuts;
     # cut ids run on across the rings, so every ring's loop stays addressable until sampling.
     faces = np.empty(cap, np.int32)
+    face_d2 = np.empty((cap, 3), np.float64)
     act = np.empty(cap, np.int32)
     pend = np.empty(3 * cap, np.int32)
     slot_n = np.empty(3 * cap * nr, np.int8)
@@ -157,6 +167,7 @@ def _alloc_workspace(cap, nr, P):
         samp_pos,
         samp_h,
         evs,
+        face_d2,
     )
 
 
@@ -193,6 +204,7 @@ def _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out
         samp_pos,
         samp_h,
         evs,
+        face_d2,
     ) = ws
     cap = faces.shape[0]
     nr = radii.shape[0]
@@ -212,6 +224,7 @@ def _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out
                 return _OVERFLOW
             face_tag[f] = stamp
             faces[nf] = f
+            _face_d2(V, F, f, vx, vy, vz, face_d2, nf)
             nf += 1
     head = 0
     npend = 0
@@ -225,12 +238,14 @@ def _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out
         keep = 0
         for i in range(npend):
             he = pend[i]
-            f = he // 3
-            j = he - 3 * f
+            li = he // 3
+            j = he - 3 * li
+            j1 = j + 1 if j < 2 else 0
+            f = faces[li]
             g = face_nb[f, j]
             if g >= 0 and face_tag[g] == stamp:
                 continue
-            if _edge_meets(V, F[f, j], F[f, j + 1 if j < 2 else 0], vx, vy, vz, r2):
+            if _edge_meets(V, F[f, j], F[f, j1], face_d2[li, j], face_d2[li, j1], vx, vy, vz, r2):
                 if g == -1:
                     return BOUNDARY
                 if g < -1:
@@ -239,20 +254,25 @@ def _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out
                     return _OVERFLOW
                 face_tag[g] = stamp
                 faces[nf] = g
+                _face_d2(V, F, g, vx, vy, vz, face_d2, nf)
                 nf += 1
             else:
                 pend[keep] = he
                 keep += 1
         npend = keep
         while head < nf:
-            f = faces[head]
+            li = head
+            f = faces[li]
             head += 1
             for j in range(3):
                 g = face_nb[f, j]
                 # Most edges lead back into the region: skip them before any geometry.
                 if g >= 0 and face_tag[g] == stamp:
                     continue
-                if _edge_meets(V, F[f, j], F[f, j + 1 if j < 2 else 0], vx, vy, vz, r2):
+                j1 = j + 1 if j < 2 else 0
+                dp = face_d2[li, j]
+                dq = face_d2[li, j1]
+                if _edge_meets(V, F[f, j], F[f, j1], dp, dq, vx, vy, vz, r2):
                     if g == -1:
                         return BOUNDARY
                     if g < -1:
@@ -261,29 +281,30 @@ def _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out
                         return _OVERFLOW
                     face_tag[g] = stamp
                     faces[nf] = g
+                    _face_d2(V, F, g, vx, vy, vz, face_d2, nf)
                     nf += 1
                 else:
-                    pend[npend] = 3 * f + j
+                    pend[npend] = 3 * li + j
                     npend += 1
 
         # Chords of the faces that cross the sphere; faces wholly inside stay inside.
         for i in range(nact_from, nf):
-            act[nact] = faces[i]
+            act[nact] = i
             nact += 1
         nact_from = nf
         estamp = stamp * nr + k
         slot0 = nslot
         keep = 0
         for i in range(nact):
-            f = act[i]
-            i0, i1, i2 = F[f, 0], F[f, 1], F[f, 2]
-            dd0 = _d2(V, i0, vx, vy, vz)
-            dd1 = _d2(V, i1, vx, vy, vz)
-            dd2 = _d2(V, i2, vx, vy, vz)
+            li = act[i]
+            f = faces[li]
+            dd0 = face_d2[li, 0]
+            dd1 = face_d2[li, 1]
+            dd2 = face_d2[li, 2]
             in0 = dd0 < r2
             if in0 and dd1 < r2 and dd2 < r2:
                 continue
-            act[keep] = f
+            act[keep] = li
             keep += 1
             # Cut events around the face boundary, in walking order.
             nev = 0
