@@ -512,35 +512,17 @@ def check_output_path(
 
 # --- per-vertex codes as PLY ---------------------------------------------------------------
 
-# Anchors of a viridis-like ramp: dark violet (value 0) to yellow (value P), perceptually ordered.
-_RAMP = np.array(
-    [
-        [0.267, 0.005, 0.329],
-        [0.283, 0.141, 0.458],
-        [0.254, 0.265, 0.530],
-        [0.207, 0.372, 0.553],
-        [0.164, 0.471, 0.558],
-        [0.128, 0.567, 0.551],
-        [0.135, 0.659, 0.518],
-        [0.267, 0.749, 0.441],
-        [0.478, 0.821, 0.318],
-        [0.741, 0.873, 0.150],
-        [0.993, 0.906, 0.144],
-    ]
-)
-_NOT_ADMISSIBLE_GREY = 0.55
-
 
 def code_colors(values: np.ndarray, samples: int) -> np.ndarray:
-    """RGBA colours (n, 4) in [0, 1] for edgeLBP values 0..samples; grey for -1."""
-    values = np.asarray(values)
-    t = np.clip(values, 0, samples) / float(samples)
-    x = t * (len(_RAMP) - 1)
-    lo = np.minimum(np.floor(x).astype(np.int64), len(_RAMP) - 2)
-    w = (x - lo)[:, None]
-    rgb = (1 - w) * _RAMP[lo] + w * _RAMP[lo + 1]
-    rgb[values < 0] = _NOT_ADMISSIBLE_GREY
-    return np.column_stack([rgb, np.ones(len(values))])
+    """RGBA colours (n, 4) in [0, 1] for edgeLBP values 0..samples; grey for -1.
+
+    The colours of the pictures (:func:`edgelbp.viz.colors.code_colors`, which needs no Open3D),
+    so a PLY opened in MeshLab and a rendered picture show the same code in the same colour.
+    """
+    from .viz.colors import code_colors as _rgb
+
+    rgb = _rgb(np.asarray(values), samples)
+    return np.column_stack([rgb, np.ones(len(rgb))])
 
 
 def save_codes_ply(
