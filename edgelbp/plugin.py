@@ -1,8 +1,9 @@
 """``import edgelbp.plugin`` registers the edgeLBP filters on ``pymeshlab.MeshSet``.
 
 The filters live in the package ``pymeshlab_edgelbp`` (folder ``plugin/`` of the repository,
-installed beside ``edgelbp``); this module re-exports it. In a source checkout that is not
-installed, the package is loaded from ``plugin/`` next to ``edgelbp/``.
+installed beside ``edgelbp``); this module re-exports it. When ``edgelbp`` itself is imported
+from a source checkout, the package is loaded from ``plugin/`` next to it, so that the checkout
+never runs an older installed copy of the filters.
 """
 
 from __future__ import annotations
@@ -11,9 +12,11 @@ import importlib.util
 import sys
 from pathlib import Path
 
+_CHECKOUT = Path(__file__).resolve().parent.parent / "plugin" / "pymeshlab_edgelbp"
+
 
 def _load_from_checkout() -> None:
-    package = Path(__file__).resolve().parent.parent / "plugin" / "pymeshlab_edgelbp"
+    package = _CHECKOUT
     spec = importlib.util.spec_from_file_location(
         "pymeshlab_edgelbp",
         package / "__init__.py",
@@ -33,7 +36,9 @@ def _load_from_checkout() -> None:
         raise
 
 
-if importlib.util.find_spec("pymeshlab_edgelbp") is None:
+if "pymeshlab_edgelbp" not in sys.modules and (
+    _CHECKOUT.is_dir() or importlib.util.find_spec("pymeshlab_edgelbp") is None
+):
     _load_from_checkout()
 
 from pymeshlab_edgelbp import *  # noqa: E402, F403

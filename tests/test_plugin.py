@@ -241,3 +241,21 @@ def test_filters_are_documented_in_every_parameter():
         for parameter in list(inspect.signature(function).parameters)[1:]:
             assert f"\n{parameter} : " in doc, (name, parameter)
         assert "Returns" in doc
+
+
+def test_color_filter_paints_the_codes_with_the_pictures_colormap(bunny_reference):
+    from edgelbp.viz.colors import code_colors
+
+    ms = _bunny_meshset()
+    with pytest.raises(EdgeLBPError, match="run compute_scalar_by_edgelbp_per_vertex"):
+        ms.compute_color_by_edgelbp_per_vertex()
+    ms.compute_scalar_by_edgelbp_per_vertex(radius=pymeshlab.PercentageValue(3.0), ring=5)
+    out = ms.compute_color_by_edgelbp_per_vertex(ring=-1, samples=15)
+    values = bunny_reference.result.values[:, -1]
+    assert out == {"ring": 5, "colored": int((values >= 0).sum())}
+    rgba = ms.current_mesh().vertex_color_matrix()
+    expected = np.rint(255 * code_colors(values, 15)) / 255
+    np.testing.assert_allclose(rgba[:, :3], expected, atol=1.5 / 255)
+    assert len(np.unique(np.round(rgba[:, :3], 3), axis=0)) == 17  # grey and 16 codes
+    with pytest.raises(EdgeLBPError, match="ring must be"):
+        ms.compute_color_by_edgelbp_per_vertex(ring=9)

@@ -25,12 +25,14 @@ import pymeshlab
 from .filters import (
     FILTERS,
     FilterError,
+    compute_color_by_edgelbp_per_vertex,
     compute_scalar_by_edgelbp_per_vertex,
     get_edgelbp_distance_matrix,
 )
 
 __all__ = [
     "FilterError",
+    "compute_color_by_edgelbp_per_vertex",
     "compute_scalar_by_edgelbp_per_vertex",
     "get_edgelbp_distance_matrix",
     "filter_list",

@@ -21,6 +21,7 @@ from edgelbp.io import MeshData, compute_codes
 __all__ = [
     "FilterError",
     "compute_scalar_by_edgelbp_per_vertex",
+    "compute_color_by_edgelbp_per_vertex",
     "get_edgelbp_distance_matrix",
     "FILTERS",
 ]
@@ -285,7 +286,65 @@ def get_edgelbp_distance_matrix(
     }
 
 
+def compute_color_by_edgelbp_per_vertex(
+    self: pymeshlab.MeshSet,
+    ring: int = -1,
+    samples: int = 15,
+    colormap: str = "viridis",
+) -> dict[str, Any]:
+    """Colour by edgeLBP: vertex colours from the codes of one ring.
+
+    For MeshLab users who only want to look: the codes that
+    ``compute_scalar_by_edgelbp_per_vertex`` stored in the ``edgelbp_ring<k>`` attributes become
+    the vertex colours, with the colormap of edgelbp's pictures (grey where a vertex is not
+    admissible). The mesh's own colours are replaced, so run it on a copy if you need them.
+
+    Parameters
+    ----------
+    ring : int
+        Ring whose codes colour the mesh (1..rings); -1 is the largest ring computed.
+    samples : int
+        P used when the codes were computed (codes lie in 0..P).
+    colormap : str
+        A perceptual matplotlib colormap: viridis, cividis, plasma, inferno or magma.
+
+    Returns
+    -------
+    dict
+        ``ring`` (the ring used) and ``colored`` (number of vertices with a code).
+    """
+    from edgelbp.viz.colors import code_colors
+
+    name = "compute_color_by_edgelbp_per_vertex"
+    try:
+        mesh = self.current_mesh()
+        computed = [k for k in range(1, 257) if _has_attribute(mesh, RING_ATTRIBUTE.format(k))]
+        if not computed:
+            raise EdgeLBPError(
+                "the current mesh has no edgeLBP codes: run "
+                "compute_scalar_by_edgelbp_per_vertex() first"
+            )
+        k = max(computed) if ring == -1 else int(ring)
+        if k not in computed:
+            raise EdgeLBPError(f"ring must be -1 or one of {computed}, got {ring}")
+        values = np.rint(mesh.vertex_custom_scalar_attribute_array(RING_ATTRIBUTE.format(k)))
+        rgb = np.rint(255 * code_colors(values.astype(np.int64), int(samples), colormap))
+        for channel, column in zip(("red", "green", "blue"), rgb.T, strict=True):
+            _set_attribute(self, mesh, f"edgelbp_{channel}", column)
+        self.compute_color_by_function_per_vertex(
+            x="edgelbp_red", y="edgelbp_green", z="edgelbp_blue"
+        )
+    except (EdgeLBPError, ValueError) as exc:
+        raise _fail(name, exc) from None
+    return {"ring": k, "colored": int((values >= 0).sum())}
+
+
 #: The plugin's filters, by name.
 FILTERS = {
-    f.__name__: f for f in (compute_scalar_by_edgelbp_per_vertex, get_edgelbp_distance_matrix)
+    f.__name__: f
+    for f in (
+        compute_scalar_by_edgelbp_per_vertex,
+        compute_color_by_edgelbp_per_vertex,
+        get_edgelbp_distance_matrix,
+    )
 }
