@@ -14,7 +14,6 @@ Every file is written atomically (temporary file in the same folder, then ``os.r
 
 from __future__ import annotations
 
-import io
 import json
 import os
 from collections.abc import Mapping, Sequence
@@ -22,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._files import atomic_write_bytes, atomic_write_text
-from .retrieval import RetrievalMetrics, tier_image
+from ._files import atomic_write_text
+from .retrieval import RetrievalMetrics
 
 __all__ = [
     "MEASURES",
@@ -118,22 +117,6 @@ def metrics_table(
     return "\n".join(lines) + "\n"
 
 
-def _figure_bytes(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
-    return buf.getvalue()
-
-
-def save_figure(fig, path: str | os.PathLike[str]) -> Path:
-    """Save a matplotlib figure as PNG atomically and close it."""
-    import matplotlib.pyplot as plt
-
-    try:
-        return atomic_write_bytes(path, _figure_bytes(fig))
-    finally:
-        plt.close(fig)
-
-
 def _pyplot():
     import matplotlib
 
@@ -143,76 +126,34 @@ def _pyplot():
     return plt
 
 
+def save_figure(fig, path: str | os.PathLike[str]) -> Path:
+    """Save a matplotlib figure as PNG atomically and close it."""
+    from .viz import plots
+
+    return plots.save_figure(fig, path)
+
+
+# The report's plots are the pictures' plots (edgelbp.viz.plots), so that every figure of the
+# project has one style; these wrappers keep the report's argument forms.
 def plot_pr_curves(results: Mapping[str, RetrievalMetrics], ax=None, title: str | None = None):
     """Precision-recall curves of several methods on one axes; returns the figure."""
-    plt = _pyplot()
-    fig = None
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(5.5, 4.2))
-    for name, res in results.items():
-        ax.plot(res.recall, res.precision, marker="o", markersize=3, label=_label(name))
-    ax.set_xlabel("recall")
-    ax.set_ylabel("precision")
-    ax.set_xlim(0, 1)
-    ax.set_ylim(0, 1.02)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower left")
-    if title:
-        ax.set_title(title)
-    return fig if fig is not None else ax.figure
+    from .viz import plots
 
-
-def _class_ticks(ax, classes: Sequence[str]) -> None:
-    k = len(classes)
-    ax.set_xticks(range(k))
-    ax.set_yticks(range(k))
-    short = [c if len(c) <= 10 else c[:9] + "." for c in classes]
-    ax.set_xticklabels(short, rotation=90, fontsize=7)
-    ax.set_yticklabels(short, fontsize=7)
+    return plots.plot_pr_curves(results, ax=ax, title=title)
 
 
 def plot_confusion(res: RetrievalMetrics, ax=None, title: str | None = None):
     """Confusion matrix of nearest-neighbour classification (rows: true class)."""
-    plt = _pyplot()
-    fig = None
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(4.6, 4.2))
-    cm = res.confusion
-    ax.imshow(cm, cmap="Greys", vmin=0, vmax=max(1, int(cm.sum(axis=1).max())))
-    for i, j in zip(*np.nonzero(cm), strict=True):
-        colour = "white" if cm[i, j] > 0.5 * cm.sum(axis=1).max() else "black"
-        ax.text(j, i, str(cm[i, j]), ha="center", va="center", fontsize=7, color=colour)
-    _class_ticks(ax, res.classes)
-    ax.set_xlabel("nearest neighbour's class")
-    ax.set_ylabel("class")
-    if title:
-        ax.set_title(title)
-    return fig if fig is not None else ax.figure
+    from .viz import plots
+
+    return plots.plot_confusion(res.confusion, res.classes, ax=ax, title=title)
 
 
 def plot_tier_image(distances, labels, ax=None, title: str | None = None):
     """Tier image: black NN, red first tier, blue second tier; models sorted by class."""
-    from matplotlib.colors import ListedColormap
+    from .viz import plots
 
-    plt = _pyplot()
-    fig = None
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(4.4, 4.2))
-    image = tier_image(distances, labels)
-    ax.imshow(image, cmap=ListedColormap(TIER_COLOURS), vmin=0, vmax=3, interpolation="nearest")
-    lab = np.array([str(x) for x in np.asarray(labels).tolist()])
-    ordered = lab[np.argsort(lab, kind="stable")]
-    edges = np.flatnonzero(ordered[1:] != ordered[:-1]) + 0.5
-    for e in edges:
-        ax.axhline(e, color="0.6", lw=0.5)
-        ax.axvline(e, color="0.6", lw=0.5)
-    ax.set_xticks([])
-    ax.set_yticks([])
-    ax.set_xlabel("retrieved model (sorted by class)")
-    ax.set_ylabel("query")
-    if title:
-        ax.set_title(title)
-    return fig if fig is not None else ax.figure
+    return plots.plot_tier_image(distances, labels, ax=ax, title=title)
 
 
 def write_report(
