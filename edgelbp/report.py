@@ -117,15 +117,6 @@ def metrics_table(
     return "\n".join(lines) + "\n"
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def save_figure(fig, path: str | os.PathLike[str]) -> Path:
     """Save a matplotlib figure as PNG atomically and close it."""
     from .viz import plots
@@ -220,20 +211,8 @@ def write_report(
 
     # The paper's figure: PR curves of every method above the confusion matrices and tier
     # images of edgeLBP and meshLBP (or of the first two methods).
-    plt = _pyplot()
-    shown = [m for m in ("edgelbp", "meshlbp") if m in results] or list(results)[:2]
-    fig = plt.figure(figsize=(5.2 * max(2, len(shown)), 7.5), layout="constrained")
-    grid = fig.add_gridspec(2, 2 * len(shown), height_ratios=[0.8, 1.0])
-    plot_pr_curves(results, ax=fig.add_subplot(grid[0, :]), title=title)
-    for i, name in enumerate(shown):
-        plot_confusion(
-            results[name], ax=fig.add_subplot(grid[1, 2 * i]), title=f"{_label(name)}: confusion"
-        )
-        plot_tier_image(
-            distances[name],
-            labels,
-            ax=fig.add_subplot(grid[1, 2 * i + 1]),
-            title=f"{_label(name)}: tier image",
-        )
+    from .viz import plots
+
+    fig = plots.plot_results(results, distances, labels, title=title)
     written["results.png"] = save_figure(fig, out / "results.png")
     return written
