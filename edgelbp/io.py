@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._files import atomic_save_npz, atomic_write_text, atomic_writer
 from .descriptor import Descriptor
@@ -951,3 +952,54 @@ def read_descriptor_csv(path: str | os.PathLike[str]) -> tuple[list[str], np.nda
     names = [r[0] for r in rows[1:]]
     matrices = np.array([[float(x) for x in r[5:]] for r in rows[1:]], dtype=np.float64)
     return names, matrices.reshape(len(names), rings, len(bins) // rings)
+
+
+# --- resampling ----------------------------------------------------------------------------
+
+
+def simplify_mesh(
+    vertices: ArrayLike, faces: ArrayLike, colors: ArrayLike | None, n_target: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Quadric edge collapse (PyMeshLab) to about ``n_target`` vertices, keeping vertex colours.
+
+    The paper's resampling: MeshLab's simplification that keeps the geometry as well as it can
+    with the given number of vertices; surviving vertices keep their colours.
+
+    Returns
+    -------
+    vertices, faces, colors (or None)
+    """
+    import pymeshlab
+
+    v, f = validate_mesh(vertices, faces)
+    n_target = int(n_target)
+    if not 4 <= n_target < len(v):
+        raise ParameterError(
+            f"the simplified mesh must have 4..{len(v) - 1} vertices (fewer than the "
+            f"{len(v):,} of the mesh), got {n_target}"
+        )
+    kwargs: dict[str, Any] = {"vertex_matrix": v, "face_matrix": f.astype(np.int32)}
+    if colors is not None:
+        c = np.asarray(colors, dtype=np.float64)
+        if c.shape[1] == 3:
+            c = np.column_stack([c, np.ones(len(c))])
+        kwargs["v_color_matrix"] = np.ascontiguousarray(c)
+    ms = pymeshlab.MeshSet()
+    try:
+        ms.add_mesh(pymeshlab.Mesh(**kwargs))
+        ms.meshing_decimation_quadric_edge_collapse(
+            targetfacenum=max(8, int(round(n_target * len(f) / len(v)))),
+            qualitythr=0.3,
+            preservenormal=True,
+            preservetopology=True,
+            optimalplacement=True,
+            autoclean=True,
+        )
+        ms.meshing_remove_unreferenced_vertices()
+        m = ms.current_mesh()
+        out_v = np.array(m.vertex_matrix(), dtype=np.float64)
+        out_f = np.array(m.face_matrix(), dtype=np.int64)
+        out_c = np.array(m.vertex_color_matrix(), dtype=np.float64) if colors is not None else None
+    finally:
+        del ms
+    return out_v, out_f, out_c

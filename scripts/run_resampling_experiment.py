@@ -48,7 +48,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from edgelbp._files import atomic_write_bytes, atomic_write_text  # noqa: E402
 from edgelbp.errors import NoAdmissibleVertexError  # noqa: E402
-from edgelbp.io import load_mesh  # noqa: E402
+from edgelbp.io import load_mesh, simplify_mesh  # noqa: E402
 from edgelbp.methods import feature_distance_matrix, get_method  # noqa: E402
 from edgelbp.report import PAPER_CPP_40K, save_figure, write_report  # noqa: E402
 from edgelbp.retrieval import evaluate, read_labels  # noqa: E402
@@ -57,38 +57,6 @@ FRACTIONS = (0.40, 0.32, 0.24, 0.16, 0.08)
 SETTINGS = {"run1": {"samples": 12, "rings": 7}, "run2": {"samples": 15, "rings": 5}}
 # The table compares each method at its own defaults: edgeLBP Run2, meshLBP Run1.
 TABLE = {"edgelbp": "run2", "meshlbp": "run1"}
-
-
-def decimate(
-    vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray, n_target: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Quadric edge collapse to about ``n_target`` vertices, keeping the vertex colours."""
-    import pymeshlab
-
-    ms = pymeshlab.MeshSet()
-    ms.add_mesh(
-        pymeshlab.Mesh(
-            vertex_matrix=vertices,
-            face_matrix=faces.astype(np.int32),
-            v_color_matrix=np.ascontiguousarray(colors, dtype=np.float64),
-        )
-    )
-    faces_target = max(8, int(round(n_target * len(faces) / len(vertices))))
-    ms.meshing_decimation_quadric_edge_collapse(
-        targetfacenum=faces_target,
-        qualitythr=0.3,
-        preservenormal=True,
-        preservetopology=True,
-        optimalplacement=True,
-        autoclean=True,
-    )
-    ms.meshing_remove_unreferenced_vertices()
-    m = ms.current_mesh()
-    return (
-        m.vertex_matrix().astype(np.float64),
-        m.face_matrix().astype(np.int64),
-        m.vertex_color_matrix().astype(np.float64),
-    )
 
 
 def _ply_bytes(v: np.ndarray, f: np.ndarray, c: np.ndarray) -> bytes:
@@ -176,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.levels[j] if args.levels else int(round(args.fractions[j] * mesh.n_vertices))
             )
             t0 = time.perf_counter()
-            versions.append(decimate(mesh.vertices, mesh.faces, mesh.colors, target))
+            versions.append(simplify_mesh(mesh.vertices, mesh.faces, mesh.colors, target))
             seconds["decimation"] += time.perf_counter() - t0
             if args.save_meshes:
                 folder = args.output / "meshes" / f"level{j + 1}"
