@@ -5,8 +5,9 @@ The definitions (ring, admissibility, start point, sampling) are those of SPEC.m
 comments here explain the implementation choices only.
 
 Per-vertex cost is proportional to the neighbourhood: the region is grown face by face from the
-vertex (never scanning the mesh), and the per-thread marks on faces and edges are stamps (the
-vertex id), so they never need resetting.
+vertex (never scanning the mesh), and the per-thread marks on faces and edges are stamps from a
+per-thread clock, so they are reset only when the int32 clock wraps (every ~2^31 / (N_r + 1)
+vertices).
 """
 
 from __future__ import annotations
@@ -31,8 +32,7 @@ DEGENERATE = 4
 UNREFERENCED = 5
 _OVERFLOW = -1  # workspace too small: the caller grows it and retries the vertex
 
-# Attempts per vertex are folded into the stamp so that a retry never sees stale marks.
-_ATTEMPTS = 64
+_CLOCK_MAX = np.int64(2**31 - 1)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -145,6 +145,9 @@ def _alloc_workspace(cap, nr, P):
     samp_pos = np.empty((nr, P, 3), np.float64)
     samp_h = np.empty((nr, P), np.float64)
     evs = np.empty(6, np.int64)
+    ring_xyz = np.empty((3, 6 * cap), np.float64)
+    cand = np.empty(6 * cap, np.int64)
+    tots = np.empty(6 * cap, np.float64)
     return (
         faces,
         act,
@@ -168,20 +171,24 @@ def _alloc_workspace(cap, nr, P):
         samp_h,
         evs,
         face_d2,
+        ring_xyz,
+        cand,
+        tots,
     )
 
 
 @njit(cache=True, error_model="numpy")
-def _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, oriented):
+def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, oriented):
     """edgeLBP of vertex v: fills out_val/out_tr (nr,) and out_start (3,); returns the reason.
 
     ``mesh`` is (V, F, face_edges, edges, face_nb, vf_ptr, vf_idx, normals, h) and ``tags`` the
-    per-thread (face_tag, edge_tag, edge_slot). With ``oriented`` the rings' counter-clockwise
-    direction and the sample positions are also found (for pictures): values and transitions
-    do not depend on them.
+    per-thread (face_tag, edge_mark, clock): int32 stamps (edge_mark[e] is (stamp, slot), one
+    cache line) and the thread's clock (1,). Every call, retries included, takes fresh stamps.
+    With ``oriented`` the rings' counter-clockwise direction and the sample positions are also
+    found (for pictures): values and transitions do not depend on them.
     """
     V, F, face_edges, edges, face_nb, vf_ptr, vf_idx, normals, h = mesh
-    face_tag, edge_tag, edge_slot = tags
+    face_tag, edge_mark, clock = tags
     (
         faces,
         act,
@@ -205,6 +212,9 @@ def _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out
         samp_h,
         evs,
         face_d2,
+        ring_xyz,
+        cand,
+        tots,
     ) = ws
     cap = faces.shape[0]
     nr = radii.shape[0]
@@ -214,7 +224,12 @@ def _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out
     if nx == 0.0 and ny == 0.0 and nz == 0.0:
         return DEGENERATE
     vx, vy, vz = V[v, 0], V[v, 1], V[v, 2]
-    stamp = np.int64(v) * _ATTEMPTS + attempt
+    if clock[0] > _CLOCK_MAX - nr - 1:
+        face_tag[:] = -1
+        edge_mark[:, 0] = -1
+        clock[0] = 0
+    stamp = clock[0] + 1  # faces; ring k's edges use stamp + k
+    clock[0] = stamp + nr
 
     nf = 0
     for i in range(vf_ptr[v], vf_ptr[v + 1]):
@@ -292,7 +307,7 @@ def _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out
             act[nact] = i
             nact += 1
         nact_from = nf
-        estamp = stamp * nr + k
+        estamp = stamp + k
         slot0 = nslot
         keep = 0
         for i in range(nact):
@@ -306,22 +321,29 @@ def _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out
                 continue
             act[keep] = li
             keep += 1
-            # Cut events around the face boundary, in walking order.
+            # Cut events around the face boundary, in walking order. An edge with both ends
+            # inside has no cut and gets no slot; edges are stored with a < b.
             nev = 0
             for j in range(3):
+                j1 = j + 1 if j < 2 else 0
+                dp = dd0 if j == 0 else (dd1 if j == 1 else dd2)
+                dq = dd1 if j == 0 else (dd2 if j == 1 else dd0)
+                if dp < r2 and dq < r2:
+                    continue
                 e = face_edges[f, j]
-                if edge_tag[e] != estamp:
-                    edge_tag[e] = estamp
+                p = F[f, j]
+                q = F[f, j1]
+                forward = p < q
+                if edge_mark[e, 0] != estamp:
+                    edge_mark[e, 0] = estamp
                     s = nslot
                     nslot += 1
-                    edge_slot[e] = s
-                    a = edges[e, 0]
-                    b = edges[e, 1]
-                    dp = dd0 if j == 0 else (dd1 if j == 1 else dd2)
-                    dq = dd1 if j == 0 else (dd2 if j == 1 else dd0)
-                    if F[f, j] == a:
+                    edge_mark[e, 1] = s
+                    if forward:
+                        a, b = p, q
                         c, tlo, thi = _edge_cuts(V, a, b, dp, dq, vx, vy, vz, r2)
                     else:
+                        a, b = q, p
                         c, tlo, thi = _edge_cuts(V, a, b, dq, dp, vx, vy, vz, r2)
                     slot_n[s] = c
                     for rt in range(c):
@@ -344,12 +366,9 @@ def _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out
                         cut_nb[cid, 0] = -1
                         cut_nb[cid, 1] = -1
                         cut_seen[cid] = False
-                s = edge_slot[e]
-                c = slot_n[s]
-                if c == 0:
-                    continue
-                p = F[f, j]
-                forward = p == edges[e, 0]
+                else:
+                    s = edge_mark[e, 1]
+                    c = slot_n[s]
                 for rr in range(c):
                     rt = rr if forward else c - 1 - rr
                     evs[nev] = 2 * s + rt
@@ -478,27 +497,49 @@ def _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out
     for q in range(1, nK):
         if cut_h[ring_ids[K, q]] > hmax:
             hmax = cut_h[ring_ids[K, q]]
-    ibest = -1
-    best_sum = -1.0
     ncand = 0
     for q in range(nK):
         if cut_h[ring_ids[K, q]] == hmax:
+            cand[ncand] = q
             ncand += 1
-            if ibest < 0:
-                ibest = q
+    ibest = cand[0]
     if ncand > 1:
-        for q in range(nK):
-            if cut_h[ring_ids[K, q]] != hmax:
-                continue
-            tot = 0.0
+        # Flat colour makes every point a candidate and this O(nK^2) sum the dominant cost on
+        # black-and-white data. Both branches add the distances to q in the order u = 0, 1, ...
+        # (and (-d)^2 = d^2 exactly), so they give the same bits; the second runs in SIMD lanes.
+        if 4 * ncand < nK:
+            for i in range(ncand):
+                q = cand[i]
+                tot = 0.0
+                for u in range(nK):
+                    dx = cut_pos[ring_ids[K, u], 0] - cut_pos[ring_ids[K, q], 0]
+                    dy = cut_pos[ring_ids[K, u], 1] - cut_pos[ring_ids[K, q], 1]
+                    dz = cut_pos[ring_ids[K, u], 2] - cut_pos[ring_ids[K, q], 2]
+                    tot += np.sqrt(dx * dx + dy * dy + dz * dz)
+                tots[q] = tot
+        else:
             for u in range(nK):
-                dx = cut_pos[ring_ids[K, u], 0] - cut_pos[ring_ids[K, q], 0]
-                dy = cut_pos[ring_ids[K, u], 1] - cut_pos[ring_ids[K, q], 1]
-                dz = cut_pos[ring_ids[K, u], 2] - cut_pos[ring_ids[K, q], 2]
-                tot += np.sqrt(dx * dx + dy * dy + dz * dz)
-            if tot > best_sum:
-                best_sum = tot
-                ibest = q
+                for d in range(3):
+                    ring_xyz[d, u] = cut_pos[ring_ids[K, u], d]
+                tots[u] = 0.0
+            xs = ring_xyz[0]
+            ys = ring_xyz[1]
+            zs = ring_xyz[2]
+            for u in range(nK):
+                x = xs[u]
+                y = ys[u]
+                z = zs[u]
+                for q in range(nK):
+                    dx = xs[q] - x
+                    dy = ys[q] - y
+                    dz = zs[q] - z
+                    tots[q] += np.sqrt(dx * dx + dy * dy + dz * dz)
+        # Candidates in increasing q: the strict > keeps the lowest index on exact ties.
+        best_sum = -1.0
+        for i in range(ncand):
+            if tots[cand[i]] > best_sum:
+                best_sum = tots[cand[i]]
+                ibest = cand[i]
     cs = ring_ids[K, ibest]
     sx, sy, sz = cut_pos[cs, 0], cut_pos[cs, 1], cut_pos[cs, 2]
     out_start[0] = sx
@@ -637,14 +678,14 @@ def edge_lbp_all(
     trans = np.full((n, nr), -1, np.int16)
     reason = np.zeros(n, np.int8)
     start = np.full((n, 3), np.nan)
-    face_tag = np.full((nthreads, F.shape[0]), -1, np.int64)
-    edge_tag = np.full((nthreads, edges.shape[0]), -1, np.int64)
-    edge_slot = np.zeros((nthreads, edges.shape[0]), np.int32)
+    face_tag = np.full((nthreads, F.shape[0]), -1, np.int32)
+    edge_mark = np.full((nthreads, edges.shape[0], 2), -1, np.int32)
+    clocks = np.zeros((nthreads, 1), np.int64)
     nblocks = (n + block - 1) // block
     mesh = (V, F, face_edges, edges, face_nb, vf_ptr, vf_idx, normals, h)
     for blk in prange(nblocks):
         tid = numba.get_thread_id()
-        tags = (face_tag[tid], edge_tag[tid], edge_slot[tid])
+        tags = (face_tag[tid], edge_mark[tid], clocks[tid])
         cap = 512
         ws = _alloc_workspace(cap, nr, P)
         val = np.empty(nr, np.int64)
@@ -653,13 +694,11 @@ def edge_lbp_all(
         lo = blk * block
         hi = min(n, lo + block)
         v = lo
-        attempt = 0
         while v < hi:
-            res = _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, val, tr, st, False)
+            res = _vertex(v, mesh, radii, P, hole_tol, tags, ws, val, tr, st, False)
             if res == _OVERFLOW:
                 cap *= 2
                 ws = _alloc_workspace(cap, nr, P)
-                attempt += 1
                 continue
             reason[v] = res
             if res == ADMISSIBLE:
@@ -669,7 +708,6 @@ def edge_lbp_all(
                 for d in range(3):
                     start[v, d] = st[d]
             v += 1
-            attempt = 0
     return values, trans, reason, start
 
 
@@ -685,23 +723,21 @@ def edge_lbp_one(
     """
     nr = radii.shape[0]
     tags = (
-        np.full(F.shape[0], -1, np.int64),
-        np.full(edges.shape[0], -1, np.int64),
-        np.zeros(edges.shape[0], np.int32),
+        np.full(F.shape[0], -1, np.int32),
+        np.full((edges.shape[0], 2), -1, np.int32),
+        np.zeros(1, np.int64),
     )
     mesh = (V, F, face_edges, edges, face_nb, vf_ptr, vf_idx, normals, h)
     val = np.full(nr, -1, np.int64)
     tr = np.full(nr, -1, np.int64)
     st = np.full(3, np.nan)
     cap = 512
-    attempt = 0
     while True:
         ws = _alloc_workspace(cap, nr, P)
-        res = _vertex(v, attempt, mesh, radii, P, hole_tol, tags, ws, val, tr, st, True)
+        res = _vertex(v, mesh, radii, P, hole_tol, tags, ws, val, tr, st, True)
         if res != _OVERFLOW:
             break
         cap *= 2
-        attempt += 1
     cut_pos = ws[4]
     ring_ids, _, ring_n, ring_rev, ring_start, samp_pos, samp_h = ws[13:20]
     kmax = 1

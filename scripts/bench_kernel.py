@@ -5,7 +5,8 @@
 
 Figures (P = 15, N_r = 5, R_max = 6 mean edge lengths, on coloured tori):
 - compile time: cold (empty Numba cache) and warm (from the cache), each in a fresh process;
-- vertices per second with 1 thread and with all threads, and the speed-up;
+- vertices per second with 1 thread and with all threads, and the speed-up; also on black-and-
+  white checks, where flat colour makes every point of a ring a start-point candidate;
 - peak resident memory of a process that loads the mesh and computes its codes;
 - scikit-image's ``local_binary_pattern`` over the same 5 radii on an image against edgeLBP on
   that image's grid mesh (one vertex per pixel), and the ratio of the two times.
@@ -42,8 +43,12 @@ _CHILD = textwrap.dedent(
         # A coloured pattern: stripes and checks with noise, as vertex colours.
         rng = np.random.default_rng(0)
         x, y, z = V.T
-        s = np.sin(18 * np.arctan2(y, x)) * np.sin(9 * z) + 0.3 * rng.standard_normal(len(V))
-        rgb = np.clip(np.stack([0.5 + 0.4 * np.tanh(3 * s)] * 3, axis=1), 0, 1)
+        s = np.sin(18 * np.arctan2(y, x)) * np.sin(9 * z)
+        if task.get("bw"):  # black-and-white checks: flat colour, every tie-break taken
+            rgb = np.stack([(s > 0).astype(np.float64)] * 3, axis=1)
+        else:
+            s = s + 0.3 * rng.standard_normal(len(V))
+            rgb = np.clip(np.stack([0.5 + 0.4 * np.tanh(3 * s)] * 3, axis=1), 0, 1)
         h = lightness(rgb)
         topo = topology(V, F)
         radius = 6 * mean_edge_length(V, F)
@@ -139,6 +144,11 @@ def main() -> None:
             )
         print(f"  speed-up 1 -> {ncpu} threads: {one['seconds'] / allt['seconds']:.2f}x")
         print(f"  target: >= 100,000 vertices/s with {ncpu} threads, >= 1.8x")
+        bw = _run(dict(small, threads=ncpu, repeat=True, bw=True), cache)
+        print(
+            f"  black-and-white checks (flat colour), {bw['threads']} thread(s): "
+            f"{bw['n'] / bw['seconds']:,.0f} vertices/s"
+        )
 
         if not args.quick:
             big = _run(dict(large, threads=ncpu), cache)

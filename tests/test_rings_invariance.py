@@ -179,3 +179,41 @@ def test_reindexing_symmetric_mesh_start_on_mirror_plane():
             f"{perm[np.flatnonzero((res.values[perm] != other.values).any(axis=1))].tolist()} "
             "changed"
         )
+
+
+def test_stamp_clock_wrap_leaves_no_stale_marks():
+    # The per-thread marks are int32 stamps from a clock; when the clock would overflow, the
+    # marks are cleared. Marks that collide with the stamps after the wrap must not matter.
+    from edgelbp import _kernels
+    from edgelbp.mesh import topology
+    from edgelbp.rings import ring_radii
+
+    v, f = grid_mesh(25, 25)
+    h = np.random.default_rng(3).random(len(v))
+    topo = topology(v, f)
+    radii = ring_radii(4.0, 5)
+    mesh = (
+        topo.vertices,
+        topo.faces,
+        topo.face_edges,
+        topo.edges,
+        topo.face_neighbors,
+        topo.vertex_face_ptr,
+        topo.vertex_face_idx,
+        topo.normals,
+        h,
+    )
+    centre = 12 * 25 + 12
+    expected = edge_lbp(v, f, h, 4.0, rings=5, samples=15)
+    stale = (
+        np.ones(len(topo.faces), np.int32),  # every face "already in the region"
+        np.ones((len(topo.edges), 2), np.int32),
+        np.array([_kernels._CLOCK_MAX - 1]),
+    )
+    ws = _kernels._alloc_workspace(512, 5, 15)
+    val, tr, st = np.empty(5, np.int64), np.empty(5, np.int64), np.empty(3)
+    reason = _kernels._vertex(centre, mesh, radii, 15, 0.5, stale, ws, val, tr, st, False)
+    assert reason == Reason.ADMISSIBLE
+    assert np.array_equal(val, expected.values[centre])
+    assert np.array_equal(tr, expected.transitions[centre])
+    assert stale[2][0] == 1 + len(radii)  # the clock restarted
