@@ -20,8 +20,13 @@ planar ones are laid with a triplanar projection (each vertex projects along the
 randomly rotated frame closest to its normal, with a random offset), which keeps their scale
 within a factor 1.7 on any surface; "blobs" is a solid band-limited noise thresholded at 0.
 A pattern covers the part of the surface on one side of a plane of random direction, placed so
-that a random fraction in [0.3, 0.7] of the area is covered (the paper: "at least 30%"); the
-rest is plain black or plain white (random). Vertex colours are sRGB uint8, exactly 0 or 255.
+that a random fraction in [0.85, 1.0] of the area is covered; the rest is plain black or plain
+white (random). Vertex colours are sRGB uint8, exactly 0 or 255. The paper says only "at least
+30%"; its own table says more: Hist2 (the black fraction, here) finds the right class for 61% of
+its models, which needs a black fraction that varies little within a class, so a coverage that
+varies little. The plain part only adds to bin 0 of every ring, so the coverage spread is what
+sets the difficulty: on 200 models at 5K vertices edgeLBP's first tier is 0.94 at full cover,
+0.70 at [0.85, 1.0] and 0.40 at [0.3, 0.7] (``--coverage 0.3 0.7``).
 
 Photographs (``--variant photo``). The texture photographs that ship with scikit-image (brick,
 grass, gravel, moon, cell, coins, text, immunohistochemistry, hubble_deep_field, retina), one
@@ -69,7 +74,7 @@ SIZES = {
     "full": {"patterns": None, "shapes": None, "vertices": 100_000},
 }
 DEFAULT_PERIOD = 0.1
-COVERAGE = (0.3, 0.7)
+COVERAGE = (0.85, 1.0)
 PHOTO_TILE = 0.5  # model units spanned by a 512-pixel photograph tile
 
 
@@ -693,7 +698,7 @@ def main(argv: list[str] | None = None) -> int:
         type=float,
         default=COVERAGE,
         metavar=("LOW", "HIGH"),
-        help="range of the covered area fraction (default 0.3 0.7)",
+        help="range of the covered area fraction (default 0.85 1.0)",
     )
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)

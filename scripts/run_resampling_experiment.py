@@ -22,7 +22,9 @@ Cost. The table needs every model at the first level only; the curves need the f
 (method, setting) pairs at every level, so ``--subset K`` restricts them to K models spread
 evenly over the dataset (the paper used 3 patches), and ``--originals`` reuses the original
 models' features from ``run_cpp_experiment.py``. On the full-size dataset use both (see
-``--help``): most of the time goes into edgeLBP on the 100K-vertex originals.
+``--help``): most of the time goes into edgeLBP on the 100K-vertex originals. The originals are
+read once the models are described, so with ``--wait`` this script can run beside the
+``run_cpp_experiment.py`` that writes them.
 
 edgeLBP's R_max is the same in both settings (default: half the pattern period, as in
 ``run_cpp_experiment.py``); the paper also kept R_max fixed across its two runs.
@@ -31,7 +33,7 @@ Usage::
 
     python scripts/run_resampling_experiment.py data/cpp-small -o report/resampling-small
     python scripts/run_resampling_experiment.py data/cpp-full -o report/resampling-full \
-        --originals report/cpp-full/descriptors.npz --subset 20
+        --originals report/cpp-full/descriptors.npz --wait --subset 10
 """
 
 from __future__ import annotations
@@ -103,6 +105,12 @@ def main(argv: list[str] | None = None) -> int:
         help="descriptors.npz of run_cpp_experiment.py on the same data, to reuse its "
         "edgeLBP and meshLBP features of the originals in the table",
     )
+    parser.add_argument(
+        "--wait",
+        action="store_true",
+        help="wait for --originals to appear (read after the models are described, so that a "
+        "run_cpp_experiment.py still in progress can write it)",
+    )
     parser.add_argument("--save-meshes", action="store_true", help="keep the decimated PLYs")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
@@ -120,12 +128,10 @@ def main(argv: list[str] | None = None) -> int:
         subset = set(np.linspace(0, n - 1, args.subset).round().astype(int).tolist())
     else:
         subset = set(range(n))
-    reused: dict[str, np.ndarray] = {}
-    if args.originals is not None:
-        with np.load(args.originals) as data:
-            if [str(x) for x in data["names"]] != names:
-                raise SystemExit(f"{args.originals} does not describe the models of {args.data}")
-            reused = {m: np.asarray(data[m]) for m in TABLE if m in data}
+    if args.originals is None and args.wait:
+        parser.error("--wait needs --originals")
+    if args.originals is not None and not args.wait and not args.originals.is_file():
+        parser.error(f"--originals {args.originals} is not a file (or pass --wait)")
 
     # features[(method, setting)][level][model]; level 0 is the original. The table needs
     # (edgeLBP Run2, meshLBP Run1) at levels 0 and 1 for every model; the robustness curves
@@ -155,9 +161,8 @@ def main(argv: list[str] | None = None) -> int:
             for m, s in keys:
                 if i not in subset and TABLE[m] != s:
                     continue
-                if lev == 0 and m in reused and TABLE[m] == s:
-                    features[(m, s)][0][i] = reused[m][i]
-                    continue
+                if lev == 0 and args.originals is not None and TABLE[m] == s:
+                    continue  # filled from --originals below
                 params = dict(SETTINGS[s], **({"radius": radius} if m == "edgelbp" else {}))
                 t0 = time.perf_counter()
                 try:
@@ -166,6 +171,19 @@ def main(argv: list[str] | None = None) -> int:
                     features[(m, s)][lev][i] = None
                 seconds[f"{m}/{s}"] += time.perf_counter() - t0
 
+    if args.originals is not None:
+        if not args.originals.is_file():
+            print(f"waiting for {args.originals} ...", flush=True)
+        while not args.originals.is_file():
+            time.sleep(30)
+        with np.load(args.originals) as data:
+            if [str(x) for x in data["names"]] != names:
+                raise SystemExit(f"{args.originals} does not describe the models of {args.data}")
+            missing = [m for m in TABLE if m not in data]
+            if missing:
+                raise SystemExit(f"{args.originals} has no features for {missing}")
+            for m, s in TABLE.items():
+                features[(m, s)][0] = list(np.asarray(data[m]))
     # 1. Retrieval table at the first level, with the originals beside.
     results, matrices, originals = {}, {}, {}
     for m, s in TABLE.items():
@@ -234,27 +252,18 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(f"| {s} (P={p}, N_r={r}) | {get_method(m).label} | {cells} |")
     atomic_write_text(args.output / "robustness.md", "\n".join(lines) + "\n")
 
-    import matplotlib
+    from edgelbp.viz.plots import new_figure, plot_robustness
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
-    x = np.arange(n_levels)
+    fig = new_figure(10, 4, layout="constrained")
+    axes = fig.subplots(1, 2, sharey=True)
     for ax, (s, per) in zip(axes, robustness["settings"].items(), strict=True):
-        for m, res in per.items():
-            values = np.asarray(res["normalised"])
-            lo, hi = np.nanpercentile(values, [10, 90], axis=0)
-            line = ax.plot(x, res["mean_normalised"], marker="o", label=get_method(m).label)[0]
-            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2)
         p, r = SETTINGS[s]["samples"], SETTINGS[s]["rings"]
-        ax.set_title(f"{s.capitalize()}: P = {p}, N_r = {r}")
-        ax.set_xticks(x)
-        ax.set_xticklabels(robustness["levels"])
-        ax.set_xlabel("vertices of the simplified mesh")
-        ax.grid(True, alpha=0.3)
-        ax.legend()
-    axes[0].set_ylabel("distance to the original (normalised)")
+        plot_robustness(
+            robustness["levels"],
+            {m: res["normalised"] for m, res in per.items()},
+            ax=ax,
+            title=f"{s.capitalize()}: P = {p}, N_r = {r}",
+        )
     save_figure(fig, args.output / "robustness.png")
     if not args.quiet:
         print((args.output / "table" / "metrics.md").read_text())

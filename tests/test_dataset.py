@@ -44,7 +44,7 @@ def test_tiny_dataset_layout(tiny):
     assert saved == json.loads(json.dumps(meta))
     assert saved["period"] == 0.1 and saved["target_vertices"] == 2000
     for item in saved["models"]:
-        assert 0.3 <= item["coverage"] <= 0.75
+        assert 0.85 <= item["coverage"] <= 1.0 + 1e-9
         assert item["background"] in ("black", "white")
         assert 1700 <= item["n_vertices"] <= 2300
 
@@ -160,3 +160,13 @@ def test_experiment_scripts_end_to_end(tiny, tmp_path):
     assert np.all(np.abs(counts[:, 1] / counts[:, 0] - 0.6) < 0.05)
     assert (out2 / "robustness.png").read_bytes()[:4] == b"\x89PNG"
     assert "meshLBP (original" in (out2 / "table" / "metrics.md").read_text()
+
+    # The originals read from run_cpp_experiment.py are the originals computed here.
+    out3 = tmp_path / "resampling-alone"
+    assert res.main([str(data), "-o", str(out3), "--quiet", "--fractions", "0.6", "0.3"]) == 0
+    alone = json.loads((out3 / "robustness.json").read_text())
+    for s in ("run1", "run2"):
+        for m in ("edgelbp", "meshlbp"):
+            assert alone["settings"][s][m]["distance"] == rob["settings"][s][m]["distance"]
+    table = (out2 / "table" / "metrics.md").read_text()
+    assert table == (out3 / "table" / "metrics.md").read_text()
