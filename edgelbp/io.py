@@ -42,6 +42,7 @@ __all__ = [
     "MeshCodes",
     "compute_codes",
     "save_codes_ply",
+    "colored_ply_bytes",
     "code_colors",
     "check_output_path",
     "file_sha256",
@@ -524,6 +525,33 @@ def code_colors(values: np.ndarray, samples: int) -> np.ndarray:
 
     rgb = _rgb(np.asarray(values), samples)
     return np.column_stack([rgb, np.ones(len(rgb))])
+
+
+def colored_ply_bytes(
+    vertices: ArrayLike, faces: ArrayLike, colors: ArrayLike, comment: str | None = None
+) -> bytes:
+    """A binary little-endian PLY: float32 positions, uchar RGB vertex colours, triangles.
+
+    ``colors`` is (n, 3+) uint8 sRGB (channels past the third are dropped). The compact form the
+    pattern datasets and their simplified copies are written in; MeshLab reads it as is.
+    """
+    v = np.asarray(vertices)
+    f = np.asarray(faces)
+    n, m = len(v), len(f)
+    note = f"comment {comment}\n" if comment else ""
+    header = (
+        f"ply\nformat binary_little_endian 1.0\n{note}"
+        f"element vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+        f"element face {m}\nproperty list uchar int vertex_indices\nend_header\n"
+    ).encode("ascii")
+    vert = np.zeros(n, dtype=[("p", "<f4", 3), ("c", "u1", 3)])
+    vert["p"] = v
+    vert["c"] = np.asarray(colors)[:, :3]
+    face = np.zeros(m, dtype=[("k", "u1"), ("i", "<i4", 3)])
+    face["k"] = 3
+    face["i"] = f
+    return header + vert.tobytes() + face.tobytes()
 
 
 def save_codes_ply(

@@ -65,6 +65,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from edgelbp._files import atomic_write_bytes, atomic_write_text  # noqa: E402
+from edgelbp.io import colored_ply_bytes  # noqa: E402
 from edgelbp.mesh import vertex_normals  # noqa: E402
 from edgelbp.synthetic import surface_of_revolution  # noqa: E402
 
@@ -575,24 +576,6 @@ def colour_model(
     )
 
 
-def ply_bytes(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray) -> bytes:
-    """Binary little-endian PLY with float32 positions and uchar RGB vertex colours."""
-    n, m = len(vertices), len(faces)
-    header = (
-        "ply\nformat binary_little_endian 1.0\ncomment edgelbp pattern dataset\n"
-        f"element vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"
-        "property uchar red\nproperty uchar green\nproperty uchar blue\n"
-        f"element face {m}\nproperty list uchar int vertex_indices\nend_header\n"
-    ).encode("ascii")
-    vert = np.zeros(n, dtype=[("p", "<f4", 3), ("c", "u1", 3)])
-    vert["p"] = vertices
-    vert["c"] = colors[:, :3]
-    face = np.zeros(m, dtype=[("k", "u1"), ("i", "<i4", 3)])
-    face["k"] = 3
-    face["i"] = faces
-    return header + vert.tobytes() + face.tobytes()
-
-
 def make_dataset(
     out: str | os.PathLike[str],
     *,
@@ -658,7 +641,8 @@ def make_dataset(
                 coverage=coverage,
             )
             atomic_write_bytes(
-                root / "models" / f"{model.name}.ply", ply_bytes(model.vertices, f, model.colors)
+                root / "models" / f"{model.name}.ply",
+                colored_ply_bytes(model.vertices, f, model.colors, "edgelbp pattern dataset"),
             )
             rows.append(f"{model.name},{p_name}")
             meta["models"].append(
@@ -698,7 +682,7 @@ def main(argv: list[str] | None = None) -> int:
         type=float,
         default=COVERAGE,
         metavar=("LOW", "HIGH"),
-        help="range of the covered area fraction (default 0.85 1.0)",
+        help=f"range of the covered area fraction (default {COVERAGE[0]} {COVERAGE[1]})",
     )
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)

@@ -50,7 +50,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from edgelbp._files import atomic_write_bytes, atomic_write_text  # noqa: E402
 from edgelbp.errors import NoAdmissibleVertexError  # noqa: E402
-from edgelbp.io import load_mesh, simplify_mesh  # noqa: E402
+from edgelbp.io import colored_ply_bytes, load_mesh, simplify_mesh  # noqa: E402
 from edgelbp.methods import feature_distance_matrix, get_method  # noqa: E402
 from edgelbp.report import PAPER_CPP_40K, save_figure, write_report  # noqa: E402
 from edgelbp.retrieval import evaluate, read_labels  # noqa: E402
@@ -59,22 +59,6 @@ FRACTIONS = (0.40, 0.32, 0.24, 0.16, 0.08)
 SETTINGS = {"run1": {"samples": 12, "rings": 7}, "run2": {"samples": 15, "rings": 5}}
 # The table compares each method at its own defaults: edgeLBP Run2, meshLBP Run1.
 TABLE = {"edgelbp": "run2", "meshlbp": "run1"}
-
-
-def _ply_bytes(v: np.ndarray, f: np.ndarray, c: np.ndarray) -> bytes:
-    n, m = len(v), len(f)
-    header = (
-        "ply\nformat binary_little_endian 1.0\n"
-        f"element vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"
-        "property uchar red\nproperty uchar green\nproperty uchar blue\n"
-        f"element face {m}\nproperty list uchar int vertex_indices\nend_header\n"
-    ).encode("ascii")
-    vert = np.zeros(n, dtype=[("p", "<f4", 3), ("c", "u1", 3)])
-    vert["p"] = v
-    vert["c"] = np.round(np.clip(c[:, :3], 0, 1) * 255)
-    face = np.zeros(m, dtype=[("k", "u1"), ("i", "<i4", 3)])
-    face["k"], face["i"] = 3, f
-    return header + vert.tobytes() + face.tobytes()
 
 
 def _level_label(count: float) -> str:
@@ -155,7 +139,9 @@ def main(argv: list[str] | None = None) -> int:
             if args.save_meshes:
                 folder = args.output / "meshes" / f"level{j + 1}"
                 folder.mkdir(parents=True, exist_ok=True)
-                atomic_write_bytes(folder / f"{name}.ply", _ply_bytes(*versions[-1]))
+                v, f, c = versions[-1]
+                rgb = np.round(np.clip(c[:, :3], 0, 1) * 255).astype(np.uint8)
+                atomic_write_bytes(folder / f"{name}.ply", colored_ply_bytes(v, f, rgb))
         for lev, (v, f, c) in enumerate(versions):
             counts[i, lev] = len(v)
             for m, s in keys:

@@ -185,24 +185,12 @@ def test_stamp_clock_wrap_leaves_no_stale_marks():
     # The per-thread marks are int32 stamps from a clock; when the clock would overflow, the
     # marks are cleared. Marks that collide with the stamps after the wrap must not matter.
     from edgelbp import _kernels
-    from edgelbp.mesh import topology
-    from edgelbp.rings import ring_radii
+    from edgelbp.rings import _prepare
 
     v, f = grid_mesh(25, 25)
     h = np.random.default_rng(3).random(len(v))
-    topo = topology(v, f)
-    radii = ring_radii(4.0, 5)
-    mesh = (
-        topo.vertices,
-        topo.faces,
-        topo.face_edges,
-        topo.edges,
-        topo.face_neighbors,
-        topo.vertex_face_ptr,
-        topo.vertex_face_idx,
-        topo.normals,
-        h,
-    )
+    topo, args = _prepare(v, f, h, 4.0, 5, 15, 0.5)
+    mesh, radii = args[:9], args[9]  # the kernel's mesh tuple and ring radii
     centre = 12 * 25 + 12
     expected = edge_lbp(v, f, h, 4.0, rings=5, samples=15)
     stale = (
