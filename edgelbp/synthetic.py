@@ -164,26 +164,45 @@ def icosphere(subdivisions: int, radius: float = 1.0) -> tuple[np.ndarray, np.nd
     )  # fmt: skip
     vertices /= np.linalg.norm(vertices, axis=1, keepdims=True)
     for _ in range(subdivisions):
-        # One midpoint per undirected edge, numbered after the existing vertices.
-        edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-        keys = np.sort(edges, axis=1)
-        unique, inverse = np.unique(keys, axis=0, return_inverse=True)
-        inverse = inverse.reshape(-1)
-        mid = vertices[unique[:, 0]] + vertices[unique[:, 1]]
-        mid /= np.linalg.norm(mid, axis=1, keepdims=True)
-        m = len(faces)
-        ab, bc, ca = (inverse[k * m : (k + 1) * m] + len(vertices) for k in range(3))
-        a, b, c = faces.T
-        faces = np.concatenate(
-            [
-                np.column_stack([a, ab, ca]),
-                np.column_stack([b, bc, ab]),
-                np.column_stack([c, ca, bc]),
-                np.column_stack([ab, bc, ca]),
-            ]
-        )
-        vertices = np.concatenate([vertices, mid])
+        n = len(vertices)
+        vertices, faces = subdivide_midpoint(vertices, faces)
+        vertices[n:] /= np.linalg.norm(vertices[n:], axis=1, keepdims=True)
     return vertices * radius, faces.astype(np.int64)
+
+
+def subdivide_midpoint(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Split every triangle in four at its edge midpoints (the surface does not move).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    faces : (m, 3) int
+
+    Returns
+    -------
+    vertices : (n + e, 3) float64
+        The input vertices, then one midpoint per undirected edge (``e`` edges).
+    faces : (4 m, 3) int64
+        Same orientation as the input faces.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    unique, inverse = np.unique(np.sort(edges, axis=1), axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    mid = vertices[unique[:, 0]] + vertices[unique[:, 1]]
+    m = len(faces)
+    ab, bc, ca = (inverse[k * m : (k + 1) * m] + len(vertices) for k in range(3))
+    a, b, c = faces.T
+    faces = np.concatenate(
+        [
+            np.column_stack([a, ab, ca]),
+            np.column_stack([b, bc, ab]),
+            np.column_stack([c, ca, bc]),
+            np.column_stack([ab, bc, ca]),
+        ]
+    )
+    return np.concatenate([vertices, 0.5 * mid]), faces
 
 
 def surface_of_revolution(

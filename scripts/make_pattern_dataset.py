@@ -9,9 +9,10 @@ jar, a bottle, an amphora, a flask, a bell, a lampshade, a torus): thin-walled v
 closed surface (outer wall, rounded rim, inner wall). Each is centred, scaled to unit surface
 area (so that one pattern period means the same on every shape, and a vertex count means the
 same edge length) and remeshed isotropically with PyMeshLab to the target vertex count (edge
-length sqrt(2 A / (sqrt(3) n)), corrected once from the count of a first pass). All the models
-of one shape share its tessellation, as in the paper where the same base mesh took every
-texture.
+length sqrt(2 A / (sqrt(3) n)), corrected once from the count of a first pass; a base too
+coarse to reach the count, the 12-triangle cube at 100K, is split at its edge midpoints first).
+All the models of one shape share its tessellation, as in the paper where the same base mesh
+took every texture.
 
 Patterns (black-and-white, ``--variant bw``). Ten functions of the position, at a physical
 period ``T`` (default 0.1 model units on the unit-area shapes: about 6.5 edges at 5K vertices,
@@ -67,7 +68,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from edgelbp._files import atomic_write_bytes, atomic_write_text  # noqa: E402
 from edgelbp.io import colored_ply_bytes  # noqa: E402
 from edgelbp.mesh import vertex_normals  # noqa: E402
-from edgelbp.synthetic import surface_of_revolution  # noqa: E402
+from edgelbp.synthetic import subdivide_midpoint, surface_of_revolution  # noqa: E402
 
 SIZES = {
     "tiny": {"patterns": ("stripes", "dots"), "shapes": ("bone", "cup"), "vertices": 2000},
@@ -77,6 +78,7 @@ SIZES = {
 DEFAULT_PERIOD = 0.1
 COVERAGE = (0.85, 1.0)
 PHOTO_TILE = 0.5  # model units spanned by a 512-pixel photograph tile
+MAX_BASE_SPLITS = 5  # midpoint splits of a base too coarse for the remesher
 
 
 # --- base shapes -----------------------------------------------------------------------------
@@ -282,10 +284,15 @@ def normalise(v: np.ndarray, f: np.ndarray) -> np.ndarray:
 
 
 def remesh(v: np.ndarray, f: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
-    """Isotropic remeshing (PyMeshLab) of a unit-area mesh to about ``n_vertices`` vertices."""
+    """Isotropic remeshing (PyMeshLab) of a unit-area mesh to about ``n_vertices`` vertices.
+
+    Each of the remesher's iterations splits an edge at most once, so a base too coarse for
+    the target (the 12-triangle cube at 100K vertices stops at 22K) is split at its edge
+    midpoints, which leaves the surface where it is, and remeshed again.
+    """
     import pymeshlab
 
-    def run(length: float) -> tuple[np.ndarray, np.ndarray]:
+    def run(v: np.ndarray, f: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray]:
         ms = pymeshlab.MeshSet()
         ms.add_mesh(pymeshlab.Mesh(vertex_matrix=v, face_matrix=f.astype(np.int32)))
         ms.meshing_remove_duplicate_vertices()
@@ -297,10 +304,15 @@ def remesh(v: np.ndarray, f: np.ndarray, n_vertices: int) -> tuple[np.ndarray, n
         return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
 
     area, _ = _area(v, f)
-    length = float(np.sqrt(2.0 * area / (np.sqrt(3.0) * n_vertices)))
-    v1, f1 = run(length)
-    length *= float(np.sqrt(len(v1) / n_vertices))
-    return run(length)
+    for _ in range(MAX_BASE_SPLITS):
+        length = float(np.sqrt(2.0 * area / (np.sqrt(3.0) * n_vertices)))
+        v1, _ = run(v, f, length)
+        length *= float(np.sqrt(len(v1) / n_vertices))
+        v1, f1 = run(v, f, length)
+        if len(v1) >= 0.9 * n_vertices:
+            break
+        v, f = subdivide_midpoint(v, f)
+    return v1, f1
 
 
 # --- patterns ----------------------------------------------------------------------------------

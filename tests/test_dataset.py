@@ -112,6 +112,31 @@ def test_covered_region_holds_the_fraction(gen):
         assert weights[keep].sum() / weights.sum() == pytest.approx(fraction, abs=0.01)
 
 
+def test_coarse_base_is_subdivided_to_reach_the_target(gen):
+    # The 8-vertex cube: remeshing it alone stops at 22,530 vertices whatever the target.
+    v0, f0 = gen.base_mesh("box")
+    v, f = gen.remesh(gen.normalise(v0, f0), f0, 30_000)
+    assert 0.9 * 30_000 <= len(v) <= 1.1 * 30_000
+    assert np.abs(gen.normalise(v, f)).max() == pytest.approx(np.abs(gen.normalise(v0, f0)).max())
+
+
+def test_midpoint_subdivision_keeps_the_surface():
+    from edgelbp.synthetic import subdivide_midpoint
+
+    v0 = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
+    f0 = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    v, f = subdivide_midpoint(v0, f0)
+    assert v.shape == (4 + 6, 3) and f.shape == (16, 3)
+    np.testing.assert_array_equal(v[:4], v0)
+    t = topology(v, f)
+    assert len(t.edges) == 2 * 6 + 4 * 3 and not t.boundary_edges.any()
+
+    def signed_volume(v, f):
+        return np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])).sum() / 6
+
+    assert signed_volume(v, f) == pytest.approx(signed_volume(v0, f0))
+
+
 def test_photo_variant(gen, tmp_path):
     meta = gen.make_dataset(
         tmp_path, size="tiny", variant="photo", shapes=("bone",), progress=False, seed=0
