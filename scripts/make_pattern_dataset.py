@@ -8,9 +8,10 @@ procedural solids of revolution (cups, mugs, bowls, pans, pots, vases, a goblet,
 jar, a bottle, an amphora, a flask, a bell, a lampshade, a torus): thin-walled vessels are one
 closed surface (outer wall, rounded rim, inner wall). Each is centred, scaled to unit surface
 area (so that one pattern period means the same on every shape, and a vertex count means the
-same edge length) and remeshed isotropically with PyMeshLab to the target vertex count (edge
-length sqrt(2 A / (sqrt(3) n)), corrected once from the count of a first pass; a base too
-coarse to reach the count, the 12-triangle cube at 100K, is split at its edge midpoints first).
+same edge length; or to a size of its own, below) and remeshed isotropically with PyMeshLab
+to the target vertex count (edge length sqrt(2 A / (sqrt(3) n)), corrected once from the count
+of a first pass; a base too coarse to reach the count, the 12-triangle cube at 100K, is split at
+its edge midpoints first).
 All the models of one shape share its tessellation, as in the paper where the same base mesh
 took every texture.
 
@@ -35,6 +36,14 @@ class each, projected the same way (a 512-pixel tile spans 0.5 model units, pref
 vertex spacing) and degraded like the paper's archaeological fragments: coloured with a random
 earthy palette (reds, ochres, browns), faded by a low-frequency contrast field, worn away in
 patches to the base colour, with noise; the rest of the surface is the plain base colour.
+
+Physical sizes (``--areas LOW HIGH``, default 1 1). By default every shape has unit area, so
+one vertex count gives every model the same edge length: the most favourable case for meshLBP,
+whose rings are counted in facets. With a range, each shape gets a surface area log-uniform in
+it (its physical size); the tessellation is scaled with it and the pattern keeps its period in
+model units, so the pattern spans a different number of edges on each shape, as on the paper's
+CPP models (original meshes of various sizes, 95K-107K vertices each). At 20K vertices,
+``--areas 0.5 2`` moves meshLBP's first tier from 0.81 to 0.50 and edgeLBP's from 0.79 to 0.74.
 
 Sizes. ``tiny``: 2 patterns x 2 shapes at about 2K vertices (tests, seconds). ``small``: 10
 patterns x 4 shapes (cow, bunny, cup, vase) at about 5K vertices (CI, minutes). ``full``: 10 x 20
@@ -599,6 +608,7 @@ def make_dataset(
     patterns: tuple[str, ...] | None = None,
     vertices: int | None = None,
     coverage: tuple[float, float] = COVERAGE,
+    areas: tuple[float, float] = (1.0, 1.0),
     progress: bool = True,
 ) -> dict:
     """Build the dataset into ``out``; returns the metadata written to ``meta.json``."""
@@ -625,8 +635,9 @@ def make_dataset(
         "variant": variant,
         "period": period,
         "coverage_range": list(coverage),
+        "area_range": list(areas),
         "target_vertices": n_target,
-        "normalisation": "unit surface area, centred at the area centroid",
+        "normalisation": "centred at the area centroid, surface area 1 or drawn from area_range",
         "shapes": list(shapes),
         "patterns": list(patterns),
         "models": [],
@@ -638,7 +649,11 @@ def make_dataset(
         s_index = ALL_SHAPES.index(s_name)
         v0, f0 = base_mesh(s_name, n_target)
         v, f = remesh(normalise(v0, f0), f0, n_target)
-        v = normalise(v, f)
+        # A physical size per shape (log-uniform surface area): the same vertex count then
+        # means another edge length, while the pattern keeps its period in model units.
+        size_rng = np.random.default_rng(np.random.SeedSequence([seed, s_index, 7]))
+        area = float(np.exp(size_rng.uniform(np.log(areas[0]), np.log(areas[1]))))
+        v = normalise(v, f) * np.sqrt(area)
         for p_name in patterns:
             model = colour_model(
                 s_name,
@@ -665,6 +680,7 @@ def make_dataset(
                     "file": f"models/{model.name}.ply",
                     "n_vertices": int(len(v)),
                     "n_faces": int(len(f)),
+                    "area": round(area, 6),
                     "coverage": round(model.coverage, 6),
                     "background": model.background,
                 }
@@ -696,11 +712,21 @@ def main(argv: list[str] | None = None) -> int:
         metavar=("LOW", "HIGH"),
         help=f"range of the covered area fraction (default {COVERAGE[0]} {COVERAGE[1]})",
     )
+    parser.add_argument(
+        "--areas",
+        nargs=2,
+        type=float,
+        default=(1.0, 1.0),
+        metavar=("LOW", "HIGH"),
+        help="surface area of each shape, log-uniform in [LOW, HIGH] (default 1 1: unit area)",
+    )
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     lo, hi = args.coverage
     if not 0.0 < lo <= hi <= 1.0:
         parser.error("--coverage needs 0 < LOW <= HIGH <= 1")
+    if not 0.0 < args.areas[0] <= args.areas[1]:
+        parser.error("--areas needs 0 < LOW <= HIGH")
     make_dataset(
         args.output,
         size=args.size,
@@ -711,6 +737,7 @@ def main(argv: list[str] | None = None) -> int:
         patterns=tuple(args.patterns) if args.patterns else None,
         vertices=args.vertices,
         coverage=(lo, hi),
+        areas=tuple(args.areas),
         progress=not args.quiet,
     )
     return 0

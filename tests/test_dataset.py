@@ -112,6 +112,24 @@ def test_covered_region_holds_the_fraction(gen):
         assert weights[keep].sum() / weights.sum() == pytest.approx(fraction, abs=0.01)
 
 
+def test_physical_sizes_scale_the_shapes_not_the_patterns(gen, tiny, tmp_path):
+    out, meta = tiny
+    sized = gen.make_dataset(
+        tmp_path / "sized", size="tiny", seed=3, areas=(0.5, 2.0), progress=False
+    )
+    areas = {m["shape"]: m["area"] for m in sized["models"]}
+    assert all(0.5 <= a <= 2.0 for a in areas.values()) and len(set(areas.values())) == 2
+    for unit, item in zip(meta["models"], sized["models"], strict=True):
+        a = load_mesh(out / unit["file"])
+        b = load_mesh(tmp_path / "sized" / item["file"])
+        np.testing.assert_array_equal(a.faces, b.faces)  # the same tessellation, scaled
+        scale = np.sqrt(item["area"])
+        np.testing.assert_allclose(b.vertices, a.vertices * scale, rtol=1e-6, atol=1e-6 * scale)
+        # The period stays in model units: the larger shape carries more of the pattern.
+        assert not np.array_equal(a.colors, b.colors)
+    assert all(m["area"] == 1.0 for m in meta["models"])
+
+
 def test_coarse_base_is_subdivided_to_reach_the_target(gen):
     # The 8-vertex cube: remeshing it alone stops at 22,530 vertices whatever the target.
     v0, f0 = gen.base_mesh("box")
