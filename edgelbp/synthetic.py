@@ -17,6 +17,7 @@ __all__ = [
     "disc",
     "grid_mesh",
     "icosphere",
+    "subdivide_midpoint",
     "surface_of_revolution",
     "torus",
     "triangle_lattice",
