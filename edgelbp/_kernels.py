@@ -181,13 +181,13 @@ def _alloc_workspace(cap, nr, P):
 def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, oriented):
     """edgeLBP of vertex v: fills out_val/out_tr (nr,) and out_start (3,); returns the reason.
 
-    ``mesh`` is (V, F, face_edges, edges, face_nb, vf_ptr, vf_idx, normals, h) and ``tags`` the
+    ``mesh`` is (V, F, face_edges, face_nb, vf_ptr, vf_idx, normals, h) and ``tags`` the
     per-thread (face_tag, edge_mark, clock): int32 stamps (edge_mark[e] is (stamp, slot), one
     cache line) and the thread's clock (1,). Every call, retries included, takes fresh stamps.
     With ``oriented`` the rings' counter-clockwise direction and the sample positions are also
     found (for pictures): values and transitions do not depend on them.
     """
-    V, F, face_edges, edges, face_nb, vf_ptr, vf_idx, normals, h = mesh
+    V, F, face_edges, face_nb, vf_ptr, vf_idx, normals, h = mesh
     face_tag, edge_mark, clock = tags
     (
         faces,
@@ -682,7 +682,7 @@ def edge_lbp_all(
     edge_mark = np.full((nthreads, edges.shape[0], 2), -1, np.int32)
     clocks = np.zeros((nthreads, 1), np.int64)
     nblocks = (n + block - 1) // block
-    mesh = (V, F, face_edges, edges, face_nb, vf_ptr, vf_idx, normals, h)
+    mesh = (V, F, face_edges, face_nb, vf_ptr, vf_idx, normals, h)
     for blk in prange(nblocks):
         tid = numba.get_thread_id()
         tags = (face_tag[tid], edge_mark[tid], clocks[tid])
@@ -727,7 +727,7 @@ def edge_lbp_one(
         np.full((edges.shape[0], 2), -1, np.int32),
         np.zeros(1, np.int64),
     )
-    mesh = (V, F, face_edges, edges, face_nb, vf_ptr, vf_idx, normals, h)
+    mesh = (V, F, face_edges, face_nb, vf_ptr, vf_idx, normals, h)
     val = np.full(nr, -1, np.int64)
     tr = np.full(nr, -1, np.int64)
     st = np.full(3, np.nan)

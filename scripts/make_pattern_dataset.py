@@ -313,15 +313,14 @@ def remesh(v: np.ndarray, f: np.ndarray, n_vertices: int) -> tuple[np.ndarray, n
         return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
 
     area, _ = _area(v, f)
-    for _ in range(MAX_BASE_SPLITS):
+    for splits in range(MAX_BASE_SPLITS + 1):
         length = float(np.sqrt(2.0 * area / (np.sqrt(3.0) * n_vertices)))
         v1, _ = run(v, f, length)
         length *= float(np.sqrt(len(v1) / n_vertices))
         v1, f1 = run(v, f, length)
-        if len(v1) >= 0.9 * n_vertices:
-            break
+        if len(v1) >= 0.9 * n_vertices or splits == MAX_BASE_SPLITS:
+            return v1, f1
         v, f = subdivide_midpoint(v, f)
-    return v1, f1
 
 
 # --- patterns ----------------------------------------------------------------------------------
