@@ -44,23 +44,23 @@ def _d2(V, i, vx, vy, vz):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _edge_meets(V, p, q, dp, dq, vx, vy, vz, r2):
-    """Does segment (p, q) meet the open ball? ``dp``, ``dq`` are their squared distances.
+def _edge_gap2(V, p, q, dp, dq, vx, vy, vz):
+    """Squared distance from the vertex to segment (p, q), whose ends are at ``dp``, ``dq``.
 
     Evaluated from the lower-numbered endpoint, with the arithmetic of ``_edge_cuts``, so that
-    growing the region and cutting the edge always agree.
+    growing the region (the segment meets the ball of radius r when this is < r^2) and cutting
+    the edge always agree.
     """
-    if dp < r2 or dq < r2:
-        return True
     a, b, ca = (p, q, dp) if p < q else (q, p, dq)
+    gap = min(dp, dq)
     dx = V[b, 0] - V[a, 0]
     dy = V[b, 1] - V[a, 1]
     dz = V[b, 2] - V[a, 2]
     A = dx * dx + dy * dy + dz * dz
     B = (V[a, 0] - vx) * dx + (V[a, 1] - vy) * dy + (V[a, 2] - vz) * dz
     if B >= 0.0 or -B >= A:
-        return False
-    return ca - B * B / A < r2
+        return gap
+    return min(gap, ca - B * B / A)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -78,7 +78,7 @@ def _edge_cuts(V, a, b, ca, cb, vx, vy, vz, r2):
     Returns (count, t_lo, t_hi). A vertex at distance exactly r is outside and its cut is the
     vertex itself (t exactly 0 or 1). The roots use the cancellation-free forms of the
     quadratic A t^2 + 2 B t + C = 0, and the two-cut test uses the same d_min^2 < r^2 as
-    ``_edge_meets``, so faces sharing the edge always agree. ``ca`` and ``cb`` are the squared
+    ``_edge_gap2``, so faces sharing the edge always agree. ``ca`` and ``cb`` are the squared
     distances of a and b to the vertex, as ``_d2`` computes them.
     """
     ina = ca < r2
@@ -127,6 +127,7 @@ def _alloc_workspace(cap, nr, P):
     face_d2 = np.empty((cap, 3), np.float64)
     act = np.empty(cap, np.int32)
     pend = np.empty(3 * cap, np.int32)
+    pend_gap = np.empty(3 * cap, np.float64)
     slot_n = np.empty(3 * cap * nr, np.int8)
     cut_pos = np.empty((6 * cap * nr, 3), np.float64)
     cut_h = np.empty(6 * cap * nr, np.float64)
@@ -148,6 +149,7 @@ def _alloc_workspace(cap, nr, P):
     ring_xyz = np.empty((3, 6 * cap), np.float64)
     cand = np.empty(6 * cap, np.int64)
     tots = np.empty(6 * cap, np.float64)
+    ring_cuts = np.empty(6 * cap, np.int32)
     return (
         faces,
         act,
@@ -174,6 +176,8 @@ def _alloc_workspace(cap, nr, P):
         ring_xyz,
         cand,
         tots,
+        ring_cuts,
+        pend_gap,
     )
 
 
@@ -215,6 +219,8 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
         ring_xyz,
         cand,
         tots,
+        ring_cuts,
+        pend_gap,
     ) = ws
     cap = faces.shape[0]
     nr = radii.shape[0]
@@ -252,15 +258,10 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
         # Grow the region: half-edges blocked at the previous radius first, then new faces.
         keep = 0
         for i in range(npend):
-            he = pend[i]
-            li = he // 3
-            j = he - 3 * li
-            j1 = j + 1 if j < 2 else 0
-            f = faces[li]
-            g = face_nb[f, j]
+            g = pend[i]
             if g >= 0 and face_tag[g] == stamp:
                 continue
-            if _edge_meets(V, F[f, j], F[f, j1], face_d2[li, j], face_d2[li, j1], vx, vy, vz, r2):
+            if pend_gap[i] < r2:
                 if g == -1:
                     return BOUNDARY
                 if g < -1:
@@ -272,7 +273,8 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                 _face_d2(V, F, g, vx, vy, vz, face_d2, nf)
                 nf += 1
             else:
-                pend[keep] = he
+                pend[keep] = g
+                pend_gap[keep] = pend_gap[i]
                 keep += 1
         npend = keep
         while head < nf:
@@ -287,7 +289,10 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                 j1 = j + 1 if j < 2 else 0
                 dp = face_d2[li, j]
                 dq = face_d2[li, j1]
-                if _edge_meets(V, F[f, j], F[f, j1], dp, dq, vx, vy, vz, r2):
+                gap = 0.0
+                if not (dp < r2 or dq < r2):
+                    gap = _edge_gap2(V, F[f, j], F[f, j1], dp, dq, vx, vy, vz)
+                if gap < r2:
                     if g == -1:
                         return BOUNDARY
                     if g < -1:
@@ -299,7 +304,9 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                     _face_d2(V, F, g, vx, vy, vz, face_d2, nf)
                     nf += 1
                 else:
-                    pend[npend] = 3 * li + j
+                    # Blocked at this radius: kept with its gap for the larger ones.
+                    pend[npend] = g
+                    pend_gap[npend] = gap
                     npend += 1
 
         # Chords of the faces that cross the sphere; faces wholly inside stay inside.
@@ -308,7 +315,7 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
             nact += 1
         nact_from = nf
         estamp = stamp + k
-        slot0 = nslot
+        ncut = 0
         keep = 0
         for i in range(nact):
             li = act[i]
@@ -366,6 +373,8 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                         cut_nb[cid, 0] = -1
                         cut_nb[cid, 1] = -1
                         cut_seen[cid] = False
+                        ring_cuts[ncut] = cid
+                        ncut += 1
                 else:
                     s = edge_mark[e, 1]
                     c = slot_n[s]
@@ -405,8 +414,10 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
         second = -1.0
         nbest = 0
         dist_best = 0
-        for c0 in range(2 * slot0, 2 * nslot):
-            if (c0 & 1) >= slot_n[c0 >> 1] or cut_seen[c0]:
+        # The ring's cuts in increasing id, as they were made.
+        for ic in range(ncut):
+            c0 = ring_cuts[ic]
+            if cut_seen[c0]:
                 continue
             if cut_nb[c0, 1] < 0:
                 return DEGENERATE  # an open chain: the region is not a surface here
