@@ -27,8 +27,8 @@ white (random). Vertex colours are sRGB uint8, exactly 0 or 255. The paper says 
 30%"; its own table says more: Hist2 (the black fraction, here) finds the right class for 61% of
 its models, which needs a black fraction that varies little within a class, so a coverage that
 varies little. The plain part only adds to bin 0 of every ring, so the coverage spread is what
-sets the difficulty: on 200 models at 5K vertices edgeLBP's first tier is 0.94 at full cover,
-0.70 at [0.85, 1.0] and 0.40 at [0.3, 0.7] (``--coverage 0.3 0.7``).
+sets the difficulty: on 200 unit-area models at 5K vertices edgeLBP's first tier is 0.94 at full
+cover, 0.70 at [0.85, 1.0] and 0.40 at [0.3, 0.7] (``--coverage 0.3 0.7``).
 
 Photographs (``--variant photo``). The texture photographs that ship with scikit-image (brick,
 grass, gravel, moon, cell, coins, text, immunohistochemistry, hubble_deep_field, retina), one
@@ -37,13 +37,13 @@ vertex spacing) and degraded like the paper's archaeological fragments: coloured
 earthy palette (reds, ochres, browns), faded by a low-frequency contrast field, worn away in
 patches to the base colour, with noise; the rest of the surface is the plain base colour.
 
-Physical sizes (``--areas LOW HIGH``, default 1 1). By default every shape has unit area, so
-one vertex count gives every model the same edge length: the most favourable case for meshLBP,
-whose rings are counted in facets. With a range, each shape gets a surface area log-uniform in
-it (its physical size); the tessellation is scaled with it and the pattern keeps its period in
-model units, so the pattern spans a different number of edges on each shape, as on the paper's
-CPP models (original meshes of various sizes, 95K-107K vertices each). At 20K vertices,
-``--areas 0.5 2`` moves meshLBP's first tier from 0.81 to 0.50 and edgeLBP's from 0.79 to 0.74.
+Physical sizes (``--areas LOW HIGH``, default 0.5 2). Each shape gets a surface area
+log-uniform in the range (its physical size); the tessellation is scaled with it and the pattern
+keeps its period in model units, so one vertex count gives each shape another edge length in
+pattern units, as on the paper's CPP models (original meshes of various sizes, 95K-107K vertices
+each). ``--areas 1 1`` puts every shape at unit area, so that every model has the same edge
+length: the most favourable case for meshLBP, whose rings are counted in facets (at full size
+its first tier goes from 0.53 to 0.87, edgeLBP's from 0.80 to 0.82; docs/results).
 
 Sizes. ``tiny``: 2 patterns x 2 shapes at about 2K vertices (tests, seconds). ``small``: 10
 patterns x 4 shapes (cow, bunny, cup, vase) at about 5K vertices (CI, minutes). ``full``: 10 x 20
@@ -88,6 +88,7 @@ DEFAULT_PERIOD = 0.1
 COVERAGE = (0.85, 1.0)
 PHOTO_TILE = 0.5  # model units spanned by a 512-pixel photograph tile
 MAX_BASE_SPLITS = 5  # midpoint splits of a base too coarse for the remesher
+AREAS = (0.5, 2.0)  # surface areas of the shapes, log-uniform
 
 
 # --- base shapes -----------------------------------------------------------------------------
@@ -569,8 +570,9 @@ def colour_model(
     """Imprint ``pattern`` on a remeshed base shape (deterministic in the seed and indices)."""
     rng = np.random.default_rng(np.random.SeedSequence([seed, shape_index, pattern_index]))
     normals = vertex_normals(vertices, faces)
+    areas = vertex_areas(vertices, faces)
     fraction = float(rng.uniform(*coverage))
-    region = covered_region(vertices, vertex_areas(vertices, faces), fraction, rng)
+    region = covered_region(vertices, areas, fraction, rng)
     if variant == "bw":
         background = "white" if rng.random() < 0.5 else "black"
         ink = pattern_ink(pattern, vertices, normals, period, rng)
@@ -578,7 +580,8 @@ def colour_model(
         grey[~region] = 255 if background == "white" else 0
         colors = np.repeat(grey[:, None], 3, axis=1)
     else:
-        edge = float(np.sqrt(2.0 / (np.sqrt(3.0) * len(vertices))))
+        # Mean edge of an equilateral tessellation of this area: the photo's prefilter scale.
+        edge = float(np.sqrt(2.0 * areas.sum() / (np.sqrt(3.0) * len(vertices))))
         rgb = photo_colours(pattern, vertices, normals, edge, rng)
         plain = np.median(rgb, axis=0)
         rgb[~region] = plain + rng.normal(0.0, 0.01, size=(int((~region).sum()), 3))
@@ -591,7 +594,7 @@ def colour_model(
         vertices=vertices,
         faces=faces,
         colors=colors,
-        coverage=float(vertex_areas(vertices, faces)[region].sum()),
+        coverage=float(areas[region].sum() / areas.sum()),
         background=background,
     )
 
@@ -607,7 +610,7 @@ def make_dataset(
     patterns: tuple[str, ...] | None = None,
     vertices: int | None = None,
     coverage: tuple[float, float] = COVERAGE,
-    areas: tuple[float, float] = (1.0, 1.0),
+    areas: tuple[float, float] = AREAS,
     progress: bool = True,
 ) -> dict:
     """Build the dataset into ``out``; returns the metadata written to ``meta.json``."""
@@ -636,7 +639,7 @@ def make_dataset(
         "coverage_range": list(coverage),
         "area_range": list(areas),
         "target_vertices": n_target,
-        "normalisation": "centred at the area centroid, surface area 1 or drawn from area_range",
+        "normalisation": "centred at the area centroid, surface area drawn from area_range",
         "shapes": list(shapes),
         "patterns": list(patterns),
         "models": [],
@@ -715,9 +718,9 @@ def main(argv: list[str] | None = None) -> int:
         "--areas",
         nargs=2,
         type=float,
-        default=(1.0, 1.0),
+        default=AREAS,
         metavar=("LOW", "HIGH"),
-        help="surface area of each shape, log-uniform in [LOW, HIGH] (default 1 1: unit area)",
+        help=f"surface area of each shape, log-uniform (default {AREAS[0]} {AREAS[1]}; 1 1: unit)",
     )
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)

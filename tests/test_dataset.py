@@ -49,7 +49,7 @@ def test_tiny_dataset_layout(tiny):
         assert 1700 <= item["n_vertices"] <= 2300
 
 
-def test_models_are_closed_unit_area_black_and_white(tiny):
+def test_models_are_closed_black_and_white_at_their_area(tiny):
     out, meta = tiny
     for item in meta["models"]:
         mesh = load_mesh(out / item["file"])
@@ -63,7 +63,8 @@ def test_models_are_closed_unit_area_black_and_white(tiny):
         area = 0.5 * np.linalg.norm(
             np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1
         )
-        assert area.sum() == pytest.approx(1.0, rel=1e-3)
+        assert 0.5 <= item["area"] <= 2.0
+        assert area.sum() == pytest.approx(item["area"], rel=1e-3)
         # Both colours occur: the pattern is there.
         black = (mesh.colors[:, 0] == 0).mean()
         assert 0.05 < black < 0.95
@@ -113,21 +114,19 @@ def test_covered_region_holds_the_fraction(gen):
 
 
 def test_physical_sizes_scale_the_shapes_not_the_patterns(gen, tiny, tmp_path):
-    out, meta = tiny
-    sized = gen.make_dataset(
-        tmp_path / "sized", size="tiny", seed=3, areas=(0.5, 2.0), progress=False
-    )
+    out, sized = tiny  # the default: areas log-uniform in [0.5, 2]
+    meta = gen.make_dataset(tmp_path / "unit", size="tiny", seed=3, areas=(1, 1), progress=False)
+    assert all(m["area"] == 1.0 for m in meta["models"])
     areas = {m["shape"]: m["area"] for m in sized["models"]}
     assert all(0.5 <= a <= 2.0 for a in areas.values()) and len(set(areas.values())) == 2
     for unit, item in zip(meta["models"], sized["models"], strict=True):
-        a = load_mesh(out / unit["file"])
-        b = load_mesh(tmp_path / "sized" / item["file"])
+        a = load_mesh(tmp_path / "unit" / unit["file"])
+        b = load_mesh(out / item["file"])
         np.testing.assert_array_equal(a.faces, b.faces)  # the same tessellation, scaled
         scale = np.sqrt(item["area"])
         np.testing.assert_allclose(b.vertices, a.vertices * scale, rtol=1e-6, atol=1e-6 * scale)
         # The period stays in model units: the larger shape carries more of the pattern.
         assert not np.array_equal(a.colors, b.colors)
-    assert all(m["area"] == 1.0 for m in meta["models"])
 
 
 def test_coarse_base_is_subdivided_to_reach_the_target(gen):
