@@ -7,11 +7,10 @@ Base shapes. The closed meshes that ship with PyMeshLab (cow, bunny, bone, airpl
 procedural solids of revolution (cups, mugs, bowls, pans, pots, vases, a goblet, a plate, a
 jar, a bottle, an amphora, a flask, a bell, a lampshade, a torus): thin-walled vessels are one
 closed surface (outer wall, rounded rim, inner wall). Each is centred, scaled to unit surface
-area (so that one pattern period means the same on every shape, and a vertex count means the
-same edge length; or to a size of its own, below) and remeshed isotropically with PyMeshLab
-to the target vertex count (edge length sqrt(2 A / (sqrt(3) n)), corrected once from the count
-of a first pass; a base too coarse to reach the count, the 12-triangle cube at 100K, is split at
-its edge midpoints first).
+area, remeshed isotropically with PyMeshLab to the target vertex count (edge length
+sqrt(2 A / (sqrt(3) n)), corrected once from the count of a first pass; a base too coarse to
+reach the count, the 12-triangle cube at 100K, is split at its edge midpoints first), then
+scaled to its physical size (below).
 All the models of one shape share its tessellation, as in the paper where the same base mesh
 took every texture.
 
@@ -286,6 +285,11 @@ def _area(v: np.ndarray, f: np.ndarray) -> tuple[float, np.ndarray]:
     return float(a.sum()), a
 
 
+def equilateral_edge(area: float, n_vertices: int) -> float:
+    """Edge length of an equilateral tessellation of ``area`` with ``n_vertices`` vertices."""
+    return float(np.sqrt(2.0 * area / (np.sqrt(3.0) * n_vertices)))
+
+
 def normalise(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Centre at the area centroid and scale to unit surface area."""
     total, a = _area(v, f)
@@ -315,7 +319,7 @@ def remesh(v: np.ndarray, f: np.ndarray, n_vertices: int) -> tuple[np.ndarray, n
 
     area, _ = _area(v, f)
     for splits in range(MAX_BASE_SPLITS + 1):
-        length = float(np.sqrt(2.0 * area / (np.sqrt(3.0) * n_vertices)))
+        length = equilateral_edge(area, n_vertices)
         v1, _ = run(v, f, length)
         length *= float(np.sqrt(len(v1) / n_vertices))
         v1, f1 = run(v, f, length)
@@ -580,8 +584,8 @@ def colour_model(
         grey[~region] = 255 if background == "white" else 0
         colors = np.repeat(grey[:, None], 3, axis=1)
     else:
-        # Mean edge of an equilateral tessellation of this area: the photo's prefilter scale.
-        edge = float(np.sqrt(2.0 * areas.sum() / (np.sqrt(3.0) * len(vertices))))
+        # The photo is prefiltered to the vertex spacing.
+        edge = equilateral_edge(float(areas.sum()), len(vertices))
         rgb = photo_colours(pattern, vertices, normals, edge, rng)
         plain = np.median(rgb, axis=0)
         rgb[~region] = plain + rng.normal(0.0, 0.01, size=(int((~region).sum()), 3))
@@ -696,6 +700,17 @@ def make_dataset(
     return meta
 
 
+def _range_option(parser: argparse.ArgumentParser, flag: str, default: tuple, text: str) -> None:
+    parser.add_argument(
+        flag,
+        nargs=2,
+        type=float,
+        default=default,
+        metavar=("LOW", "HIGH"),
+        help=f"{text} (default {default[0]} {default[1]})",
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("-o", "--output", required=True, help="output folder")
@@ -706,22 +721,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--vertices", type=int, default=None, help="override the vertex count")
     parser.add_argument("--shapes", nargs="+", default=None, help="override the base shapes")
     parser.add_argument("--patterns", nargs="+", default=None, help="override the patterns")
-    parser.add_argument(
-        "--coverage",
-        nargs=2,
-        type=float,
-        default=COVERAGE,
-        metavar=("LOW", "HIGH"),
-        help=f"range of the covered area fraction (default {COVERAGE[0]} {COVERAGE[1]})",
-    )
-    parser.add_argument(
-        "--areas",
-        nargs=2,
-        type=float,
-        default=AREAS,
-        metavar=("LOW", "HIGH"),
-        help=f"surface area of each shape, log-uniform (default {AREAS[0]} {AREAS[1]}; 1 1: unit)",
-    )
+    _range_option(parser, "--coverage", COVERAGE, "range of the covered area fraction")
+    _range_option(parser, "--areas", AREAS, "surface area of each shape, log-uniform (1 1: unit)")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     lo, hi = args.coverage
