@@ -11,9 +11,11 @@ every model (:mod:`edgelbp.methods`), and writes into the output folder:
   paper's figures beside), ``metrics.json``, ``pr_curves.png``, ``confusion_<method>.png``,
   ``tiers_<method>.png`` and ``results.png`` (the paper's CPP results figure).
 
-edgeLBP's R_max defaults to half the dataset's pattern period (``meta.json``): the paper scales
-R_max to the size of the pattern; half a period is the width of a stripe. Its other parameters
-are the paper's defaults (P = 15, N_r = 5, L*); meshLBP uses the toolbox's (P = 12, N_r = 7).
+edgeLBP's R_max defaults to 0.4 of the dataset's pattern period (``meta.json``): the paper scales
+R_max to the size of the pattern and picked it by eye on a few models. 0.4 was picked on half the
+shapes of the 20K-vertex dataset from 0.3, 0.4, 0.5 and 0.6 periods (``docs/results``). Its other
+parameters are the paper's defaults (P = 15, N_r = 5, L*); meshLBP uses the toolbox's (P = 12,
+N_r = 7).
 
 Usage::
 
@@ -50,8 +52,13 @@ def read_dataset(folder: Path) -> tuple[list[str], dict[str, str], dict]:
     return list(labels), labels, meta
 
 
+def default_radius(meta: dict) -> float:
+    """edgeLBP's R_max for a dataset: 0.4 of its pattern period (0.1 when meta.json has none)."""
+    return float(meta.get("period", 0.1)) / 2.5  # 0.4 period; / 2.5 keeps 0.1 -> 0.04 exact
+
+
 def method_parameters(args: argparse.Namespace, meta: dict) -> dict[str, dict]:
-    radius = args.radius if args.radius is not None else 0.5 * float(meta.get("period", 0.1))
+    radius = args.radius if args.radius is not None else default_radius(meta)
     return {
         "edgelbp": {"radius": radius, "rings": args.rings, "samples": args.samples},
         "meshlbp": {"rings": args.meshlbp_rings, "samples": args.meshlbp_samples},
@@ -90,7 +97,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("data", type=Path, help="dataset folder (make_pattern_dataset.py)")
     parser.add_argument("-o", "--output", type=Path, required=True, help="report folder")
     parser.add_argument("--methods", nargs="+", default=list(method_names()))
-    parser.add_argument("--radius", type=float, default=None, help="edgeLBP R_max")
+    parser.add_argument(
+        "--radius", type=float, default=None, help="edgeLBP R_max (default: 0.4 period)"
+    )
     parser.add_argument("--rings", type=int, default=5, help="edgeLBP N_r")
     parser.add_argument("--samples", type=int, default=15, help="edgeLBP P")
     parser.add_argument("--meshlbp-rings", type=int, default=7)

@@ -26,7 +26,7 @@ models' features from ``run_cpp_experiment.py``. On the full-size dataset use bo
 read once the models are described, so with ``--wait`` this script can run beside the
 ``run_cpp_experiment.py`` that writes them.
 
-edgeLBP's R_max is the same in both settings (default: half the pattern period, as in
+edgeLBP's R_max is the same in both settings (default: 0.4 of the pattern period, as in
 ``run_cpp_experiment.py``); the paper also kept R_max fixed across its two runs.
 
 Usage::
@@ -47,6 +47,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from run_cpp_experiment import default_radius  # noqa: E402
 
 from edgelbp._files import atomic_write_bytes, atomic_write_text  # noqa: E402
 from edgelbp.errors import NoAdmissibleVertexError  # noqa: E402
@@ -74,7 +77,9 @@ def main(argv: list[str] | None = None) -> int:
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--fractions", nargs="+", type=float, default=list(FRACTIONS))
     group.add_argument("--levels", nargs="+", type=int, default=None, help="vertex counts")
-    parser.add_argument("--radius", type=float, default=None, help="edgeLBP R_max")
+    parser.add_argument(
+        "--radius", type=float, default=None, help="edgeLBP R_max (default: 0.4 period)"
+    )
     parser.add_argument(
         "--subset",
         type=int,
@@ -105,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     y = np.array([labels[k] for k in names])
     meta_path = args.data / "meta.json"
     meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
-    radius = args.radius if args.radius is not None else 0.5 * float(meta.get("period", 0.1))
+    radius = args.radius if args.radius is not None else default_radius(meta)
     n_levels = len(args.levels) if args.levels else len(args.fractions)
     args.output.mkdir(parents=True, exist_ok=True)
     if 0 < args.subset < n:

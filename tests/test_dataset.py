@@ -182,7 +182,7 @@ def test_experiment_scripts_end_to_end(tiny, tmp_path):
     assert cpp.main([str(data), "-o", str(out), "--quiet"]) == 0
     report = json.loads((out / "metrics.json").read_text())
     assert list(report["methods"]) == ["edgelbp", "meshlbp", "hist1", "hist2"]
-    assert report["run"]["parameters"]["edgelbp"]["radius"] == 0.05  # half the period
+    assert report["run"]["parameters"]["edgelbp"]["radius"] == 0.04  # 0.4 of the period
     for name in ("results.png", "pr_curves.png", "tiers_meshlbp.png", "descriptors.npz"):
         assert (out / name).stat().st_size > 0
     with np.load(out / "descriptors.npz") as d:
