@@ -212,3 +212,46 @@ def test_experiment_scripts_end_to_end(tiny, tmp_path):
             assert alone["settings"][s][m]["distance"] == rob["settings"][s][m]["distance"]
     table = (out2 / "table" / "metrics.md").read_text()
     assert table == (out3 / "table" / "metrics.md").read_text()
+
+
+def test_select_radius_picks_on_one_half_and_scores_the_other(gen, tmp_path):
+    data = tmp_path / "four-shapes"
+    shapes = ("bone", "bowl", "cup", "torus")
+    gen.make_dataset(data, size="tiny", seed=1, shapes=shapes, progress=False)
+    sel = _script("select_radius")
+    out = tmp_path / "radius"
+    assert sel.main([str(data), "-o", str(out), "--quiet", "--periods", "0.3", "0.5"]) == 0
+    result = json.loads((out / "selection.json").read_text())
+    assert result["pick_shapes"] == ["bone", "cup"] and result["test_shapes"] == ["bowl", "torus"]
+    with np.load(out / "descriptors.npz") as d:
+        names = list(d["names"])
+        stacks = {k: d[k] for k in ("r0.3", "r0.5")}
+    assert len(names) == 8 and stacks["r0.5"].shape == (8, 5, 16)
+
+    # The saved descriptors are edgeLBP's at 0.3 and 0.5 periods of 0.1.
+    from edgelbp.io import load_mesh
+    from edgelbp.methods import feature_distance_matrix, get_method
+    from edgelbp.retrieval import evaluate
+
+    mesh = load_mesh(data / "models" / f"{names[5]}.ply")
+    params = {"radius": 0.05, "rings": 5, "samples": 15}
+    expect = get_method("edgelbp").describe(mesh.vertices, mesh.faces, mesh.colors, params)
+    assert np.array_equal(stacks["r0.5"][5], expect)
+
+    # Each half's scores are retrieval within that half's models alone.
+    classes = np.array([n.split("__")[0] for n in names])
+    test_half = np.array([n.split("__")[1] in ("bowl", "torus") for n in names])
+    for key, features in stacks.items():
+        m = evaluate(feature_distance_matrix(features[test_half]), classes[test_half])
+        row = result["candidates"][key]
+        assert row["test"]["first_tier"] == m.first_tier and row["test"]["map"] == m.map
+        assert row["radius"] == {"r0.3": 0.03, "r0.5": 0.05}[key]
+    best = max(
+        result["candidates"].values(), key=lambda r: (r["pick"]["first_tier"], r["pick"]["map"])
+    )
+    assert result["chosen"]["radius"] == best["radius"]
+    assert "(picked)" in (out / "selection.md").read_text()
+
+    with pytest.raises(SystemExit, match="positive"):
+        sel.main([str(data), "-o", str(tmp_path / "bad"), "--quiet", "--periods", "0"])
+    assert not (tmp_path / "bad").exists()
