@@ -5,12 +5,15 @@
 
 Figures (P = 15, N_r = 5, R_max = 6 mean edge lengths, on coloured tori):
 - compile time: cold (empty Numba cache) and warm (from the cache), each in a fresh process;
-- vertices per second with 1 thread and with all threads, and the speed-up; also on black-and-
+- vertices per second with 1 thread and with all threads, and the speed-up, beside the speed-up
+  the machine gives a loop with no memory traffic (what the vCPUs allow); also on black-and-
   white checks, where flat colour makes every point of a ring a start-point candidate;
 - peak resident memory of a process that loads the mesh and computes its codes;
 - scikit-image's ``local_binary_pattern`` over the same 5 radii on an image against edgeLBP on
   that image's grid mesh (one vertex per pixel), and the ratio of the two times.
-Every measure runs in its own subprocess so that compile time, memory and threads do not mix.
+Every measure runs in its own subprocess so that compile time and memory do not mix. Speeds
+and ratios are the best of a few rounds in one process, the things compared alternating, since
+the machines these run on are noisy.
 """
 
 from __future__ import annotations
@@ -56,12 +59,35 @@ _CHILD = textwrap.dedent(
         t1 = time.perf_counter()
         res = edge_lbp(topo, None, h, radius, rings=5, samples=15)
         t2 = time.perf_counter()
-        if task.get("repeat"):
-            t1 = time.perf_counter()
-            res = edge_lbp(topo, None, h, radius, rings=5, samples=15)
-            t2 = time.perf_counter()
         out.update(n=len(V), seconds=t2 - t1, first_call=t2 - t0,
                    admissible=res.n_admissible, threads=numba.get_num_threads())
+        # Best of a few rounds, the thread counts alternating in one process: the VM is noisy.
+        best = {{}}
+        for _ in range(task.get("rounds", 0)):
+            for threads in task["compare"]:
+                numba.set_num_threads(threads)
+                t1 = time.perf_counter()
+                edge_lbp(topo, None, h, radius, rings=5, samples=15)
+                best[threads] = min(best.get(threads, np.inf), time.perf_counter() - t1)
+        out["best"] = best
+    elif task["kind"] == "ceiling":
+        # What the machine gives two threads: a loop with no shared data and no memory traffic.
+        @numba.njit(parallel=True)
+        def spin(x, steps):
+            out = np.empty_like(x)
+            for i in numba.prange(x.shape[0]):
+                y = x[i]
+                for _ in range(steps):
+                    y = 3.9 * y * (1.0 - y)
+                out[i] = y
+            return out
+        x = np.random.default_rng(0).uniform(0.1, 0.9, 4096)
+        spin(x, 10)
+        for threads in (1, task["threads"]):
+            numba.set_num_threads(threads)
+            t1 = time.perf_counter()
+            spin(x, 40000)
+            out[f"seconds_{{threads}}"] = time.perf_counter() - t1
     else:
         from skimage import data
         from skimage.feature import local_binary_pattern
@@ -73,14 +99,16 @@ _CHILD = textwrap.dedent(
         radii = [1.5, 3.0, 4.5, 6.0, 7.5]
         edge_lbp(topo, None, img.ravel(), 7.5)
         local_binary_pattern(img, 15, 1.5)
-        t1 = time.perf_counter()
-        for r in radii:
-            local_binary_pattern(img, 15, r)
-        t2 = time.perf_counter()
-        edge_lbp(topo, None, img.ravel(), 7.5, rings=5, samples=15)
-        t3 = time.perf_counter()
-        out.update(pixels=img.size, skimage=t2 - t1, edgelbp=t3 - t2,
+        out.update(pixels=img.size, skimage=np.inf, edgelbp=np.inf,
                    threads=numba.get_num_threads())
+        for _ in range(task["rounds"]):  # best of a few rounds, the two alternating
+            t1 = time.perf_counter()
+            for r in radii:
+                local_binary_pattern(img, 15, r)
+            t2 = time.perf_counter()
+            edge_lbp(topo, None, img.ravel(), 7.5, rings=5, samples=15)
+            t3 = time.perf_counter()
+            out.update(skimage=min(out["skimage"], t2 - t1), edgelbp=min(out["edgelbp"], t3 - t2))
     out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(json.dumps(out))
     """
@@ -135,19 +163,25 @@ def main() -> None:
         print(f"  from cache : {warm['first_call']:7.2f} s   (target < 3 s)")
 
         print("\nthroughput, P=15, N_r=5, R_max = 6 mean edge lengths, 100K-vertex torus:")
-        one = _run(dict(small, threads=1, repeat=True), cache)
-        allt = _run(dict(small, threads=ncpu, repeat=True), cache)
-        for r in (one, allt):
+        thr = _run(dict(small, threads=ncpu, rounds=3, compare=[1, ncpu]), cache)
+        one, allt = thr["best"]["1"], thr["best"][str(ncpu)]
+        print("  best of 3 rounds, 1 and all threads alternating in one process:")
+        for threads, seconds in ((1, one), (ncpu, allt)):
             print(
-                f"  {r['threads']} thread(s): {r['n'] / r['seconds']:10,.0f} vertices/s "
-                f"({r['seconds']:.2f} s, {r['admissible']:,} admissible)"
+                f"  {threads} thread(s): {thr['n'] / seconds:10,.0f} vertices/s "
+                f"({seconds:.2f} s, {thr['admissible']:,} admissible)"
             )
-        print(f"  speed-up 1 -> {ncpu} threads: {one['seconds'] / allt['seconds']:.2f}x")
+        print(f"  speed-up 1 -> {ncpu} threads: {one / allt:.2f}x")
         print(f"  target: >= 100,000 vertices/s with {ncpu} threads, >= 1.8x")
-        bw = _run(dict(small, threads=ncpu, repeat=True, bw=True), cache)
+        ceiling = _run({"kind": "ceiling", "threads": ncpu}, cache)
+        print(
+            f"  machine ceiling: a loop with no memory traffic speeds up "
+            f"{ceiling['seconds_1'] / ceiling[f'seconds_{ncpu}']:.2f}x on the same threads"
+        )
+        bw = _run(dict(small, threads=ncpu, rounds=2, compare=[ncpu], bw=True), cache)
         print(
             f"  black-and-white checks (flat colour), {bw['threads']} thread(s): "
-            f"{bw['n'] / bw['seconds']:,.0f} vertices/s"
+            f"{bw['n'] / bw['best'][str(ncpu)]:,.0f} vertices/s"
         )
 
         if not args.quick:
@@ -160,8 +194,9 @@ def main() -> None:
 
         _bench_distance_matrix()
 
-        img = _run({"kind": "image", "size": 512}, cache)
-        print(f"\nimage LBP, brick 512x512, 5 radii 1.5..7.5, P=15 ({img['threads']} threads):")
+        img = _run({"kind": "image", "size": 512, "rounds": 3}, cache)
+        print(f"\nimage LBP, brick 512x512, 5 radii 1.5..7.5, P=15 ({img['threads']} threads,")
+        print("  best of 3 rounds, the two alternating):")
         print(f"  skimage local_binary_pattern : {img['skimage']:.3f} s")
         print(f"  edgeLBP on the grid mesh     : {img['edgelbp']:.3f} s")
         print(

@@ -12,10 +12,10 @@ every model (:mod:`edgelbp.methods`), and writes into the output folder:
   ``tiers_<method>.png`` and ``results.png`` (the paper's CPP results figure).
 
 edgeLBP's R_max defaults to 0.4 of the dataset's pattern period (``meta.json``): the paper scales
-R_max to the size of the pattern and picked it by eye on a few models. 0.4 was picked on half the
-shapes of the 20K-vertex dataset from 0.3, 0.4, 0.5 and 0.6 periods (``docs/results``). Its other
-parameters are the paper's defaults (P = 15, N_r = 5, L*); meshLBP uses the toolbox's (P = 12,
-N_r = 7).
+R_max to the size of the pattern and picked it by eye on a few models; ``select_radius.py`` picked
+0.4 from 0.3, 0.4, 0.5 and 0.6 periods on half the shapes of the 20K-vertex dataset
+(``docs/results``). Its other parameters are the paper's defaults (P = 15, N_r = 5, L*);
+meshLBP uses the toolbox's (P = 12, N_r = 7).
 
 Usage::
 
