@@ -69,10 +69,10 @@ def main(argv: list[str] | None = None) -> int:
     if any(p <= 0 for p in args.periods):
         raise SystemExit("--periods must be positive fractions of the pattern period")
     labels = read_labels(args.data / "labels.csv")
-    shape_of = {m["name"]: m["shape"] for m in meta["models"]}
-    names = [n for n in labels if n in shape_of]
-    if len(names) < len(labels):
-        raise SystemExit("labels.csv names models that meta.json does not list: rebuild the set")
+    shape_of = {m["name"]: m.get("shape") for m in meta.get("models", [])}
+    names = list(labels)
+    if any(shape_of.get(n) is None for n in names):
+        raise SystemExit("meta.json does not give every model's shape: rebuild the dataset")
     pick, test = split_shapes(meta["models"])
     if not test:
         raise SystemExit("the dataset has one shape: a held-out choice needs at least two")
