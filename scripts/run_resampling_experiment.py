@@ -49,14 +49,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from run_cpp_experiment import default_radius  # noqa: E402
+from run_cpp_experiment import default_radius, read_dataset  # noqa: E402
 
 from edgelbp._files import atomic_write_bytes, atomic_write_text  # noqa: E402
 from edgelbp.errors import NoAdmissibleVertexError  # noqa: E402
 from edgelbp.io import colored_ply_bytes, load_mesh, simplify_mesh  # noqa: E402
 from edgelbp.methods import feature_distance_matrix, get_method  # noqa: E402
 from edgelbp.report import PAPER_CPP_40K, save_figure, write_report  # noqa: E402
-from edgelbp.retrieval import evaluate, read_labels  # noqa: E402
+from edgelbp.retrieval import evaluate  # noqa: E402
 
 FRACTIONS = (0.40, 0.32, 0.24, 0.16, 0.08)
 SETTINGS = {"run1": {"samples": 12, "rings": 7}, "run2": {"samples": 15, "rings": 5}}
@@ -104,12 +104,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
 
-    labels = read_labels(args.data / "labels.csv")
-    names = list(labels)
+    names, labels, meta = read_dataset(args.data)
     n = len(names)
     y = np.array([labels[k] for k in names])
-    meta_path = args.data / "meta.json"
-    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
     radius = args.radius if args.radius is not None else default_radius(meta)
     n_levels = len(args.levels) if args.levels else len(args.fractions)
     args.output.mkdir(parents=True, exist_ok=True)

@@ -28,11 +28,14 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from run_cpp_experiment import read_dataset  # noqa: E402
 
 from edgelbp._files import atomic_save_npz, atomic_write_text  # noqa: E402
 from edgelbp.io import load_mesh  # noqa: E402
 from edgelbp.methods import feature_distance_matrix, get_method  # noqa: E402
-from edgelbp.retrieval import evaluate, read_labels  # noqa: E402
+from edgelbp.retrieval import evaluate  # noqa: E402
 
 PERIODS = (0.3, 0.4, 0.5, 0.6)
 
@@ -62,15 +65,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
 
-    meta_path = args.data / "meta.json"
-    if not meta_path.is_file():
-        raise SystemExit(f"{meta_path} is missing: pass a folder from make_pattern_dataset.py")
-    meta = json.loads(meta_path.read_text())
     if any(p <= 0 for p in args.periods):
         raise SystemExit("--periods must be positive fractions of the pattern period")
-    labels = read_labels(args.data / "labels.csv")
+    names, labels, meta = read_dataset(args.data)
+    if "period" not in meta:
+        raise SystemExit(
+            f"{args.data / 'meta.json'} is missing or has no pattern period: pass a "
+            "folder from make_pattern_dataset.py"
+        )
     shape_of = {m["name"]: m.get("shape") for m in meta.get("models", [])}
-    names = list(labels)
     if any(shape_of.get(n) is None for n in names):
         raise SystemExit("meta.json does not give every model's shape: rebuild the dataset")
     pick, test = split_shapes(meta["models"])

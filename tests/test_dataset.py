@@ -229,7 +229,6 @@ def test_select_radius_picks_on_one_half_and_scores_the_other(gen, tmp_path):
     assert len(names) == 8 and stacks["r0.5"].shape == (8, 5, 16)
 
     # The saved descriptors are edgeLBP's at 0.3 and 0.5 periods of 0.1.
-    from edgelbp.io import load_mesh
     from edgelbp.methods import feature_distance_matrix, get_method
     from edgelbp.retrieval import evaluate
 
