@@ -43,7 +43,10 @@ from edgelbp.retrieval import evaluate_collection, read_labels  # noqa: E402
 
 def read_dataset(folder: Path) -> tuple[list[str], dict[str, str], dict]:
     """Model names (labels.csv order), their classes and the dataset's meta.json (or {})."""
-    labels = read_labels(folder / "labels.csv")
+    try:
+        labels = read_labels(folder / "labels.csv")
+    except ValueError as err:  # the library's message says what to pass
+        raise SystemExit(str(err)) from None
     meta_path = folder / "meta.json"
     meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
     missing = [n for n in labels if not (folder / "models" / f"{n}.ply").is_file()]

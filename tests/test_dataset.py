@@ -254,3 +254,13 @@ def test_select_radius_picks_on_one_half_and_scores_the_other(gen, tmp_path):
     with pytest.raises(SystemExit, match="positive"):
         sel.main([str(data), "-o", str(tmp_path / "bad"), "--quiet", "--periods", "0"])
     assert not (tmp_path / "bad").exists()
+
+
+@pytest.mark.parametrize(
+    "name", ["run_cpp_experiment", "run_resampling_experiment", "select_radius"]
+)
+def test_experiment_scripts_name_a_missing_dataset(name, tmp_path):
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit, match="labels.csv does not exist"):
+        _script(name).main([str(tmp_path / "nowhere"), "-o", str(out), "--quiet"])
+    assert not out.exists()
