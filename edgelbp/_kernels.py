@@ -8,6 +8,10 @@ Per-vertex cost is proportional to the neighbourhood: the region is grown face b
 vertex (never scanning the mesh), and the per-thread marks on faces and edges are stamps from a
 per-thread clock, so they are reset only when the int32 clock wraps (every ~2^31 / (N_r + 1)
 vertices).
+
+Indices are kept unsigned (uint32 arrays, ``np.uint32(...)`` where one is computed): Numba
+checks every signed index for a negative value to wrap around, and that check cost a fifth of
+the kernel's time.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ UNREFERENCED = 5
 _OVERFLOW = -1  # workspace too small: the caller grows it and retries the vertex
 
 _CLOCK_MAX = np.int64(2**31 - 1)
+_NONE = np.uint32(2**32 - 1)  # no neighbouring cut point; no edge stamp yet
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -123,33 +128,33 @@ def _edge_cuts(V, a, b, ca, cb, vx, vy, vz, r2):
 def _alloc_workspace(cap, nr, P):
     # Sizes follow from the face capacity: per ring a face adds at most 3 edges and 6 cuts;
     # cut ids run on across the rings, so every ring's loop stays addressable until sampling.
-    faces = np.empty(cap, np.int32)
+    faces = np.empty(cap, np.uint32)
     face_d2 = np.empty((cap, 3), np.float64)
-    act = np.empty(cap, np.int32)
+    act = np.empty(cap, np.uint32)
     pend = np.empty(3 * cap, np.int32)
     pend_gap = np.empty(3 * cap, np.float64)
     slot_n = np.empty(3 * cap * nr, np.int8)
     cut_pos = np.empty((6 * cap * nr, 3), np.float64)
     cut_h = np.empty(6 * cap * nr, np.float64)
     cut_key = np.empty(6 * cap * nr, np.int64)
-    cut_nb = np.empty((6 * cap * nr, 2), np.int32)
+    cut_nb = np.empty((6 * cap * nr, 2), np.uint32)
     cut_seen = np.empty(6 * cap * nr, np.bool_)
-    loop = np.empty(6 * cap, np.int32)
-    best = np.empty(6 * cap, np.int32)
+    loop = np.empty(6 * cap, np.uint32)
+    best = np.empty(6 * cap, np.uint32)
     loop_seg = np.empty(6 * cap, np.float64)
     best_seg = np.empty(6 * cap, np.float64)
-    ring_ids = np.empty((nr, 6 * cap), np.int32)
+    ring_ids = np.empty((nr, 6 * cap), np.uint32)
     ring_seg = np.empty((nr, 6 * cap), np.float64)
     ring_n = np.empty(nr, np.int64)
     ring_rev = np.empty(nr, np.bool_)
-    ring_start = np.empty(nr, np.int64)
+    ring_start = np.empty(nr, np.uint32)
     samp_pos = np.empty((nr, P, 3), np.float64)
     samp_h = np.empty((nr, P), np.float64)
-    evs = np.empty(6, np.int64)
+    evs = np.empty(6, np.uint32)
     ring_xyz = np.empty((3, 6 * cap), np.float64)
-    cand = np.empty(6 * cap, np.int64)
+    cand = np.empty(6 * cap, np.uint32)
     tots = np.empty(6 * cap, np.float64)
-    ring_cuts = np.empty(6 * cap, np.int32)
+    ring_cuts = np.empty(6 * cap, np.uint32)
     return (
         faces,
         act,
@@ -185,9 +190,10 @@ def _alloc_workspace(cap, nr, P):
 def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, oriented):
     """edgeLBP of vertex v: fills out_val/out_tr (nr,) and out_start (3,); returns the reason.
 
-    ``mesh`` is (V, F, face_edges, face_nb, vf_ptr, vf_idx, normals, h) and ``tags`` the
-    per-thread (face_tag, edge_mark, clock): int32 stamps (edge_mark[e] is (stamp, slot), one
-    cache line) and the thread's clock (1,). Every call, retries included, takes fresh stamps.
+    ``mesh`` is (V, F, face_edges, face_nb, vf_ptr, vf_idx, normals, h), F, face_edges and
+    vf_idx as uint32, and ``tags`` the
+    per-thread (face_tag, edge_mark, clock): int32 face stamps, uint32 edge (stamp, slot) pairs
+    (one cache line) and the thread's clock (1,). Every call, retries included, takes fresh stamps.
     With ``oriented`` the rings' counter-clockwise direction and the sample positions are also
     found (for pictures): values and transitions do not depend on them.
     """
@@ -232,7 +238,7 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
     vx, vy, vz = V[v, 0], V[v, 1], V[v, 2]
     if clock[0] > _CLOCK_MAX - nr - 1:
         face_tag[:] = -1
-        edge_mark[:, 0] = -1
+        edge_mark[:, 0] = _NONE
         clock[0] = 0
     stamp = clock[0] + 1  # faces; ring k's edges use stamp + k
     clock[0] = stamp + nr
@@ -259,7 +265,7 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
         keep = 0
         for i in range(npend):
             g = pend[i]
-            if g >= 0 and face_tag[g] == stamp:
+            if g >= 0 and face_tag[np.uint32(g)] == stamp:
                 continue
             if pend_gap[i] < r2:
                 if g == -1:
@@ -268,9 +274,10 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                     return NON_MANIFOLD
                 if nf == cap:
                     return _OVERFLOW
-                face_tag[g] = stamp
-                faces[nf] = g
-                _face_d2(V, F, g, vx, vy, vz, face_d2, nf)
+                fu = np.uint32(g)
+                face_tag[fu] = stamp
+                faces[nf] = fu
+                _face_d2(V, F, fu, vx, vy, vz, face_d2, nf)
                 nf += 1
             else:
                 pend[keep] = g
@@ -278,13 +285,13 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                 keep += 1
         npend = keep
         while head < nf:
-            li = head
+            li = np.uint32(head)
             f = faces[li]
             head += 1
             for j in range(3):
                 g = face_nb[f, j]
                 # Most edges lead back into the region: skip them before any geometry.
-                if g >= 0 and face_tag[g] == stamp:
+                if g >= 0 and face_tag[np.uint32(g)] == stamp:
                     continue
                 j1 = j + 1 if j < 2 else 0
                 dp = face_d2[li, j]
@@ -299,9 +306,10 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                         return NON_MANIFOLD
                     if nf == cap:
                         return _OVERFLOW
-                    face_tag[g] = stamp
-                    faces[nf] = g
-                    _face_d2(V, F, g, vx, vy, vz, face_d2, nf)
+                    fu = np.uint32(g)
+                    face_tag[fu] = stamp
+                    faces[nf] = fu
+                    _face_d2(V, F, fu, vx, vy, vz, face_d2, nf)
                     nf += 1
                 else:
                     # Blocked at this radius: kept with its gap for the larger ones.
@@ -343,7 +351,7 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                 forward = p < q
                 if edge_mark[e, 0] != estamp:
                     edge_mark[e, 0] = estamp
-                    s = nslot
+                    s = np.uint32(nslot)
                     nslot += 1
                     edge_mark[e, 1] = s
                     if forward:
@@ -355,7 +363,7 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                     slot_n[s] = c
                     for rt in range(c):
                         t = tlo if rt == 0 else thi
-                        cid = 2 * s + rt
+                        cid = np.uint32(2 * s + rt)
                         if t == 0.0:
                             for d in range(3):
                                 cut_pos[cid, d] = V[a, d]
@@ -370,8 +378,8 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                             # h(a) + t (h(b) - h(a)) is exactly h(a) on flat colour.
                             cut_h[cid] = h[a] + t * (h[b] - h[a])
                         cut_key[cid] = 2 * np.int64(e) + rt
-                        cut_nb[cid, 0] = -1
-                        cut_nb[cid, 1] = -1
+                        cut_nb[cid, 0] = _NONE
+                        cut_nb[cid, 1] = _NONE
                         cut_seen[cid] = False
                         ring_cuts[ncut] = cid
                         ncut += 1
@@ -392,18 +400,18 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                 # Wrap by comparison: an integer modulo here costs more than the geometry.
                 qa = first + 2 * q
                 qb = qa + 1
-                ca = evs[qa if qa < nev else qa - nev]
-                cb = evs[qb if qb < nev else qb - nev]
+                ca = evs[np.uint32(qa if qa < nev else qa - nev)]
+                cb = evs[np.uint32(qb if qb < nev else qb - nev)]
                 # A chord links two cut points; on a manifold each cut point has two.
-                if cut_nb[ca, 0] < 0:
+                if cut_nb[ca, 0] == _NONE:
                     cut_nb[ca, 0] = cb
-                elif cut_nb[ca, 1] < 0:
+                elif cut_nb[ca, 1] == _NONE:
                     cut_nb[ca, 1] = cb
                 else:
                     return DEGENERATE
-                if cut_nb[cb, 0] < 0:
+                if cut_nb[cb, 0] == _NONE:
                     cut_nb[cb, 0] = ca
-                elif cut_nb[cb, 1] < 0:
+                elif cut_nb[cb, 1] == _NONE:
                     cut_nb[cb, 1] = ca
                 else:
                     return DEGENERATE
@@ -419,34 +427,37 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
             c0 = ring_cuts[ic]
             if cut_seen[c0]:
                 continue
-            if cut_nb[c0, 1] < 0:
+            if cut_nb[c0, 1] == _NONE:
                 return DEGENERATE  # an open chain: the region is not a surface here
             cut_seen[c0] = True
             loop[0] = c0
-            nl = 1
+            nl = 0  # segments so far, then points
             length = 0.0
             ndist = 0
             prev = c0
+            px, py, pz = cut_pos[c0, 0], cut_pos[c0, 1], cut_pos[c0, 2]
             cur = cut_nb[c0, 0]
             while True:
-                dx = cut_pos[cur, 0] - cut_pos[loop[nl - 1], 0]
-                dy = cut_pos[cur, 1] - cut_pos[loop[nl - 1], 1]
-                dz = cut_pos[cur, 2] - cut_pos[loop[nl - 1], 2]
+                cx, cy, cz = cut_pos[cur, 0], cut_pos[cur, 1], cut_pos[cur, 2]
+                dx = cx - px
+                dy = cy - py
+                dz = cz - pz
                 sl = np.sqrt(dx * dx + dy * dy + dz * dz)
-                loop_seg[nl - 1] = sl
+                loop_seg[nl] = sl
+                nl += 1
                 length += sl
                 if sl > 0.0:
                     ndist += 1
                 if cur == c0:
                     break
-                if cut_seen[cur] or cut_nb[cur, 1] < 0:
+                if cut_seen[cur] or cut_nb[cur, 1] == _NONE:
                     return DEGENERATE
                 cut_seen[cur] = True
                 loop[nl] = cur
-                nl += 1
                 nxt = cut_nb[cur, 1] if cut_nb[cur, 0] == prev else cut_nb[cur, 0]
                 prev = cur
                 cur = nxt
+                px, py, pz = cx, cy, cz
             if length > best_len:
                 second = best_len
                 best_len = length
@@ -690,7 +701,7 @@ def edge_lbp_all(
     reason = np.zeros(n, np.int8)
     start = np.full((n, 3), np.nan)
     face_tag = np.full((nthreads, F.shape[0]), -1, np.int32)
-    edge_mark = np.full((nthreads, edges.shape[0], 2), -1, np.int32)
+    edge_mark = np.full((nthreads, edges.shape[0], 2), _NONE, np.uint32)
     clocks = np.zeros((nthreads, 1), np.int64)
     nblocks = (n + block - 1) // block
     mesh = (V, F, face_edges, face_nb, vf_ptr, vf_idx, normals, h)
@@ -735,7 +746,7 @@ def edge_lbp_one(
     nr = radii.shape[0]
     tags = (
         np.full(F.shape[0], -1, np.int32),
-        np.full((edges.shape[0], 2), -1, np.int32),
+        np.full((edges.shape[0], 2), _NONE, np.uint32),
         np.zeros(1, np.int64),
     )
     mesh = (V, F, face_edges, face_nb, vf_ptr, vf_idx, normals, h)

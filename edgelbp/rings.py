@@ -162,6 +162,13 @@ def _check_signal(h, n: int) -> np.ndarray:
     return np.ascontiguousarray(h)
 
 
+def _unsigned(a: np.ndarray) -> np.ndarray:
+    # Numba checks every signed index for a negative (wrap-around) value and no unsigned one;
+    # on the indices the kernel reads most, that check was a fifth of its time. No copy for
+    # the int32 arrays topology() builds.
+    return np.ascontiguousarray(a, dtype=np.int32).view(np.uint32)
+
+
 def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance):
     radius, rings, samples, hole_tolerance = _check_parameters(
         radius, rings, samples, hole_tolerance
@@ -170,12 +177,12 @@ def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance):
     h = _check_signal(h, topo.n_vertices)
     args = (
         topo.vertices,
-        topo.faces,
-        topo.face_edges,
+        _unsigned(topo.faces),
+        _unsigned(topo.face_edges),
         topo.edges,
         topo.face_neighbors,
         topo.vertex_face_ptr,
-        topo.vertex_face_idx,
+        _unsigned(topo.vertex_face_idx),
         topo.normals,
         h,
         ring_radii(radius, rings),

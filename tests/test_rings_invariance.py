@@ -182,7 +182,7 @@ def test_reindexing_symmetric_mesh_start_on_mirror_plane():
 
 
 def test_stamp_clock_wrap_leaves_no_stale_marks():
-    # The per-thread marks are int32 stamps from a clock; when the clock would overflow, the
+    # The per-thread marks are stamps from a clock; when the clock would overflow, the
     # marks are cleared. Marks that collide with the stamps after the wrap must not matter.
     from edgelbp import _kernels
     from edgelbp.rings import _prepare
@@ -195,7 +195,7 @@ def test_stamp_clock_wrap_leaves_no_stale_marks():
     expected = edge_lbp(v, f, h, 4.0, rings=5, samples=15)
     stale = (
         np.ones(len(topo.faces), np.int32),  # every face "already in the region"
-        np.ones((len(topo.edges), 2), np.int32),
+        np.ones((len(topo.edges), 2), np.uint32),
         np.array([_kernels._CLOCK_MAX - 1]),
     )
     ws = _kernels._alloc_workspace(512, 5, 15)
