@@ -28,6 +28,8 @@ import textwrap
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+# One run on these VMs can take 1.5x another of the same work in the same process: best of 5.
+ROUNDS = 5
 
 # Runs inside a fresh interpreter; prints one JSON line.
 _CHILD = textwrap.dedent(
@@ -83,11 +85,13 @@ _CHILD = textwrap.dedent(
             return out
         x = np.random.default_rng(0).uniform(0.1, 0.9, 4096)
         spin(x, 10)
-        for threads in (1, task["threads"]):
-            numba.set_num_threads(threads)
-            t1 = time.perf_counter()
-            spin(x, 40000)
-            out[f"seconds_{{threads}}"] = time.perf_counter() - t1
+        for _ in range(task["rounds"]):
+            for threads in (1, task["threads"]):
+                numba.set_num_threads(threads)
+                t1 = time.perf_counter()
+                spin(x, 40000)
+                key = f"seconds_{{threads}}"
+                out[key] = min(out.get(key, np.inf), time.perf_counter() - t1)
     else:
         from skimage import data
         from skimage.feature import local_binary_pattern
@@ -163,9 +167,9 @@ def main() -> None:
         print(f"  from cache : {warm['first_call']:7.2f} s   (target < 3 s)")
 
         print("\nthroughput, P=15, N_r=5, R_max = 6 mean edge lengths, 100K-vertex torus:")
-        thr = _run(dict(small, threads=ncpu, rounds=3, compare=[1, ncpu]), cache)
+        thr = _run(dict(small, threads=ncpu, rounds=ROUNDS, compare=[1, ncpu]), cache)
         one, allt = thr["best"]["1"], thr["best"][str(ncpu)]
-        print("  best of 3 rounds, 1 and all threads alternating in one process:")
+        print(f"  best of {ROUNDS} rounds, 1 and all threads alternating in one process:")
         for threads, seconds in ((1, one), (ncpu, allt)):
             print(
                 f"  {threads} thread(s): {thr['n'] / seconds:10,.0f} vertices/s "
@@ -173,7 +177,7 @@ def main() -> None:
             )
         print(f"  speed-up 1 -> {ncpu} threads: {one / allt:.2f}x")
         print(f"  target: >= 100,000 vertices/s with {ncpu} threads, >= 1.8x")
-        ceiling = _run({"kind": "ceiling", "threads": ncpu}, cache)
+        ceiling = _run({"kind": "ceiling", "threads": ncpu, "rounds": ROUNDS}, cache)
         print(
             f"  machine ceiling: a loop with no memory traffic speeds up "
             f"{ceiling['seconds_1'] / ceiling[f'seconds_{ncpu}']:.2f}x on the same threads"
@@ -194,9 +198,9 @@ def main() -> None:
 
         _bench_distance_matrix()
 
-        img = _run({"kind": "image", "size": 512, "rounds": 3}, cache)
+        img = _run({"kind": "image", "size": 512, "rounds": ROUNDS}, cache)
         print(f"\nimage LBP, brick 512x512, 5 radii 1.5..7.5, P=15 ({img['threads']} threads,")
-        print("  best of 3 rounds, the two alternating):")
+        print(f"  best of {ROUNDS} rounds, the two alternating):")
         print(f"  skimage local_binary_pattern : {img['skimage']:.3f} s")
         print(f"  edgeLBP on the grid mesh     : {img['edgelbp']:.3f} s")
         print(
