@@ -205,3 +205,27 @@ def test_stamp_clock_wrap_leaves_no_stale_marks():
     assert np.array_equal(val, expected.values[centre])
     assert np.array_equal(tr, expected.transitions[centre])
     assert stale[2][0] == 1 + len(radii)  # the clock restarted
+
+
+def test_topology_with_int64_indices_gives_the_same_codes():
+    # The kernel reads faces, face edges and vertex faces as uint32 views of topology()'s int32
+    # arrays; a Topology built by hand with int64 ones must be converted, not reinterpreted.
+    import dataclasses
+
+    from edgelbp.mesh import topology
+
+    v, f = icosphere(3)
+    h = np.random.default_rng(5).random(len(v))
+    topo = topology(v, f)
+    wide = dataclasses.replace(
+        topo,
+        faces=topo.faces.astype(np.int64),
+        face_edges=topo.face_edges.astype(np.int64),
+        vertex_face_idx=topo.vertex_face_idx.astype(np.int64),
+    )
+    radius = 4 * mean_edge_length(v, f)
+    expected = edge_lbp(topo, None, h, radius)
+    got = edge_lbp(wide, None, h, radius)
+    assert expected.n_admissible == len(v)
+    assert np.array_equal(got.values, expected.values)
+    assert np.array_equal(got.start, expected.start)
