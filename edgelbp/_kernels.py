@@ -69,11 +69,14 @@ def _edge_gap2(V, p, q, dp, dq, vx, vy, vz):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _face_d2(V, F, f, vx, vy, vz, face_d2, slot):
-    # Squared distances of a face's vertices, computed once per vertex v and reused by every
-    # ring (region growth, inside test, cuts).
+def _add_face(V, F, f, vx, vy, vz, stamp, face_tag, faces, face_d2, nf):
+    # Face f joins the region as its nf-th face. The squared distances of its vertices are
+    # computed once per vertex v and reused by every ring (region growth, inside test, cuts).
+    face_tag[f] = stamp
+    faces[nf] = f
     for j in range(3):
-        face_d2[slot, j] = _d2(V, F[f, j], vx, vy, vz)
+        face_d2[nf, j] = _d2(V, F[f, j], vx, vy, vz)
+    return nf + 1
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -190,10 +193,10 @@ def _alloc_workspace(cap, nr, P):
 def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, oriented):
     """edgeLBP of vertex v: fills out_val/out_tr (nr,) and out_start (3,); returns the reason.
 
-    ``mesh`` is (V, F, face_edges, face_nb, vf_ptr, vf_idx, normals, h), F, face_edges and
-    vf_idx as uint32, and ``tags`` the
-    per-thread (face_tag, edge_mark, clock): int32 face stamps, uint32 edge (stamp, slot) pairs
-    (one cache line) and the thread's clock (1,). Every call, retries included, takes fresh stamps.
+    ``mesh`` is (V, F, face_edges, face_nb, vf_ptr, vf_idx, normals, h), with F, face_edges and
+    vf_idx as uint32. ``tags`` is the per-thread (face_tag, edge_mark, clock): int32 face
+    stamps, uint32 edge (stamp, slot) pairs (one cache line) and the thread's clock (1,).
+    Every call, retries included, takes fresh stamps.
     With ``oriented`` the rings' counter-clockwise direction and the sample positions are also
     found (for pictures): values and transitions do not depend on them.
     """
@@ -249,10 +252,7 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
         if face_tag[f] != stamp:
             if nf == cap:
                 return _OVERFLOW
-            face_tag[f] = stamp
-            faces[nf] = f
-            _face_d2(V, F, f, vx, vy, vz, face_d2, nf)
-            nf += 1
+            nf = _add_face(V, F, f, vx, vy, vz, stamp, face_tag, faces, face_d2, nf)
     head = 0
     npend = 0
     nact = 0
@@ -274,11 +274,7 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                     return NON_MANIFOLD
                 if nf == cap:
                     return _OVERFLOW
-                fu = np.uint32(g)
-                face_tag[fu] = stamp
-                faces[nf] = fu
-                _face_d2(V, F, fu, vx, vy, vz, face_d2, nf)
-                nf += 1
+                nf = _add_face(V, F, np.uint32(g), vx, vy, vz, stamp, face_tag, faces, face_d2, nf)
             else:
                 pend[keep] = g
                 pend_gap[keep] = pend_gap[i]
@@ -306,11 +302,9 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                         return NON_MANIFOLD
                     if nf == cap:
                         return _OVERFLOW
-                    fu = np.uint32(g)
-                    face_tag[fu] = stamp
-                    faces[nf] = fu
-                    _face_d2(V, F, fu, vx, vy, vz, face_d2, nf)
-                    nf += 1
+                    nf = _add_face(
+                        V, F, np.uint32(g), vx, vy, vz, stamp, face_tag, faces, face_d2, nf
+                    )
                 else:
                     # Blocked at this radius: kept with its gap for the larger ones.
                     pend[npend] = g
