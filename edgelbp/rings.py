@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from . import _kernels
+from ._kernels import rings as _kernels
 from .errors import MeshError, ParameterError, SignalError
 from .mesh import Topology, topology
 

@@ -184,7 +184,7 @@ def test_reindexing_symmetric_mesh_start_on_mirror_plane():
 def test_stamp_clock_wrap_leaves_no_stale_marks():
     # The per-thread marks are stamps from a clock; when the clock would overflow, the
     # marks are cleared. Marks that collide with the stamps after the wrap must not matter.
-    from edgelbp import _kernels
+    from edgelbp._kernels import rings as _kernels
     from edgelbp.rings import _prepare
 
     v, f = grid_mesh(25, 25)

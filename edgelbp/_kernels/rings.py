@@ -1,4 +1,4 @@
-"""Numba kernels of edgeLBP: every ``@njit`` function of the ring operator lives here.
+"""The ring operator's Numba kernels.
 
 Arrays in, arrays out; call them only through :mod:`edgelbp.rings`, which validates the input.
 The definitions (ring, admissibility, start point, sampling) are those of SPEC.md; the
@@ -16,16 +16,9 @@ the kernel's time.
 
 from __future__ import annotations
 
-import os
-
 import numba
 import numpy as np
 from numba import njit, prange
-
-# TBB (if some other package brought it) starts slowly and warns about its version; OpenMP is
-# the better default for this workload. A user's NUMBA_THREADING_LAYER(_PRIORITY) still wins.
-if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
-    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 # Reasons a vertex is not admissible (mirrored by ``rings.Reason``).
 ADMISSIBLE = 0
