@@ -16,13 +16,14 @@ an existing output only with ``force=True``.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import io as _stdio
 import json
 import os
 import re
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,6 +51,7 @@ __all__ = [
     "load_descriptor_collection",
     "read_descriptor_csv",
     "package_version",
+    "keep_working_directory",
 ]
 
 COLLECTION_FORMAT = "edgelbp.DescriptorCollection"
@@ -165,13 +167,29 @@ def _pymeshlab_message(exc: Exception) -> str:
 
 
 def _texture_missing(mesh: Any, folder: Path) -> list[str]:
-    """Texture names of ``mesh`` whose image file cannot be found."""
-    missing = []
-    for name in mesh.textures():
-        candidate = Path(name)
-        if not (candidate.is_file() or (folder / candidate).is_file()):
-            missing.append(name)
-    return missing
+    """Texture names of ``mesh`` whose image file is not in the mesh's folder.
+
+    MeshLab resolves a texture name against the mesh file's folder, never against the working
+    directory, so an image that happens to lie in the working directory does not count.
+    """
+    return [name for name in mesh.textures() if not (folder / name).is_file()]
+
+
+@contextlib.contextmanager
+def keep_working_directory() -> Iterator[None]:
+    """Restore the process's working directory after a PyMeshLab call.
+
+    PyMeshLab changes the working directory to a mesh's folder while it loads or saves it, and
+    leaves it changed when the call fails (a truncated file), which would make every later
+    relative path of the run point into that folder. Every PyMeshLab call that takes a path goes
+    through this, with an absolute path.
+    """
+    cwd = os.getcwd()
+    try:
+        yield
+    finally:
+        if os.getcwd() != cwd:
+            os.chdir(cwd)
 
 
 def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshData:
@@ -212,7 +230,8 @@ def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshD
     ms = pymeshlab.MeshSet()
     try:
         try:
-            ms.load_new_mesh(str(p))
+            with keep_working_directory():
+                ms.load_new_mesh(str(p.resolve()))
         except pymeshlab.PyMeshLabException as exc:
             message = _pymeshlab_message(exc)
             if message.startswith("Unknown format for load"):
@@ -248,7 +267,7 @@ def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshD
         ):
             # A failed PyMeshLab filter can leave the MeshSet in a state that crashes later,
             # so the texture images are checked before the filter runs.
-            missing = _texture_missing(mesh, p.parent)
+            missing = _texture_missing(mesh, p.resolve().parent)
             if missing:
                 notes.append(
                     f"the texture image of {p.name} was not found beside it (MeshLab "
@@ -258,7 +277,8 @@ def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshD
             else:
                 if not mesh.has_wedge_tex_coord():
                     ms.compute_texcoord_transfer_vertex_to_wedge()
-                ms.compute_color_from_texture_per_vertex()
+                with keep_working_directory():
+                    ms.compute_color_from_texture_per_vertex()
                 source = "texture"
         elif mesh.has_face_color():
             ms.compute_color_transfer_face_to_vertex()
