@@ -564,8 +564,12 @@ def run_demo(
         "# edgeLBP demo",
         "",
         f"edgelbp {package_version()}; 5 rings of 15 samples; PLYs coloured by the code of the "
-        "largest ring (dark violet 0 .. yellow 15, grey: not admissible). Open them in "
-        "MeshLab: the quality holds the same code, the properties edgelbp_ring1..5 every ring.",
+        "largest ring (dark violet 0 .. yellow 15, grey: not admissible). MeshLab shows the "
+        "quality (the same code; Colorize by quality); the properties edgelbp_ring1..5 (every "
+        "ring), edgelbp_admissible and edgelbp_reason are read by plyfile, by Open3D's "
+        "`open3d.t.io.read_point_cloud`, and by `edgelbp.io.load_codes(path, ms)`, which also "
+        "puts them back on a PyMeshLab MeshSet (PyMeshLab's reader alone keeps only the "
+        "quality).",
         "",
         "| mesh | input | vertices | admissible | signal | radius | output | time |",
         "|---|---|---|---|---|---|---|---|",

@@ -6,6 +6,11 @@
 - :func:`save_codes_ply` writes the codes of every vertex: ``quality`` (which MeshLab shows and
   colours), one integer property per ring and the admissibility flag and reason. PyMeshLab's
   writer drops custom attributes, so the file is written with ``plyfile``.
+- :func:`load_codes` reads those properties back as arrays, and puts them back on a
+  ``pymeshlab.MeshSet`` as custom attributes (PyMeshLab's reader keeps only the quality).
+  Which tool sees what: MeshLab shows the quality; plyfile and Open3D's
+  ``open3d.t.io.read_point_cloud`` read every property; ``open3d.t.io.read_triangle_mesh``
+  keeps only positions and colours.
 - :func:`save_descriptor_collection` writes the descriptors of a collection as one ``.npz``
   (``names`` and ``edgelbp``, the layout :func:`edgelbp.retrieval.load_collection` reads), a
   JSON sidecar (parameters, input files and their SHA-256, package version) and a CSV.
@@ -52,6 +57,8 @@ __all__ = [
     "read_descriptor_csv",
     "package_version",
     "keep_working_directory",
+    "CodesFile",
+    "load_codes",
 ]
 
 COLLECTION_FORMAT = "edgelbp.DescriptorCollection"
@@ -680,6 +687,145 @@ def save_codes_ply(
     with atomic_writer(out, "wb") as fh:
         data.write(fh)
     return out
+
+
+@dataclass(frozen=True, eq=False)
+class CodesFile:
+    """The per-vertex edgeLBP codes of a PLY, as :func:`load_codes` returns them.
+
+    Attributes
+    ----------
+    values : ndarray of int64, shape (n, rings)
+        ``values[v, k - 1]`` is the code of ring k, -1 where not admissible.
+    admissible : ndarray of bool, shape (n,)
+    reason : ndarray of uint8, shape (n,)
+        A :class:`edgelbp.rings.Reason` per vertex.
+    quality : ndarray of float64, shape (n,), or None
+    parameters : dict
+        ``rings``, ``samples`` and ``radius`` (absolute) where the file records them (the
+        header comment of ``edgelbp codes``, or the ``edgelbp_rings`` / ``edgelbp_samples`` /
+        ``edgelbp_radius`` properties of :func:`edgelbp.plugin.save`).
+    comments : tuple of str
+    path : pathlib.Path
+    """
+
+    values: np.ndarray
+    admissible: np.ndarray
+    reason: np.ndarray
+    quality: np.ndarray | None
+    parameters: dict[str, Any]
+    comments: tuple[str, ...]
+    path: Path
+
+    @property
+    def rings(self) -> int:
+        return int(self.values.shape[1])
+
+
+_COMMENT_PARAMETERS = re.compile(r"radius (\S+) .*?rings (\d+) samples (\d+)")
+
+
+def load_codes(path: str | os.PathLike[str], ms: Any = None) -> CodesFile:
+    """Read the edgeLBP codes of a PLY written by ``edgelbp codes``, the demo or ``plugin.save``.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The ``.ply``.
+    ms : pymeshlab.MeshSet, optional
+        When given, the mesh is loaded into it as a new current mesh whose ``edgelbp_*``
+        custom attributes hold the codes again (PyMeshLab's reader brings back only the
+        quality), so that the plugin's filters (e.g. ``compute_color_by_edgelbp_per_vertex``)
+        work on it.
+
+    Returns
+    -------
+    CodesFile
+
+    Raises
+    ------
+    MeshError
+        A missing or unreadable file, or a PLY without ``edgelbp_ring<k>`` properties.
+    """
+    import plyfile
+
+    p = Path(path)
+    if not p.is_file():
+        raise MeshError(f"codes file {p} does not exist: check the path")
+    try:
+        with open(p, "rb") as fh:
+            data = plyfile.PlyData.read(fh)
+        vertex = data["vertex"].data
+    except (plyfile.PlyParseError, KeyError, ValueError, OSError, EOFError) as exc:
+        raise MeshError(f"cannot read {p} as a PLY ({exc}): pass a .ply written by edgelbp") from None
+    names = vertex.dtype.names or ()
+    rings = 0
+    while f"edgelbp_ring{rings + 1}" in names:
+        rings += 1
+    if rings == 0:
+        raise MeshError(
+            f"{p} has no edgelbp_ring<k> properties: write it with `edgelbp codes` or "
+            "edgelbp.plugin.save(ms, path)"
+        )
+    parameters: dict[str, Any] = {}
+    comments = tuple(str(c) for c in data.comments)
+    for comment in comments:
+        match = _COMMENT_PARAMETERS.search(comment)
+        if match:
+            parameters = {
+                "radius": float(match.group(1)),
+                "rings": int(match.group(2)),
+                "samples": int(match.group(3)),
+            }
+    for key in ("rings", "samples", "radius"):
+        column = f"edgelbp_{key}"
+        if column in names and len(vertex):
+            value = float(vertex[column][0])
+            parameters[key] = value if key == "radius" else int(value)
+    rings = min(rings, parameters.get("rings", rings))  # later rings: of an earlier, larger run
+    values = np.column_stack(
+        [np.rint(vertex[f"edgelbp_ring{k}"]).astype(np.int64) for k in range(1, rings + 1)]
+    )
+    admissible = (
+        np.asarray(vertex["edgelbp_admissible"]) > 0.5
+        if "edgelbp_admissible" in names
+        else (values >= 0).all(axis=1)
+    )
+    reason = (
+        np.rint(vertex["edgelbp_reason"]).astype(np.uint8)
+        if "edgelbp_reason" in names
+        else np.where(admissible, 0, 1).astype(np.uint8)
+    )
+    quality = np.asarray(vertex["quality"], dtype=np.float64) if "quality" in names else None
+    codes = CodesFile(values, admissible, reason, quality, parameters, comments, p)
+    if ms is not None:
+        _attach_codes(ms, codes)
+    return codes
+
+
+def _attach_codes(ms: Any, codes: CodesFile) -> None:
+    import pymeshlab
+
+    p = codes.path
+    try:
+        with keep_working_directory():
+            ms.load_new_mesh(str(p.resolve()))
+    except pymeshlab.PyMeshLabException as exc:
+        raise MeshError(f"cannot read {p} ({_pymeshlab_message(exc)})") from None
+    mesh = ms.current_mesh()
+    n = len(codes.values)
+    if mesh.vertex_number() != n:
+        raise MeshError(
+            f"{p}: PyMeshLab read {mesh.vertex_number()} vertices but the file has {n} codes: "
+            "the file is damaged; write it again"
+        )
+    columns = {f"edgelbp_ring{k + 1}": codes.values[:, k] for k in range(codes.rings)}
+    columns["edgelbp_admissible"] = codes.admissible
+    columns["edgelbp_reason"] = codes.reason
+    for key, value in codes.parameters.items():
+        columns[f"edgelbp_{key}"] = np.full(n, float(value))
+    for name, column in columns.items():
+        mesh.add_vertex_custom_scalar_attribute(np.asarray(column, dtype=np.float64), name)
 
 
 # --- descriptor collections ----------------------------------------------------------------

@@ -252,7 +252,7 @@ def test_color_filter_paints_the_codes_with_the_pictures_colormap(bunny_referenc
     ms.compute_scalar_by_edgelbp_per_vertex(radius=pymeshlab.PercentageValue(3.0), ring=5)
     out = ms.compute_color_by_edgelbp_per_vertex(ring=-1, samples=15)
     values = bunny_reference.result.values[:, -1]
-    assert out == {"ring": 5, "colored": int((values >= 0).sum())}
+    assert out == {"ring": 5, "samples": 15, "colored": int((values >= 0).sum())}
     rgba = ms.current_mesh().vertex_color_matrix()
     expected = np.rint(255 * code_colors(values, 15)) / 255
     np.testing.assert_allclose(rgba[:, :3], expected, atol=1.5 / 255)

@@ -116,3 +116,122 @@ def test_missing_texture_is_not_found_in_the_working_directory(tmp_path, monkeyp
     )
     assert "this is a bug" not in proc.stderr
     assert proc.returncode == 2 and "texture image" in proc.stderr
+
+
+# --- 2. the colour filter reads the last computation; re-running replaces ------------------
+
+
+def _bone_meshset() -> pymeshlab.MeshSet:
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(BONE))
+    return ms
+
+
+def test_colour_filter_follows_the_last_rings_and_samples():
+    from edgelbp.io import compute_codes, load_mesh
+    from edgelbp.viz.colors import code_colors
+
+    ms = _bone_meshset()
+    ms.compute_scalar_by_edgelbp_per_vertex(rings=5, signal="shape_index")
+    ms.compute_scalar_by_edgelbp_per_vertex(
+        radius=pymeshlab.PercentageValue(3.0), rings=3, samples=8, signal="shape_index"
+    )
+    out = ms.compute_color_by_edgelbp_per_vertex()
+    reference = compute_codes(
+        load_mesh(BONE), radius="3%", rings=3, samples=8, signal="shape_index"
+    ).result.values[:, 2]
+    assert out == {"ring": 3, "samples": 8, "colored": int((reference >= 0).sum())}
+    rgb = ms.current_mesh().vertex_color_matrix()[:, :3]
+    np.testing.assert_allclose(rgb, code_colors(reference, 8), atol=1.5 / 255)
+    with pytest.raises(pymeshlab.PyMeshLabException, match="samples=8"):
+        ms.compute_color_by_edgelbp_per_vertex(samples=15)
+    with pytest.raises(pymeshlab.PyMeshLabException, match=r"1\.\.3"):
+        ms.compute_color_by_edgelbp_per_vertex(ring=5)
+
+
+def test_rerunning_the_codes_filter_replaces_its_attributes():
+    from pymeshlab_edgelbp.filters import _has_attribute, edgelbp_attribute_names
+
+    ms = _bone_meshset()
+    ms.compute_scalar_by_edgelbp_per_vertex(signal="shape_index")
+    first = edgelbp_attribute_names(ms.current_mesh())
+    for radius in (2.0, 3.0, 5.0):
+        ms.compute_scalar_by_edgelbp_per_vertex(
+            radius=pymeshlab.PercentageValue(radius), signal="shape_index"
+        )
+        ms.compute_color_by_edgelbp_per_vertex()
+    mesh = ms.current_mesh()
+    assert edgelbp_attribute_names(mesh) == first and len(first) == 10
+    for name in [*first, "edgelbp_red", "edgelbp_green", "edgelbp_blue"]:
+        assert not _has_attribute(mesh, f"{name}_previous1"), name
+    assert ms.mesh_number() == 1 and ms.current_mesh_id() == 0
+
+
+def test_colour_filter_on_an_empty_meshset_raises_the_plugins_error():
+    from edgelbp.plugin import FilterError
+
+    with pytest.raises(FilterError, match="empty"):
+        pymeshlab.MeshSet().compute_color_by_edgelbp_per_vertex()
+
+
+# --- 3. the per-ring attributes come back ----------------------------------------------------
+
+
+def _codes_of(ms: pymeshlab.MeshSet) -> np.ndarray:
+    mesh = ms.current_mesh()
+    return np.column_stack(
+        [mesh.vertex_custom_scalar_attribute_array(f"edgelbp_ring{k}") for k in (1, 2, 3, 4, 5)]
+    )
+
+
+def test_plugin_save_round_trips_through_pymeshlab_plyfile_and_open3d(tmp_path):
+    import edgelbp.plugin as plugin
+    from edgelbp.io import load_codes
+
+    ms = _bone_meshset()
+    out = ms.compute_scalar_by_edgelbp_per_vertex(signal="shape_index", ring=3)
+    expected = _codes_of(ms)
+    assert len(np.unique(expected[:, 2])) > 5
+    path = plugin.save(ms, tmp_path / "bone_codes.ply")
+
+    # plyfile: every property
+    vertex = plyfile.PlyData.read(str(path))["vertex"]
+    for k in range(5):
+        np.testing.assert_array_equal(vertex[f"edgelbp_ring{k + 1}"], expected[:, k])
+    np.testing.assert_array_equal(vertex["quality"], expected[:, 2])
+    assert vertex["edgelbp_radius"][0] == pytest.approx(out["radius"])
+
+    # load_codes: arrays, and a MeshSet with the attributes again
+    again = pymeshlab.MeshSet()
+    codes = load_codes(path, again)
+    np.testing.assert_array_equal(codes.values, expected)
+    assert codes.parameters == {"rings": 5, "samples": 15, "radius": out["radius"]}
+    np.testing.assert_array_equal(_codes_of(again), expected)
+    assert again.compute_color_by_edgelbp_per_vertex()["ring"] == 5
+
+    # Open3D's tensor point-cloud reader keeps every property
+    o3d = pytest.importorskip("open3d")
+    pcd = o3d.t.io.read_point_cloud(str(path))
+    np.testing.assert_array_equal(pcd.point["edgelbp_ring3"].numpy().ravel(), expected[:, 2])
+
+
+def test_load_codes_reads_the_codes_commands_ply(tmp_path):
+    from edgelbp.io import compute_codes, load_codes, load_mesh
+
+    out = tmp_path / "airplane_codes.ply"
+    assert main(["codes", str(AIRPLANE), "-o", str(out), "-r", "3%", "--rings", "4"]) == 0
+    reference = compute_codes(load_mesh(AIRPLANE), radius="3%", rings=4)
+    ms = pymeshlab.MeshSet()
+    codes = load_codes(out, ms)
+    np.testing.assert_array_equal(codes.values, reference.result.values)
+    np.testing.assert_array_equal(codes.admissible, reference.result.admissible)
+    assert codes.parameters == {"rings": 4, "samples": 15, "radius": reference.radius}
+    assert ms.compute_color_by_edgelbp_per_vertex()["ring"] == 4
+
+
+def test_demo_report_says_which_tool_sees_what(tmp_path):
+    from edgelbp.cli import run_demo
+
+    report = run_demo(tmp_path / "demo", progress=lambda x, **k: x)[-1].read_text()
+    assert "load_codes" in report and "read_point_cloud" in report
+    assert "the properties edgelbp_ring1..5 every ring" not in report

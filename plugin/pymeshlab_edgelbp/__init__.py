@@ -10,7 +10,7 @@ Importing this package (or ``edgelbp.plugin``) adds the edgeLBP filters to
     ms.load_new_mesh("fragment.ply")
     out = ms.compute_scalar_by_edgelbp_per_vertex(radius=pymeshlab.PercentageValue(2.0))
     ms.compute_color_from_scalar_per_vertex()
-    ms.save_current_mesh("fragment_lbp.ply", save_vertex_quality=True)
+    edgelbp.plugin.save(ms, "fragment_lbp.ply")  # every edgelbp_* attribute, and the quality
 
 :func:`print_filter_list` and :func:`print_filter_parameter_list` list the filters and their
 parameters as ``pymeshlab.print_filter_list`` and ``pymeshlab.print_filter_parameter_list`` do.
@@ -28,6 +28,7 @@ from .filters import (
     compute_color_by_edgelbp_per_vertex,
     compute_scalar_by_edgelbp_per_vertex,
     get_edgelbp_distance_matrix,
+    save,
 )
 
 __all__ = [
@@ -35,6 +36,7 @@ __all__ = [
     "compute_color_by_edgelbp_per_vertex",
     "compute_scalar_by_edgelbp_per_vertex",
     "get_edgelbp_distance_matrix",
+    "save",
     "filter_list",
     "print_filter_list",
     "print_filter_parameter_list",

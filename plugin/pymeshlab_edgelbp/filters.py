@@ -9,6 +9,8 @@ name, colours, texture and every other attribute. A failure raises :class:`Filte
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -16,13 +18,15 @@ import pymeshlab
 
 from edgelbp.distances import distance_matrix
 from edgelbp.errors import EdgeLBPError
-from edgelbp.io import MeshData, compute_codes
+from edgelbp.io import NOT_ADMISSIBLE, MeshData, compute_codes
 
 __all__ = [
     "FilterError",
     "compute_scalar_by_edgelbp_per_vertex",
     "compute_color_by_edgelbp_per_vertex",
     "get_edgelbp_distance_matrix",
+    "save",
+    "stored_parameters",
     "FILTERS",
 ]
 
@@ -30,6 +34,13 @@ __all__ = [
 RING_ATTRIBUTE = "edgelbp_ring{}"
 ADMISSIBLE_ATTRIBUTE = "edgelbp_admissible"
 REASON_ATTRIBUTE = "edgelbp_reason"
+#: Per-vertex attributes holding the parameters of the last computation (one value each), so
+#: that the colour filter and :func:`save` know them.
+PARAMETER_ATTRIBUTES = {
+    "rings": "edgelbp_rings",
+    "samples": "edgelbp_samples",
+    "radius": "edgelbp_radius",
+}
 #: Default radius of the largest ring: 2% of the bounding-box diagonal.
 DEFAULT_RADIUS = pymeshlab.PercentageValue(2.0)
 
@@ -78,21 +89,76 @@ def _has_attribute(mesh: Any, name: str) -> bool:
     return True
 
 
-def _set_attribute(ms: Any, mesh: Any, name: str, values: np.ndarray) -> None:
-    """Create or overwrite a per-vertex custom scalar attribute of the current mesh."""
-    values = np.ascontiguousarray(values, dtype=np.float64)
-    if not _has_attribute(mesh, name):
-        mesh.add_vertex_custom_scalar_attribute(values, name)
-        return
-    # PyMeshLab cannot overwrite an attribute from Python; MeshLab's attribute filter can,
-    # from an expression naming another attribute, so the values pass through a fresh one.
-    # (PyMeshLab has no way to remove it afterwards.)
-    i = 1
-    while _has_attribute(mesh, f"{name}_previous{i}"):
-        i += 1
-    scratch = f"{name}_previous{i}"
-    mesh.add_vertex_custom_scalar_attribute(values, scratch)
-    ms.compute_new_custom_scalar_attribute_per_vertex(name=name, expr=scratch)
+def _transfer(ms: Any, mesh: Any, values: np.ndarray | None, rgba: np.ndarray | None) -> None:
+    """Put per-vertex values into the quality (or colours into the colours) of ``mesh``.
+
+    PyMeshLab can add a custom attribute from Python but never overwrite one (nor remove it),
+    so new values reach an existing mesh through a temporary point cloud at the same vertex
+    positions and MeshLab's *Vertex Attribute Transfer* from its nearest vertex (exact: each
+    vertex finds its own copy at distance 0). Vertices that share a position cannot be told
+    apart this way, so the result is checked and :class:`EdgeLBPError` raised when it differs.
+    """
+    kwargs: dict[str, Any] = {"vertex_matrix": np.array(mesh.vertex_matrix())}
+    if values is not None:
+        kwargs["v_scalar_array"] = np.ascontiguousarray(values, dtype=np.float64)
+    if rgba is not None:
+        kwargs["v_color_matrix"] = np.ascontiguousarray(rgba, dtype=np.float64)
+    target = mesh.id()
+    ms.add_mesh(pymeshlab.Mesh(**kwargs), "edgelbp_transfer", set_as_current=False)
+    source = max(m.id() for m in ms)
+    try:
+        ms.transfer_attributes_per_vertex(
+            sourcemesh=source,
+            targetmesh=target,
+            vertexsampling=True,
+            colortransfer=rgba is not None,
+            qualitytransfer=values is not None,
+        )
+    finally:
+        ms.set_current_mesh(source)
+        ms.delete_current_mesh()
+        ms.set_current_mesh(target)
+    mesh = ms.current_mesh()
+    got = mesh.vertex_scalar_array() if values is not None else None
+    if got is not None and not np.array_equal(got, values):
+        raise EdgeLBPError(
+            f"mesh {mesh.label()!r} has vertices at the same position with different codes, "
+            "which PyMeshLab cannot store apart: merge them first "
+            "(meshing_remove_duplicate_vertices)"
+        )
+
+
+def _set_attributes(ms: Any, mesh: Any, columns: dict[str, np.ndarray]) -> None:
+    """Create or replace per-vertex custom scalar attributes of the current mesh.
+
+    A new name is added directly; an existing one is replaced through the quality (see
+    :func:`_transfer`), so running a filter again leaves the same attributes, not more. The
+    quality is overwritten on the way: callers set it last.
+    """
+    for name, values in columns.items():
+        values = np.ascontiguousarray(values, dtype=np.float64)
+        if not _has_attribute(mesh, name):
+            mesh.add_vertex_custom_scalar_attribute(values, name)
+            continue
+        _transfer(ms, mesh, values, None)
+        mesh = ms.current_mesh()
+        ms.compute_new_custom_scalar_attribute_per_vertex(name=name, expr="q")
+
+
+def _set_constants(ms: Any, constants: dict[str, float]) -> None:
+    """Per-vertex attributes holding one number each (the parameters the codes were made with)."""
+    for name, value in constants.items():
+        ms.compute_new_custom_scalar_attribute_per_vertex(name=name, expr=repr(float(value)))
+
+
+def stored_parameters(mesh: Any) -> dict[str, float] | None:
+    """The rings, samples and radius the codes of ``mesh`` were computed with (None: no codes)."""
+    if not all(_has_attribute(mesh, name) for name in PARAMETER_ATTRIBUTES.values()):
+        return None
+    return {
+        key: float(mesh.vertex_custom_scalar_attribute_array(name)[0])
+        for key, name in PARAMETER_ATTRIBUTES.items()
+    }
 
 
 def compute_scalar_by_edgelbp_per_vertex(
@@ -179,16 +245,27 @@ def compute_scalar_by_edgelbp_per_vertex(
         raise _fail(name, exc) from None
     result = codes.result
     values = np.asarray(result.values)
-    for k in range(values.shape[1]):
-        _set_attribute(self, mesh, RING_ATTRIBUTE.format(k + 1), values[:, k])
+    columns = {RING_ATTRIBUTE.format(k + 1): values[:, k] for k in range(values.shape[1])}
+    columns[ADMISSIBLE_ATTRIBUTE] = result.admissible
+    columns[REASON_ATTRIBUTE] = result.reason
+    try:
+        _set_attributes(self, mesh, columns)
+    except EdgeLBPError as exc:
+        raise _fail(name, exc) from None
     k = values.shape[1] + 1
     while _has_attribute(mesh, RING_ATTRIBUTE.format(k)):  # rings of an earlier, larger run
         self.compute_new_custom_scalar_attribute_per_vertex(
-            name=RING_ATTRIBUTE.format(k), expr="-1"
+            name=RING_ATTRIBUTE.format(k), expr=str(NOT_ADMISSIBLE)
         )
         k += 1
-    _set_attribute(self, mesh, ADMISSIBLE_ATTRIBUTE, result.admissible)
-    _set_attribute(self, mesh, REASON_ATTRIBUTE, result.reason)
+    _set_constants(
+        self,
+        {
+            PARAMETER_ATTRIBUTES["rings"]: codes.descriptor.rings,
+            PARAMETER_ATTRIBUTES["samples"]: codes.descriptor.samples,
+            PARAMETER_ATTRIBUTES["radius"]: codes.radius,
+        },
+    )
     self.compute_scalar_by_function_per_vertex(q=RING_ATTRIBUTE.format(chosen))
     return {
         "descriptor": np.array(codes.descriptor.matrix),
@@ -289,7 +366,7 @@ def get_edgelbp_distance_matrix(
 def compute_color_by_edgelbp_per_vertex(
     self: pymeshlab.MeshSet,
     ring: int = -1,
-    samples: int = 15,
+    samples: int = -1,
     colormap: str = "viridis",
 ) -> dict[str, Any]:
     """Colour by edgeLBP: vertex colours from the codes of one ring.
@@ -297,46 +374,119 @@ def compute_color_by_edgelbp_per_vertex(
     For MeshLab users who only want to look: the codes that
     ``compute_scalar_by_edgelbp_per_vertex`` stored in the ``edgelbp_ring<k>`` attributes become
     the vertex colours, with the colormap of edgelbp's pictures (grey where a vertex is not
-    admissible). The mesh's own colours are replaced, so run it on a copy if you need them.
+    admissible). The ring count and P of the last computation are read from the mesh (the
+    ``edgelbp_rings`` and ``edgelbp_samples`` attributes the codes filter stores with them).
+    The mesh's own colours are replaced, so run it on a copy if you need them.
 
     Parameters
     ----------
-    ring : int
-        Ring whose codes colour the mesh (1..rings); -1 is the largest ring computed.
-    samples : int
-        P used when the codes were computed (codes lie in 0..P).
-    colormap : str
+    ring : int = -1
+        Ring whose codes colour the mesh (1..rings of the last computation); -1 is the largest.
+    samples : int = -1
+        P of the codes (they lie in 0..P); -1 reads it from the mesh. Another value than the
+        one the codes were computed with is refused.
+    colormap : str = 'viridis'
         A perceptual matplotlib colormap: viridis, cividis, plasma, inferno or magma.
 
     Returns
     -------
     dict
-        ``ring`` (the ring used) and ``colored`` (number of vertices with a code).
+        ``ring`` (the ring used), ``samples`` (P) and ``colored`` (vertices with a code).
     """
     from edgelbp.viz.colors import code_colors
 
     name = "compute_color_by_edgelbp_per_vertex"
     try:
+        if self.mesh_number() == 0:
+            raise EdgeLBPError("the MeshSet is empty: load a mesh first (load_new_mesh)")
         mesh = self.current_mesh()
-        computed = [k for k in range(1, 257) if _has_attribute(mesh, RING_ATTRIBUTE.format(k))]
-        if not computed:
+        stored = stored_parameters(mesh)
+        if stored is None:
             raise EdgeLBPError(
                 "the current mesh has no edgeLBP codes: run "
                 "compute_scalar_by_edgelbp_per_vertex() first"
             )
-        k = max(computed) if ring == -1 else int(ring)
-        if k not in computed:
-            raise EdgeLBPError(f"ring must be -1 or one of {computed}, got {ring}")
+        rings, computed_p = int(stored["rings"]), int(stored["samples"])
+        k = rings if ring == -1 else int(ring)
+        if not 1 <= k <= rings:
+            raise EdgeLBPError(
+                f"ring must be -1 or lie in 1..{rings} (the codes have {rings} rings), got {ring}"
+            )
+        if samples not in (-1, computed_p):
+            raise EdgeLBPError(
+                f"the codes were computed with samples={computed_p}, got samples={samples}: "
+                "leave samples=-1 (read from the mesh)"
+            )
         values = np.rint(mesh.vertex_custom_scalar_attribute_array(RING_ATTRIBUTE.format(k)))
-        rgb = np.rint(255 * code_colors(values.astype(np.int64), int(samples), colormap))
-        for channel, column in zip(("red", "green", "blue"), rgb.T, strict=True):
-            _set_attribute(self, mesh, f"edgelbp_{channel}", column)
-        self.compute_color_by_function_per_vertex(
-            x="edgelbp_red", y="edgelbp_green", z="edgelbp_blue"
-        )
+        rgb = code_colors(values.astype(np.int64), computed_p, colormap)
+        _transfer(self, mesh, None, np.column_stack([rgb, np.ones(len(rgb))]))
     except (EdgeLBPError, ValueError) as exc:
         raise _fail(name, exc) from None
-    return {"ring": k, "colored": int((values >= 0).sum())}
+    return {"ring": k, "samples": computed_p, "colored": int((values >= 0).sum())}
+
+
+def edgelbp_attribute_names(mesh: Any) -> list[str]:
+    """Names of the edgeLBP per-vertex attributes ``mesh`` holds, rings first."""
+    names = []
+    k = 1
+    while _has_attribute(mesh, RING_ATTRIBUTE.format(k)):
+        names.append(RING_ATTRIBUTE.format(k))
+        k += 1
+    extra = [ADMISSIBLE_ATTRIBUTE, REASON_ATTRIBUTE, *PARAMETER_ATTRIBUTES.values()]
+    return names + [n for n in extra if _has_attribute(mesh, n)]
+
+
+def save(ms: pymeshlab.MeshSet, path: str | os.PathLike[str], **kwargs: Any) -> Path:
+    """Save the current mesh with every edgeLBP attribute: ``save_current_mesh`` that keeps them.
+
+    PyMeshLab's writer drops custom attributes unless each is named in a ``__ca_vs__<name>``
+    flag; this passes one for every ``edgelbp_*`` attribute of the mesh (the rings,
+    admissibility, reason and the parameters), and the vertex quality. Read the file back with
+    :func:`edgelbp.io.load_codes` (arrays, or attributes of a MeshSet again). MeshLab shows the
+    quality; Open3D's ``open3d.t.io.read_point_cloud`` and ``plyfile`` read every property.
+
+    Parameters
+    ----------
+    ms : pymeshlab.MeshSet
+    path : str or path-like
+        A ``.ply`` (the format that stores custom attributes); its folder must exist.
+    **kwargs
+        More ``save_current_mesh`` options (e.g. ``binary=False``).
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    FilterError
+        An empty MeshSet, a mesh without edgeLBP codes, or a path that is not a ``.ply``.
+    """
+    from edgelbp.io import keep_working_directory
+
+    out = Path(path)
+    try:
+        if ms.mesh_number() == 0:
+            raise EdgeLBPError("the MeshSet is empty: load a mesh first (load_new_mesh)")
+        names = edgelbp_attribute_names(ms.current_mesh())
+        if not names:
+            raise EdgeLBPError(
+                "the current mesh has no edgeLBP codes: run "
+                "compute_scalar_by_edgelbp_per_vertex() first"
+            )
+        if out.suffix.lower() != ".ply":
+            raise EdgeLBPError(
+                f"{out} must be a .ply: it is the format that keeps custom attributes"
+            )
+        if not out.resolve().parent.is_dir():
+            raise EdgeLBPError(f"the folder {out.parent} does not exist: create it first")
+    except EdgeLBPError as exc:
+        raise _fail("save", exc) from None
+    flags = {f"__ca_vs__{name}": True for name in names}
+    options = {"save_vertex_quality": ms.current_mesh().has_vertex_scalar(), **flags, **kwargs}
+    with keep_working_directory():
+        ms.save_current_mesh(str(out.resolve()), **options)
+    return out
 
 
 #: The plugin's filters, by name.
