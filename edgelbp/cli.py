@@ -243,15 +243,20 @@ def describe_file(path: str, parameters: dict[str, Any]) -> dict[str, Any]:
         ``descriptor`` (or None), ``sha256``, ``warnings`` (list of str) and ``error`` (str or
         None).
     """
-    from .io import compute_codes, file_sha256, load_mesh
+    from .io import CodesWarning, compute_codes, file_sha256, load_mesh
 
     try:
-        mesh = load_mesh(path)
-        codes = compute_codes(mesh, **parameters)
+        # Recorded, not printed: a worker process's stderr is not the user's terminal.
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            mesh = load_mesh(path)
+            codes = compute_codes(mesh, **parameters)
         return {
             "descriptor": codes.descriptor,
             "sha256": file_sha256(path),
-            "warnings": list(mesh.notes) + list(codes.warnings),
+            "warnings": list(mesh.notes)
+            + list(codes.warnings)
+            + [str(w.message) for w in caught if issubclass(w.category, CodesWarning)],
             "error": None,
         }
     except EdgeLBPError as exc:
@@ -458,7 +463,7 @@ def _retrieve_run(args: argparse.Namespace) -> int:
 _DEMO_SAMPLES = (
     ("bunny10k_textured.obj", "lightness", "textured: colour from the texture image"),
     ("colored_airplane.ply", "lightness", "vertex colours"),
-    ("bone.ply", "lightness", "vertex colours"),
+    ("bone.ply", "shape_index", "all white: relief pattern (shape index)"),
     ("cow.obj", "shape_index", "no colour: relief pattern (shape index)"),
 )
 _DEMO_PERIOD = 0.5  # wavelength of the generated patterns (model units)

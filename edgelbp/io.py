@@ -58,6 +58,7 @@ __all__ = [
     "package_version",
     "keep_working_directory",
     "CodesFile",
+    "CodesWarning",
     "load_codes",
 ]
 
@@ -325,6 +326,49 @@ def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshD
 # --- codes of one mesh ---------------------------------------------------------------------
 
 
+class CodesWarning(UserWarning):
+    """The codes were computed but describe little: a constant signal, few admissible vertices."""
+
+
+#: Share of the vertices with one signal value above which the signal counts as constant.
+CONSTANT_SHARE = 0.99
+#: Share of admissible vertices below which the codes describe too little of the mesh.
+MIN_ADMISSIBLE_SHARE = 0.5
+
+
+def _warn_if_uninformative(label: str, signal: Any, h: np.ndarray, n_adm: int, n: int,
+                           radius: str) -> None:
+    """``warnings.warn`` (a :class:`CodesWarning`) when the codes carry little information.
+
+    A constant signal makes every code 0 (the comparison is strict); a signal with one value on
+    nearly every vertex makes nearly every code 0. Few admissible vertices mean the radius is
+    large for the mesh (or the mesh is mostly boundary). The command line prints these as
+    ``edgelbp: warning:`` lines.
+    """
+    import warnings
+
+    what = f"signal {signal!r}" if isinstance(signal, str) else "the signal"
+    _, counts = np.unique(h, return_counts=True)
+    share = counts.max() / len(h)
+    if share >= CONSTANT_SHARE:
+        amount = "every vertex" if share == 1 else f"{100 * share:.1f}% of the vertices"
+        warnings.warn(
+            f"{label}: {what} has one value on {amount}, so (nearly) every code is 0 and the "
+            "descriptor says nothing: use a signal that varies on this mesh (e.g. "
+            "'shape_index' for relief)",
+            CodesWarning,
+            stacklevel=3,
+        )
+    if n_adm < MIN_ADMISSIBLE_SHARE * n:
+        warnings.warn(
+            f"{label}: only {n_adm:,} of its {n:,} vertices ({100 * n_adm / n:.0f}%) are "
+            f"admissible at radius {radius}: the codes describe little of the mesh; use a "
+            "smaller radius",
+            CodesWarning,
+            stacklevel=3,
+        )
+
+
 @dataclass(frozen=True, eq=False)
 class MeshCodes:
     """Per-vertex codes and the descriptor of one mesh, as :func:`compute_codes` returns them.
@@ -428,6 +472,7 @@ def compute_codes(
     counts = result.reason_counts()
     n = mesh.n_vertices
     n_adm = result.n_admissible
+    _warn_if_uninformative(label, signal, h, n_adm, n, str(spec))
     if n_adm == 0:
         from .errors import NoAdmissibleVertexError
 

@@ -235,3 +235,46 @@ def test_demo_report_says_which_tool_sees_what(tmp_path):
     report = run_demo(tmp_path / "demo", progress=lambda x, **k: x)[-1].read_text()
     assert "load_codes" in report and "read_point_cloud" in report
     assert "the properties edgelbp_ring1..5 every ring" not in report
+
+
+# --- 4. constant signals and few admissible vertices are warned about ----------------------
+
+
+def test_constant_signal_warns_in_python_and_on_the_command_line(tmp_path):
+    from edgelbp.io import CodesWarning, compute_codes, load_mesh
+
+    bone = load_mesh(BONE)
+    with pytest.warns(CodesWarning, match="one value on every vertex"):
+        codes = compute_codes(bone, radius="4%")
+    assert (codes.result.values[codes.result.admissible] == 0).all()  # why it is worth a warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CodesWarning)
+        compute_codes(bone, radius="4%", signal="shape_index")  # a relief varies: no warning
+    proc = edgelbp("codes", BONE, "-o", tmp_path / "bone.ply", "-r", "4%")
+    assert proc.returncode == 0
+    assert "edgelbp: warning: bone: signal 'lightness' has one value on every vertex" in (
+        proc.stderr
+    )
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_few_admissible_vertices_warn_in_describe(tmp_path, jobs):
+    # The README's example radius, 0.5, leaves 283 of bone's 1,872 vertices admissible.
+    out = tmp_path / "d.npz"
+    proc = edgelbp(
+        "describe", BONE, AIRPLANE, "-o", out, "-r", "0.5", "--signal", "shape_index", "-j", jobs
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if "are admissible at radius 0.5" in line]
+    assert len(lines) == 2  # the airplane too: 1,123 of 7,017
+    assert lines[0].startswith("edgelbp: warning: bone: only 283 of its 1,872 vertices (15%)")
+
+
+def test_demo_meshes_carry_a_pattern(tmp_path):
+    from edgelbp.cli import run_demo
+    from edgelbp.io import CodesWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CodesWarning)
+        report = run_demo(tmp_path / "demo", progress=lambda x, **k: x)[-1].read_text()
+    assert "| bone | all white: relief pattern (shape index) |" in report
