@@ -82,15 +82,17 @@ def _progress(iterable: Any = None, **kwargs: Any) -> Any:
 
 _RADIUS_HELP = (
     "radius of the largest ring: a length in model units (0.05) or a percentage of the "
-    "bounding-box diagonal (2%%)"
+    "bounding-box diagonal (2%%); default %(default)s (docs/method.md); 0.4 of the pattern's "
+    "period is best when it is known"
 )
 
 
-def _add_parameters(parser: argparse.ArgumentParser, *, radius_required: bool) -> None:
+def _add_parameters(parser: argparse.ArgumentParser) -> None:
+    from .radius import DEFAULT_RADIUS
     from .signals import SIGNALS
 
     group = parser.add_argument_group("edgeLBP parameters")
-    group.add_argument("--radius", "-r", required=radius_required, help=_RADIUS_HELP)
+    group.add_argument("--radius", "-r", default=str(DEFAULT_RADIUS), help=_RADIUS_HELP)
     group.add_argument("--rings", type=int, default=5, help="number of rings (default 5)")
     group.add_argument(
         "--samples", type=int, default=15, help="samples per ring; codes lie in 0..samples (15)"
@@ -146,7 +148,7 @@ def _codes_arguments(parser: argparse.ArgumentParser) -> None:
         "mesh", help="input mesh (PLY, OBJ, OFF, STL, ... anything PyMeshLab reads)"
     )
     parser.add_argument("-o", "--output", required=True, help="output .ply")
-    _add_parameters(parser, radius_required=True)
+    _add_parameters(parser)
     parser.add_argument(
         "--ring", type=int, default=None, help="which ring goes into the quality (default: largest)"
     )
@@ -211,7 +213,7 @@ def _provenance(codes: Any, mesh: Any) -> str:
 def _describe_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("meshes", nargs="+", help="input meshes")
     parser.add_argument("-o", "--output", required=True, help="output .npz (+ .json, .csv)")
-    _add_parameters(parser, radius_required=True)
+    _add_parameters(parser)
     parser.add_argument(
         "--jobs", "-j", type=int, default=1, help="worker processes (default 1; 0: one per core)"
     )
@@ -368,7 +370,7 @@ def _distance_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("a", help="a mesh, or a descriptor .npz (Descriptor.save)")
     parser.add_argument("b", help="a mesh, or a descriptor .npz")
     parser.add_argument("--metric", "-m", choices=_METRICS, default="bhattacharyya")
-    _add_parameters(parser, radius_required=False)
+    _add_parameters(parser)
 
 
 def _descriptor_of(item: str, args: argparse.Namespace) -> Any:
@@ -379,8 +381,6 @@ def _descriptor_of(item: str, args: argparse.Namespace) -> Any:
         if not Path(item).is_file():
             raise ParameterError(f"descriptor file {item} does not exist: check the path")
         return Descriptor.load(item)
-    if args.radius is None:
-        raise ParameterError(f"{item} is a mesh: pass --radius to describe it (e.g. --radius 2%)")
     mesh = load_mesh(item)
     for note in mesh.notes:
         _say(note)
@@ -467,8 +467,9 @@ _DEMO_SAMPLES = (
     ("cow.obj", "shape_index", "no colour: relief pattern (shape index)"),
 )
 _DEMO_PERIOD = 0.5  # wavelength of the generated patterns (model units)
-_DEMO_RADIUS = 0.2  # radius for the generated patterns: a little under half a period
-_DEMO_MEAN_EDGES = 4  # radius for PyMeshLab's meshes, in mean edge lengths
+# The generated patterns' period is known: R_max is 0.4 of it, the experiments' held-out
+# choice. PyMeshLab's meshes get the default radius (edgelbp.radius.DEFAULT_RADIUS).
+_DEMO_RADIUS = 0.4 * _DEMO_PERIOD
 
 
 def _demo_patterns() -> list[Any]:
@@ -519,7 +520,7 @@ def run_demo(
 
     from .distances import distance_matrix
     from .io import check_output_path, compute_codes, load_mesh, package_version, save_codes_ply
-    from .mesh import mean_edge_length
+    from .radius import DEFAULT_RADIUS
 
     out = Path(folder)
     if out.exists() and not out.is_dir():
@@ -547,9 +548,9 @@ def run_demo(
     for name, what, make, signal, radius in progress(jobs, desc="demo", unit="mesh"):
         started = time.perf_counter()
         mesh = make()
-        if radius is None:
-            radius = _DEMO_MEAN_EDGES * mean_edge_length(mesh.vertices, mesh.faces)
-        codes = compute_codes(mesh, radius=radius, signal=signal)
+        codes = compute_codes(
+            mesh, radius=DEFAULT_RADIUS if radius is None else radius, signal=signal
+        )
         for warning in codes.warnings:
             warn(warning)
         ply = save_codes_ply(
@@ -559,7 +560,8 @@ def run_demo(
         d = codes.descriptor
         rows.append(
             f"| {name} | {what} | {d.n_vertices:,} | {d.n_admissible:,} "
-            f"({100 * d.n_admissible / d.n_vertices:.0f}%) | {signal} | {codes.radius:.4g} | "
+            f"({100 * d.n_admissible / d.n_vertices:.0f}%) | {signal} | {codes.radius:.4g} "
+            f"({codes.radius_given}) | "
             f"{ply.name} | {time.perf_counter() - started:.1f} s |"
         )
         if what == "generated pattern":

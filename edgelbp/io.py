@@ -336,8 +336,9 @@ CONSTANT_SHARE = 0.99
 MIN_ADMISSIBLE_SHARE = 0.5
 
 
-def _warn_if_uninformative(label: str, signal: Any, h: np.ndarray, n_adm: int, n: int,
-                           radius: str) -> None:
+def _warn_if_uninformative(
+    label: str, signal: Any, h: np.ndarray, n_adm: int, n: int, radius: str
+) -> None:
     """``warnings.warn`` (a :class:`CodesWarning`) when the codes carry little information.
 
     A constant signal makes every code 0 (the comparison is strict); a signal with one value on
@@ -802,7 +803,9 @@ def load_codes(path: str | os.PathLike[str], ms: Any = None) -> CodesFile:
             data = plyfile.PlyData.read(fh)
         vertex = data["vertex"].data
     except (plyfile.PlyParseError, KeyError, ValueError, OSError, EOFError) as exc:
-        raise MeshError(f"cannot read {p} as a PLY ({exc}): pass a .ply written by edgelbp") from None
+        raise MeshError(
+            f"cannot read {p} as a PLY ({exc}): pass a .ply written by edgelbp"
+        ) from None
     names = vertex.dtype.names or ()
     rings = 0
     while f"edgelbp_ring{rings + 1}" in names:

@@ -16,7 +16,7 @@ import numpy as np
 
 from .errors import ParameterError
 
-__all__ = ["Radius", "parse_radius", "bounding_box_diagonal"]
+__all__ = ["Radius", "DEFAULT_RADIUS", "parse_radius", "bounding_box_diagonal"]
 
 _FIX = (
     "pass the radius of the largest ring as a length in model units (e.g. 0.05) or as a "
@@ -72,6 +72,14 @@ def bounding_box_diagonal(vertices: Any) -> float:
     if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
         raise ParameterError(f"vertices must be a non-empty (n, 3) array, got shape {v.shape}")
     return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+
+
+#: The radius of the largest ring when none is given, everywhere (codes, describe, distance,
+#: view, demo and the PyMeshLab filters): 4% of the bounding-box diagonal. On the pattern
+#: datasets the experiments' held-out choice, 0.4 of the pattern period, is 3.9-7.1% of the
+#: diagonal (median 4.7%); a share of the diagonal, unlike a count of mean edge lengths, is the
+#: same on a mesh and on its resampled copies. docs/method.md ("The default radius") says more.
+DEFAULT_RADIUS = Radius(4.0, relative=True)
 
 
 def _checked(value: float, relative: bool, given: Any) -> Radius:

@@ -217,7 +217,7 @@ def test_parameter_listing_like_pymeshlab(capsys):
     text = capsys.readouterr().out
     assert "compute_scalar_by_edgelbp_per_vertex filter - list of parameter names:" in text
     for line in (
-        "\tradius : PercentageValue or PureValue or float = 2%",
+        "\tradius : PercentageValue or PureValue or float = 4%",
         "\trings : int = 5",
         "\tsamples : int = 15",
         "\tsignal : str = 'lightness'",

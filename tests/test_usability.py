@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import warnings
 from pathlib import Path
@@ -14,6 +13,7 @@ import pymeshlab
 import pytest
 from test_cli import SAMPLES, edgelbp
 
+from edgelbp import plugin as _plugin  # noqa: F401  (registers the filters on MeshSet)
 from edgelbp.cli import COMMANDS, main
 from edgelbp.errors import MeshError
 
@@ -278,3 +278,45 @@ def test_demo_meshes_carry_a_pattern(tmp_path):
         warnings.simplefilter("error", CodesWarning)
         report = run_demo(tmp_path / "demo", progress=lambda x, **k: x)[-1].read_text()
     assert "| bone | all white: relief pattern (shape index) |" in report
+
+
+# --- 8. one default radius: 4% of the bounding-box diagonal, everywhere, and said so --------
+
+
+def test_one_default_radius_everywhere(tmp_path):
+    from edgelbp.cli import build_parser, run_demo
+    from edgelbp.io import compute_codes, load_mesh
+    from edgelbp.radius import DEFAULT_RADIUS
+
+    assert str(DEFAULT_RADIUS) == "4%"
+    expected = compute_codes(load_mesh(BONE), radius="4%", signal="shape_index")
+
+    ply = tmp_path / "bone.ply"
+    assert main(["codes", str(BONE), "-o", str(ply), "--signal", "shape_index"]) == 0
+    comments = " ".join(plyfile.PlyData.read(str(ply)).comments)
+    assert f"radius {expected.radius!r} (4%)" in comments
+
+    npz = tmp_path / "d.npz"
+    assert main(["describe", str(BONE), "-o", str(npz), "--signal", "shape_index"]) == 0
+    assert json.loads(npz.with_suffix(".json").read_text())["parameters"]["radius"] == "4%"
+
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(BONE))
+    out = ms.compute_scalar_by_edgelbp_per_vertex(signal="shape_index")
+    assert out["radius_given"] == "4%" and out["radius"] == pytest.approx(expected.radius)
+    distances = ms.get_edgelbp_distance_matrix(signal="shape_index")
+    assert distances["radius"] == [pytest.approx(expected.radius)]
+
+    args = build_parser(["view", str(BONE)]).parse_args(["view", str(BONE)])
+    from edgelbp.viz.cli import _radius
+
+    assert _radius(args, load_mesh(BONE)) == pytest.approx(expected.radius)
+
+    report = run_demo(tmp_path / "demo", progress=lambda x, **k: x)[-1].read_text()
+    assert f"| {expected.radius:.4g} (4%) |" in report
+    assert "| 0.2 (0.2) |" in report  # the generated patterns: 0.4 of their period, 0.5
+
+
+def test_distance_of_two_meshes_needs_no_radius(tmp_path, capsys):
+    assert main(["distance", str(BONE), str(COW), "--signal", "shape_index"]) == 0
+    assert float(capsys.readouterr().out) > 0

@@ -20,8 +20,6 @@ PICTURES = ("codes", "rings", "field")
 #: Simplified copies of the field picture, as fractions of the mesh's vertices: the paper's
 #: 40K, 16K and 8K vertices are the mesh and 40% and 20% of it.
 DEFAULT_FRACTIONS = (0.4, 0.2)
-#: Radius when none is given, in mean edge lengths (as ``edgelbp demo``).
-DEFAULT_MEAN_EDGES = 4.0
 
 
 def _arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,8 +35,7 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
         choices=PICTURES,
         default="codes",
         help="codes: the mesh coloured by its codes (default); rings: the rings of one vertex; "
-        "field: arrows toward the start points, on the mesh and two simplified copies. "
-        "Without --radius the radius is 4 mean edge lengths",
+        "field: arrows toward the start points, on the mesh and two simplified copies",
     )
     parser.add_argument(
         "--png",
@@ -57,7 +54,7 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
         help="rings: the vertex (default: an admissible vertex facing the camera near the middle "
         "of the picture); field: the centre of --detail",
     )
-    _add_parameters(parser, radius_required=False)
+    _add_parameters(parser)
     view = parser.add_argument_group("picture options")
     view.add_argument("--shading", choices=("lit", "unlit"), default="lit")
     view.add_argument(
@@ -112,11 +109,8 @@ def default_vertex(result: Any, vertices: np.ndarray, faces: np.ndarray) -> int:
 
 
 def _radius(args: argparse.Namespace, mesh: Any) -> float:
-    from ..mesh import mean_edge_length
     from ..radius import parse_radius
 
-    if args.radius is None:
-        return DEFAULT_MEAN_EDGES * mean_edge_length(mesh.vertices, mesh.faces)
     return parse_radius(args.radius).resolve(mesh.vertices)
 
 

@@ -19,6 +19,7 @@ import pymeshlab
 from edgelbp.distances import distance_matrix
 from edgelbp.errors import EdgeLBPError
 from edgelbp.io import NOT_ADMISSIBLE, MeshData, compute_codes
+from edgelbp.radius import DEFAULT_RADIUS as _DEFAULT
 
 __all__ = [
     "FilterError",
@@ -41,8 +42,9 @@ PARAMETER_ATTRIBUTES = {
     "samples": "edgelbp_samples",
     "radius": "edgelbp_radius",
 }
-#: Default radius of the largest ring: 2% of the bounding-box diagonal.
-DEFAULT_RADIUS = pymeshlab.PercentageValue(2.0)
+#: Default radius of the largest ring: edgelbp's one default (4% of the bounding-box diagonal,
+#: :data:`edgelbp.radius.DEFAULT_RADIUS`).
+DEFAULT_RADIUS = pymeshlab.PercentageValue(_DEFAULT.value)
 
 
 class FilterError(pymeshlab.PyMeshLabException, EdgeLBPError):
@@ -186,10 +188,11 @@ def compute_scalar_by_edgelbp_per_vertex(
 
     Parameters
     ----------
-    radius : PercentageValue | PureValue | float = 2%
+    radius : PercentageValue | PureValue | float = 4%
         *Radius*: radius of the largest ring, as a percentage of the bounding-box diagonal or
-        as an absolute length (a float or PureValue) in model units. A few mean edge lengths
-        is a good start.
+        as an absolute length (a float or PureValue) in model units. The default, 4%, is
+        edgelbp's everywhere (docs/method.md says why); 0.4 of the pattern's period is best
+        when the period is known.
     rings : int = 5
         *Rings*: number of concentric rings.
     samples : int = 15
@@ -299,7 +302,7 @@ def get_edgelbp_distance_matrix(
 
     Parameters
     ----------
-    radius : PercentageValue | PureValue | float = 2%
+    radius : PercentageValue | PureValue | float = 4%
         *Radius*: radius of the largest ring; a percentage is taken of each mesh's own
         bounding-box diagonal, an absolute length (float or PureValue) is the same for all.
     rings : int = 5
