@@ -119,7 +119,11 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
 
 
 def atomic_save_npz(
-    path: str | os.PathLike[str], arrays: Mapping[str, Any], *, compressed: bool = False
+    path: str | os.PathLike[str],
+    arrays: Mapping[str, Any],
+    *,
+    compressed: bool = False,
+    comment: bytes = b"",
 ) -> Path:
     """Save ``arrays`` as a ``.npz`` archive at exactly ``path`` (no suffix added), atomically.
 
@@ -132,6 +136,9 @@ def atomic_save_npz(
         arrays are refused here rather than producing a file that cannot be read safely.
     compressed : bool
         Use ``np.savez_compressed``.
+    comment : bytes
+        The zip archive's comment (at most 65,535 bytes): data that travels inside the file
+        without being a member, so readers that take every member as an array never see it.
 
     Returns
     -------
@@ -147,4 +154,9 @@ def atomic_save_npz(
             )
     buffer = io.BytesIO()
     (np.savez_compressed if compressed else np.savez)(buffer, **members)
+    if comment:
+        import zipfile
+
+        with zipfile.ZipFile(buffer, "a") as archive:
+            archive.comment = comment
     return atomic_write_bytes(path, buffer.getvalue())

@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import importlib
 import os
+import re
 import sys
 import time
 import warnings
@@ -67,8 +69,25 @@ EXTERNAL_COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+#: The library's messages speak Python (``force=True``); on the command line they are told in
+#: its words (``--force``).
+_CLI_WORDS = (
+    (re.compile(r"\bforce=True\b"), "--force"),
+    (re.compile(r"\bsignal='(\w+)'"), r"--signal \1"),
+    (re.compile(r"\bhole_tolerance=(?=\S)"), "--hole-tolerance "),
+    (re.compile(r"\bradius=(?=\S)"), "--radius "),
+)
+
+
+def _cli_words(message: str) -> str:
+    for pattern, replacement in _CLI_WORDS:
+        message = pattern.sub(replacement, message)
+    return message
+
+
 def _say(message: str, kind: str = "warning") -> None:
-    print(f"{PROG}: {kind}: {' '.join(str(message).split())}", file=sys.stderr)
+    text = _cli_words(" ".join(str(message).split()))
+    print(f"{PROG}: {kind}: {text}", file=sys.stderr)
 
 
 def _progress(iterable: Any = None, **kwargs: Any) -> Any:
@@ -217,6 +236,11 @@ def _describe_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--jobs", "-j", type=int, default=1, help="worker processes (default 1; 0: one per core)"
     )
+    parser.add_argument(
+        "--strict",
+        action="store_true",
+        help="stop at the first mesh that cannot be described (default: skip it and go on)",
+    )
     _add_force(parser)
 
 
@@ -274,14 +298,22 @@ def describe_file(path: str, parameters: dict[str, Any]) -> dict[str, Any]:
         }
 
 
-def _describe_all(paths: Sequence[str], parameters: dict[str, Any], jobs: int) -> list[dict]:
-    """Results of :func:`describe_file` for every path, in input order."""
+def _describe_all(
+    paths: Sequence[str], parameters: dict[str, Any], jobs: int, strict: bool = False
+) -> list[dict]:
+    """Results of :func:`describe_file` for every path, in input order.
+
+    With ``strict``, the first failure stops the run: the list ends with it (serial), or holds
+    the results finished by then (``jobs`` > 1; the pending meshes are cancelled).
+    """
     results: list[dict | None] = [None] * len(paths)
     with _progress(total=len(paths), desc="describe", unit="mesh") as bar:
         if jobs <= 1 or len(paths) == 1:
             for i, path in enumerate(paths):
                 results[i] = describe_file(path, parameters)
                 bar.update()
+                if strict and results[i]["error"] is not None:
+                    break
         else:
             import multiprocessing
             from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -309,6 +341,10 @@ def _describe_all(paths: Sequence[str], parameters: dict[str, Any], jobs: int) -
                             "error": f"{paths[i]}: the worker process failed ({exc})",
                         }
                     bar.update()
+                    if strict and results[i]["error"] is not None:
+                        for pending in futures:
+                            pending.cancel()
+                        break
     return [r for r in results if r is not None]
 
 
@@ -325,7 +361,11 @@ def _describe_run(args: argparse.Namespace) -> int:
     if out.suffix.lower() != ".npz":
         raise ParameterError(f"the output {out} must end in .npz")
     parameters = _parameters(args)
-    results = _describe_all(args.meshes, parameters, jobs)
+    results = _describe_all(args.meshes, parameters, jobs, args.strict)
+    if args.strict:
+        for result in results:
+            if result["error"] is not None:
+                raise EdgeLBPError(f"{result['error']} (--strict: nothing was written)")
     kept, files, hashes, failed = [], [], [], []
     for path, result in zip(args.meshes, results, strict=True):
         for warning in result["warnings"]:
@@ -373,14 +413,35 @@ def _distance_arguments(parser: argparse.ArgumentParser) -> None:
     _add_parameters(parser)
 
 
-def _descriptor_of(item: str, args: argparse.Namespace) -> Any:
+def _descriptor_file(item: str | Path) -> Any:
+    """The descriptor in a ``.npz``: one ``Descriptor.save`` wrote, or a collection of one model
+    (``edgelbp describe one.ply -o one.npz``)."""
     from .descriptor import Descriptor
+    from .io import load_descriptor_collection
+
+    path = Path(item)
+    if not path.is_file():
+        raise ParameterError(f"descriptor file {path} does not exist: check the path")
+    try:
+        return Descriptor.load(path)
+    except EdgeLBPError as single:
+        try:
+            collection = load_descriptor_collection(path)
+        except EdgeLBPError:
+            raise single from None
+    if len(collection) != 1:
+        raise ParameterError(
+            f"{path} is a collection of {len(collection)} descriptors: pass the file of one "
+            "model (edgelbp describe MESH -o ONE.npz), or name the model with retrieve --query"
+        )
+    return collection.descriptors[0]
+
+
+def _descriptor_of(item: str, args: argparse.Namespace) -> Any:
     from .io import compute_codes, load_mesh
 
     if Path(item).suffix.lower() == ".npz":
-        if not Path(item).is_file():
-            raise ParameterError(f"descriptor file {item} does not exist: check the path")
-        return Descriptor.load(item)
+        return _descriptor_file(item)
     mesh = load_mesh(item)
     for note in mesh.notes:
         _say(note)
@@ -413,12 +474,17 @@ def _retrieve_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("-k", type=int, default=10, help="number of results (default 10)")
     parser.add_argument("--metric", "-m", choices=_METRICS, default="bhattacharyya")
+    parser.add_argument(
+        "--format",
+        choices=("table", "json", "csv"),
+        default="table",
+        help="output: an aligned table (default), JSON or CSV (rank,name,distance,file)",
+    )
 
 
 def _retrieve_run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .descriptor import Descriptor
     from .distances import distance_matrix
     from .io import compute_codes, load_descriptor_collection, load_mesh
 
@@ -434,7 +500,7 @@ def _retrieve_run(args: argparse.Namespace) -> int:
         if not path.is_file():
             raise
         if path.suffix.lower() == ".npz":
-            query = Descriptor.load(path)
+            query = _descriptor_file(path)
         else:
             p = collection.parameters
             codes = compute_codes(
@@ -448,12 +514,41 @@ def _retrieve_run(args: argparse.Namespace) -> int:
             query = codes.descriptor
     d = distance_matrix([query], metric=args.metric, others=list(collection.descriptors))[0]
     order = [int(i) for i in np.argsort(d, kind="stable") if i != exclude][: args.k]
-    names = [collection.descriptors[i].name for i in order]
-    width = max([4, *(len(n) for n in names)])
-    print(f"query: {query.name or args.query}  ({args.metric} distance, {len(collection)} models)")
-    print(f"{'rank':>4}  {'name':<{width}}  {'distance':>10}  file")
-    for rank, i in enumerate(order, start=1):
-        print(f"{rank:>4}  {names[rank - 1]:<{width}}  {d[i]:>10.6f}  {collection.files[i]}")
+    rows = [
+        {
+            "rank": rank,
+            "name": collection.descriptors[i].name,
+            "distance": float(d[i]),
+            "file": collection.files[i],
+        }
+        for rank, i in enumerate(order, start=1)
+    ]
+    if args.format == "json":
+        import json
+
+        payload = {
+            "query": query.name or args.query,
+            "metric": args.metric,
+            "models": len(collection),
+            "parameters": collection.parameters,
+            "results": rows,
+        }
+        print(json.dumps(payload, indent=2))
+    elif args.format == "csv":
+        import csv
+
+        writer = csv.DictWriter(sys.stdout, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows({**r, "distance": repr(r["distance"])} for r in rows)
+    else:
+        width = max([4, *(len(r["name"]) for r in rows)])
+        print(
+            f"query: {query.name or args.query}  ({args.metric} distance, {len(collection)} "
+            f"models, radius {collection.parameters.get('radius')})"
+        )
+        print(f"{'rank':>4}  {'name':<{width}}  {'distance':>10}  file")
+        for r in rows:
+            print(f"{r['rank']:>4}  {r['name']:<{width}}  {r['distance']:>10.6f}  {r['file']}")
     return 0
 
 
@@ -554,7 +649,12 @@ def run_demo(
         for warning in codes.warnings:
             warn(warning)
         ply = save_codes_ply(
-            out / f"{name}_codes.ply", mesh, codes.result, color_by="codes", force=force
+            out / f"{name}_codes.ply",
+            mesh,
+            codes.result,
+            color_by="codes",
+            comments=[_provenance(codes, mesh)],
+            force=force,
         )
         written.append(ply)
         d = codes.descriptor
@@ -665,6 +765,56 @@ COMMANDS: dict[str, Command] = {
 }
 
 
+def _evaluate_command(command: Command) -> Command:
+    """``evaluate`` as :mod:`edgelbp.retrieval` defines it, plus what every command here does:
+    ``--force`` to replace an existing report, and a ``metrics.json`` that names its inputs."""
+
+    def add_arguments(parser: argparse.ArgumentParser) -> None:
+        command.add_arguments(parser)
+        _add_force(parser)
+
+    def run(args: argparse.Namespace) -> int:
+        out = Path(args.output)
+        if out.exists() and not out.is_dir():
+            raise ParameterError(f"the output {out} is a file: give a folder for the report")
+        existing = [f for f in ("metrics.md", "metrics.json") if (out / f).exists()]
+        if existing and not args.force:
+            raise ParameterError(
+                f"{out} holds a report already ({', '.join(existing)}): pass --force to "
+                "replace it, or choose another folder"
+            )
+        code = command.run(args)
+        _stamp_metrics(out / "metrics.json", args)
+        return code
+
+    return dataclasses.replace(command, add_arguments=add_arguments, run=run)
+
+
+def _stamp_metrics(path: Path, args: argparse.Namespace) -> None:
+    """Add the metric, the collection's parameters and the input files to ``metrics.json``."""
+    import json
+
+    from ._files import atomic_write_text
+    from .io import file_sha256, load_descriptor_collection
+
+    try:
+        parameters: dict[str, Any] | None = load_descriptor_collection(args.descriptors).parameters
+    except EdgeLBPError:  # an experiment's multi-method archive, without edgelbp metadata
+        parameters = None
+    payload = json.loads(path.read_text(encoding="utf-8"))
+    payload.update(
+        metric=args.metric or "each method's own (bhattacharyya)",
+        parameters=parameters,
+        input={
+            "descriptors": str(args.descriptors),
+            "descriptors_sha256": file_sha256(args.descriptors),
+            "labels": str(args.labels),
+            "labels_sha256": file_sha256(args.labels),
+        },
+    )
+    atomic_write_text(path, json.dumps(payload, indent=2) + "\n")
+
+
 def _external_command(name: str) -> Command:
     module_name, _ = EXTERNAL_COMMANDS[name]
     try:
@@ -677,7 +827,8 @@ def _external_command(name: str) -> Command:
             f"the '{name}' command is not available in this installation ({module_name} does "
             "not provide it yet)"
         )
-    return factory()
+    command = factory()
+    return _evaluate_command(command) if name == "evaluate" else command
 
 
 def _add_subparser(sub: Any, command: Command) -> None:

@@ -326,6 +326,29 @@ def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshD
 # --- codes of one mesh ---------------------------------------------------------------------
 
 
+def _check_signal_source(label: str, signal: Any, mesh: MeshData) -> None:
+    """A named signal the mesh cannot give, with the alternatives this mesh does have."""
+    from .errors import SignalError
+
+    if not isinstance(signal, str):
+        return
+    if signal in ("lightness", "gray") and mesh.colors is None:
+        need = "per-vertex colours"
+    elif signal == "quality" and mesh.quality is None:
+        need = "a per-vertex quality"
+    else:
+        return
+    others = ["signal='quality'"] if mesh.quality is not None and signal != "quality" else []
+    if mesh.colors is not None:
+        others.append("signal='lightness'")
+    others.append("signal='shape_index' (relief)")
+    notes = "".join(f" ({note})" for note in mesh.notes)
+    raise SignalError(
+        f"{label}: signal {signal!r} needs {need}, which the mesh does not have{notes}: use "
+        + " or ".join(others)
+    )
+
+
 class CodesWarning(UserWarning):
     """The codes were computed but describe little: a constant signal, few admissible vertices."""
 
@@ -355,8 +378,8 @@ def _warn_if_uninformative(
         amount = "every vertex" if share == 1 else f"{100 * share:.1f}% of the vertices"
         warnings.warn(
             f"{label}: {what} has one value on {amount}, so (nearly) every code is 0 and the "
-            "descriptor says nothing: use a signal that varies on this mesh (e.g. "
-            "'shape_index' for relief)",
+            "descriptor says nothing: use a signal that varies on this mesh"
+            + (" (e.g. 'shape_index' for relief)" if signal != "shape_index" else ""),
             CodesWarning,
             stacklevel=3,
         )
@@ -458,6 +481,7 @@ def compute_codes(
 
     label = mesh.name or (mesh.path.name if mesh.path else "the mesh")
     spec = parse_radius(radius)
+    _check_signal_source(label, signal, mesh)
     try:
         absolute = spec.resolve(mesh.vertices)
         h = compute_signal(
@@ -473,7 +497,6 @@ def compute_codes(
     counts = result.reason_counts()
     n = mesh.n_vertices
     n_adm = result.n_admissible
-    _warn_if_uninformative(label, signal, h, n_adm, n, str(spec))
     if n_adm == 0:
         from .errors import NoAdmissibleVertexError
 
@@ -484,6 +507,7 @@ def compute_codes(
             f"the mesh or the mesh has no interior; use a smaller radius, e.g. a few mean edge "
             f"lengths ({3 * edge:.4g} is 3 mean edges)"
         )
+    _warn_if_uninformative(label, signal, h, n_adm, n, str(spec))
     warnings = []
     nonmanifold = int(topo.nonmanifold_edges.sum())
     components = _component_count(n, topo.faces)
@@ -579,7 +603,7 @@ def check_output_path(
         raise ParameterError(f"the output {out} is a folder: give a file name inside it")
     if out.exists() and not force:
         raise ParameterError(
-            f"the output {out} exists already: pass --force (force=True) to replace it, or "
+            f"the output {out} exists already: pass force=True to replace it, or "
             "choose another name"
         )
     return out
@@ -949,9 +973,20 @@ def _sidecar(path: Path, suffix: str) -> Path:
     return path.with_suffix(suffix)
 
 
-def _csv_text(descriptors: Sequence[Descriptor], files: Sequence[str]) -> str:
+def _provenance_line(parameters: dict[str, Any]) -> str:
+    """One line naming the version and the shared parameters (CSV header comment)."""
+    shown = ("rings", "samples", "signal", "radius", "hole_tolerance", "mapping")
+    return f"edgelbp {package_version()}; " + "; ".join(
+        f"{key} {parameters[key]}" for key in shown if key in parameters
+    )
+
+
+def _csv_text(
+    descriptors: Sequence[Descriptor], files: Sequence[str], parameters: dict[str, Any]
+) -> str:
     rings, samples = descriptors[0].rings, descriptors[0].samples
     buffer = _stdio.StringIO()
+    buffer.write(f"# {_provenance_line(parameters)}\n")
     writer = csv.writer(buffer, lineterminator="\n")
     bins = [f"ring{k}_bin{m}" for k in range(1, rings + 1) for m in range(samples + 1)]
     writer.writerow(["name", "file", "n_vertices", "n_admissible", "radius", *bins])
@@ -1005,9 +1040,10 @@ def save_descriptor_collection(
     Notes
     -----
     The ``.npz`` holds ``names`` (N,) and ``edgelbp`` (N, rings, samples + 1), so that
-    ``edgelbp evaluate`` reads it as the method 'edgelbp'. Everything else (counts, radii,
-    parameters, provenance) is in the JSON sidecar, which :func:`load_descriptor_collection`
-    needs. No timestamp is written: the same inputs give byte-identical files.
+    ``edgelbp evaluate`` reads it as the method 'edgelbp', and carries everything else (counts,
+    radii, parameters, version, provenance) in its zip comment, so that it is complete on its
+    own; the JSON sidecar is a readable copy and the CSV starts with a ``#`` line naming the
+    version and parameters. No timestamp is written: the same inputs give byte-identical files.
     """
     descriptors = list(descriptors)
     if not descriptors:
@@ -1078,7 +1114,7 @@ def save_descriptor_collection(
         ],
         "failed": [dict(item) for item in failed],
     }
-    atomic_write_text(csv_path, _csv_text(descriptors, file_list))
+    atomic_write_text(csv_path, _csv_text(descriptors, file_list, shared))
     atomic_write_text(json_path, json.dumps(sidecar, indent=2, sort_keys=False) + "\n")
     atomic_save_npz(
         npz_path,
@@ -1086,8 +1122,54 @@ def save_descriptor_collection(
             "names": np.array([d.name for d in descriptors], dtype=str),
             METHOD_KEY: np.stack([d.matrix for d in descriptors]),
         },
+        comment=_embedded_metadata(sidecar),
     )
     return npz_path, json_path, csv_path
+
+
+#: Tag that starts the metadata a collection ``.npz`` carries in its zip comment.
+_COMMENT_TAG = b"edgelbp.DescriptorCollection zlib json\n"
+_ZIP_COMMENT_LIMIT = 65535
+
+
+def _embedded_metadata(sidecar: dict[str, Any]) -> bytes:
+    """The sidecar, compressed, for the ``.npz``'s zip comment (which no reader takes for an array).
+
+    A member would do as well for ``load_descriptor_collection`` but not for
+    :func:`edgelbp.retrieval.load_collection` (``edgelbp evaluate``), which takes every member but
+    ``names`` for a method. A zip comment holds 65,535 bytes: about 1,500 models with their
+    SHA-256; past that the file hashes stay in the JSON only, and past about 4,000 models the
+    per-model fields too (then the JSON is needed again to read the collection).
+    """
+    import zlib
+
+    lean = {
+        **sidecar,
+        "items": [{k: v for k, v in it.items() if k != "sha256"} for it in sidecar["items"]],
+    }
+    for candidate in (sidecar, lean, {**sidecar, "items": None}):
+        blob = _COMMENT_TAG + zlib.compress(json.dumps(candidate, sort_keys=True).encode(), 9)
+        if len(blob) <= _ZIP_COMMENT_LIMIT:
+            return blob
+    return b""
+
+
+def _read_embedded_metadata(npz_path: Path) -> dict[str, Any] | None:
+    import zipfile
+    import zlib
+
+    try:
+        with zipfile.ZipFile(npz_path) as archive:
+            comment = archive.comment
+    except (OSError, zipfile.BadZipFile):
+        return None
+    if not comment.startswith(_COMMENT_TAG):
+        return None
+    try:
+        meta = json.loads(zlib.decompress(comment[len(_COMMENT_TAG) :]))
+    except (zlib.error, ValueError):
+        return None
+    return meta if isinstance(meta, dict) else None
 
 
 def load_descriptor_collection(path: str | os.PathLike[str]) -> DescriptorCollection:
@@ -1113,18 +1195,25 @@ def load_descriptor_collection(path: str | os.PathLike[str]) -> DescriptorCollec
 
     npz_path = Path(path)
     json_path = _sidecar(npz_path, ".json")
-    fix = "pass the .npz written by `edgelbp describe` (with its .json beside it)"
+    fix = "pass the .npz written by `edgelbp describe`"
     if not npz_path.is_file():
         raise ParameterError(f"descriptor file {npz_path} does not exist: {fix}")
-    if not json_path.is_file():
+    meta = _read_embedded_metadata(npz_path)
+    if meta is not None and meta.get("items") is None:  # too many models for the zip comment
+        meta = None
+    if meta is not None:
+        json_path = npz_path  # the metadata is the archive's own; messages name it
+    elif not json_path.is_file():
         raise ParameterError(
-            f"{npz_path} has no sidecar {json_path.name} beside it, which holds the parameters "
-            "and counts: keep the .json next to the .npz, or run `edgelbp describe` again"
+            f"{npz_path} has no parameters inside (written by an older edgelbp) and no sidecar "
+            f"{json_path.name} beside it: keep the .json next to the .npz, or run `edgelbp "
+            "describe` again"
         )
-    try:
-        meta = json.loads(json_path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise EdgeLBPError(f"{json_path} is not readable JSON ({exc}): {fix}") from None
+    else:
+        try:
+            meta = json.loads(json_path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise EdgeLBPError(f"{json_path} is not readable JSON ({exc}): {fix}") from None
     if not isinstance(meta, dict) or meta.get("format") != COLLECTION_FORMAT:
         raise EdgeLBPError(f"{json_path} is not an edgelbp collection sidecar: {fix}")
     if meta.get("version") != COLLECTION_VERSION:
@@ -1185,6 +1274,7 @@ def read_descriptor_csv(path: str | os.PathLike[str]) -> tuple[list[str], np.nda
     """
     with open(path, newline="", encoding="utf-8") as fh:
         rows = list(csv.reader(fh))
+    rows = [r for r in rows if not (r and r[0].startswith("#"))]  # the provenance line
     if not rows or rows[0][:5] != ["name", "file", "n_vertices", "n_admissible", "radius"]:
         raise EdgeLBPError(f"{path} is not an edgelbp descriptor CSV (unexpected header)")
     bins = rows[0][5:]

@@ -82,13 +82,21 @@ def bounding_box_diagonal(vertices: Any) -> float:
 DEFAULT_RADIUS = Radius(4.0, relative=True)
 
 
+def _shown(given: Any) -> str:
+    """``given`` as the user wrote it: PyMeshLab's value types by their value, not their id."""
+    kind = type(given).__name__
+    if kind in ("PercentageValue", "PureValue") and callable(getattr(given, "value", None)):
+        return f"{kind}({given.value():g})"
+    return repr(given)
+
+
 def _checked(value: float, relative: bool, given: Any) -> Radius:
     if not math.isfinite(value) or value <= 0:
-        raise ParameterError(f"radius must be positive and finite, got {given!r}: {_FIX}")
+        raise ParameterError(f"radius must be positive and finite, got {_shown(given)}: {_FIX}")
     if relative and value > 100:
         raise ParameterError(
-            f"a percentage radius must lie in (0, 100], got {given!r}: a ring larger than the "
-            "whole bounding box leaves no vertex admissible; use a few percent"
+            f"a percentage radius must lie in (0, 100], got {_shown(given)}: a ring larger than "
+            "the whole bounding box leaves no vertex admissible; use a few percent"
         )
     return Radius(float(value), relative)
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ._files import atomic_write_text
+from .io import package_version
 from .retrieval import RetrievalMetrics
 
 __all__ = [
@@ -39,7 +40,7 @@ __all__ = [
 #: Column order of the tables, as in the paper.
 MEASURES = ("NN", "FT", "ST", "E", "mAP", "nDCG")
 
-#: The paper's CPP figures (200 models, Bhattacharyya distance), SPEC.md.
+#: The paper's CPP figures (200 models, Bhattacharyya distance), docs/method.md.
 PAPER_CPP = {
     "edgeLBP (paper)": {
         "NN": 0.985,
@@ -190,6 +191,7 @@ def write_report(
         "methods": {k: {"label": _label(k), **v.to_dict()} for k, v in results.items()},
         "names": list(names) if names is not None else None,
         "labels": [str(x) for x in np.asarray(labels).tolist()],
+        "edgelbp_version": package_version(),
     }
     if reference:
         payload["reference"] = {k: dict(v) for k, v in reference.items()}

@@ -149,7 +149,9 @@ def test_describe_keeps_input_order_and_skips_failures(collection, meshes):
         assert descriptor == compute_codes(load_mesh(mesh), radius="10%").descriptor
     meta = json.loads(collection.with_suffix(".json").read_text())
     assert {"parameters", "items", "failed", "edgelbp_version"} <= set(meta)
-    assert collection.with_suffix(".csv").read_text().startswith("name,file,n_vertices")
+    first, header = collection.with_suffix(".csv").read_text().splitlines()[:2]
+    assert first.startswith("# edgelbp ") and "radius 10%" in first
+    assert header.startswith("name,file,n_vertices")
 
 
 def test_describe_one_process_gives_the_same_files(collection, meshes, tmp_path):

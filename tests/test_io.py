@@ -396,6 +396,9 @@ def test_collection_errors(collection, tmp_path):
     assert list(tmp_path.iterdir()) == []
     npz, sidecar, _ = save_descriptor_collection(tmp_path / "y.npz", descriptors)
     sidecar.unlink()
+    assert load_descriptor_collection(npz).names == [d.name for d in descriptors]  # complete
+    with np.load(npz) as archive:  # an older archive: the arrays only, no metadata inside
+        np.savez(npz, **{k: archive[k] for k in archive.files})
     with pytest.raises(ParameterError, match="sidecar"):
         load_descriptor_collection(npz)
     with pytest.raises(ParameterError, match="does not exist"):

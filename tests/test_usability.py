@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import warnings
 from pathlib import Path
@@ -320,3 +321,184 @@ def test_one_default_radius_everywhere(tmp_path):
 def test_distance_of_two_meshes_needs_no_radius(tmp_path, capsys):
     assert main(["distance", str(BONE), str(COW), "--signal", "shape_index"]) == 0
     assert float(capsys.readouterr().out) > 0
+
+
+# --- 6. outputs that describe themselves ---------------------------------------------------
+
+
+@pytest.fixture()
+def described(tmp_path) -> Path:
+    out = tmp_path / "all.npz"
+    files = [str(BONE), str(COW), str(AIRPLANE)]
+    assert main(["describe", *files, "-o", str(out), "--signal", "shape_index"]) == 0
+    return out
+
+
+def test_collection_npz_is_complete_without_its_json(described, capsys):
+    from edgelbp.io import load_descriptor_collection, package_version
+
+    with_json = load_descriptor_collection(described)
+    described.with_suffix(".json").unlink()
+    alone = load_descriptor_collection(described)
+    assert alone.parameters == with_json.parameters and alone.parameters["radius"] == "4%"
+    assert alone.edgelbp_version == package_version() and alone.hashes == with_json.hashes
+    np.testing.assert_array_equal(alone.matrices, with_json.matrices)
+    capsys.readouterr()
+    assert main(["retrieve", str(described), "--query", "bone", "-k", "2"]) == 0
+    assert "cow" in capsys.readouterr().out
+
+
+def test_old_archives_with_only_the_json_still_read(described):
+    from edgelbp.io import load_descriptor_collection
+
+    expected = load_descriptor_collection(described)
+    with np.load(described) as archive:  # as edgelbp wrote it before: the arrays only
+        np.savez(described, **{k: archive[k] for k in archive.files})
+    old = load_descriptor_collection(described)
+    assert old.names == expected.names and old.parameters == expected.parameters
+
+
+def test_csv_and_metrics_name_their_parameters(described, tmp_path):
+    from edgelbp.io import package_version, read_descriptor_csv
+
+    first = described.with_suffix(".csv").read_text().splitlines()[0]
+    assert first == (
+        f"# edgelbp {package_version()}; rings 5; samples 15; signal shape_index; radius 4%; "
+        "hole_tolerance 0.5; mapping sum"
+    )
+    assert read_descriptor_csv(described.with_suffix(".csv"))[0] == [
+        "bone",
+        "cow",
+        "colored_airplane",
+    ]
+    labels = tmp_path / "labels.csv"
+    labels.write_text("bone,a\ncow,a\ncolored_airplane,b\n")
+    report = tmp_path / "report"
+    assert main(["evaluate", str(described), "--labels", str(labels), "-o", str(report)]) == 0
+    metrics = json.loads((report / "metrics.json").read_text())
+    assert metrics["edgelbp_version"] == package_version()
+    assert metrics["parameters"]["radius"] == "4%" and metrics["parameters"]["rings"] == 5
+    assert metrics["input"]["descriptors"] == str(described) and metrics["metric"]
+    assert len(metrics["input"]["labels_sha256"]) == 64
+
+
+def test_demo_plys_carry_the_provenance_comment(tmp_path):
+    from edgelbp.cli import run_demo
+
+    written = run_demo(tmp_path / "demo", progress=lambda x, **k: x)
+    comments = plyfile.PlyData.read(str(written[0])).comments
+    assert any(
+        c.startswith("source bunny10k_textured.obj radius ") and "(4%)" in c for c in comments
+    )
+
+
+def test_one_mesh_npz_from_describe_works_in_distance_and_retrieve(described, tmp_path, capsys):
+    one, two = tmp_path / "one.npz", tmp_path / "two.npz"
+    assert main(["describe", str(BONE), "-o", str(one), "--signal", "shape_index"]) == 0
+    assert main(["describe", str(COW), "-o", str(two), "--signal", "shape_index"]) == 0
+    capsys.readouterr()
+    assert main(["distance", str(one), str(two)]) == 0
+    by_file = float(capsys.readouterr().out)
+    assert main(["distance", str(BONE), str(COW), "--signal", "shape_index"]) == 0
+    assert by_file == float(capsys.readouterr().out) > 0
+    assert main(["retrieve", str(described), "--query", str(one), "-k", "1"]) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert table[2].split()[1] == "bone"  # itself, at distance 0
+    assert main(["distance", str(described), str(one)]) == 2
+    assert "collection of 3 descriptors" in capsys.readouterr().err
+
+
+# --- 7. Unix conventions ---------------------------------------------------------------------
+
+
+def test_evaluate_refuses_to_overwrite_without_force(described, tmp_path, capsys):
+    labels = tmp_path / "labels.csv"
+    labels.write_text("bone,a\ncow,a\ncolored_airplane,b\n")
+    args = ["evaluate", str(described), "--labels", str(labels), "-o", str(tmp_path / "r")]
+    assert main(args) == 0
+    before = (tmp_path / "r" / "metrics.md").read_bytes()
+    capsys.readouterr()
+    assert main([*args, "--metric", "euclidean"]) == 2
+    assert "pass --force" in capsys.readouterr().err
+    assert (tmp_path / "r" / "metrics.md").read_bytes() == before
+    assert main([*args, "--metric", "euclidean", "--force"]) == 0
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_describe_strict_stops_at_the_first_unreadable_file(folder, jobs):
+    files = ["meshes/a.ply", "meshes/b_broken.ply", "meshes/c.ply"]
+    proc = edgelbp("describe", *files, "-o", "all.npz", "--strict", "-j", jobs, cwd=folder)
+    assert proc.returncode == 2
+    assert "b_broken.ply" in proc.stderr and "--strict: nothing was written" in proc.stderr
+    assert not (folder / "all.npz").exists()
+
+
+@pytest.mark.parametrize("form", ["json", "csv"])
+def test_retrieve_formats(described, form, capsys):
+    import csv
+    import io
+
+    assert main(["retrieve", str(described), "--query", "bone", "-k", "2", "--format", form]) == 0
+    text = capsys.readouterr().out
+    if form == "json":
+        rows = json.loads(text)["results"]
+    else:
+        rows = list(csv.DictReader(io.StringIO(text)))
+    assert [int(r["rank"]) for r in rows] == [1, 2]
+    assert {r["name"] for r in rows} == {"cow", "colored_airplane"}
+    assert float(rows[0]["distance"]) <= float(rows[1]["distance"])
+
+
+def test_python_dash_m_edgelbp(tmp_path):
+    import subprocess
+    import sys
+
+    from edgelbp.io import package_version
+
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(
+            [str(Path(__file__).parent.parent), os.environ.get("PYTHONPATH", "")]
+        ),
+    }
+    proc = subprocess.run(
+        [sys.executable, "-m", "edgelbp", "--version"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
+    assert proc.returncode == 0 and proc.stdout.strip() == f"edgelbp {package_version()}"
+
+
+def test_messages_speak_cli_to_the_cli_and_python_to_python(tmp_path, capsys):
+    from edgelbp.errors import ParameterError, SignalError
+    from edgelbp.io import check_output_path, compute_codes, load_mesh
+
+    out = tmp_path / "cow.ply"
+    out.write_bytes(b"")
+    assert main(["codes", str(COW), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "pass --force" in err and "force=True" not in err
+    out.unlink()
+    assert main(["codes", str(COW), "-o", str(out)]) == 2  # cow has neither colour nor quality
+    err = capsys.readouterr().err
+    assert "--signal shape_index" in err and "quality" not in err.split("needs")[1]
+    assert "signal='" not in err
+
+    with pytest.raises(SignalError) as info:
+        compute_codes(load_mesh(COW), radius="4%")
+    assert "signal='shape_index'" in str(info.value) and "--signal" not in str(info.value)
+    out.write_bytes(b"")
+    with pytest.raises(ParameterError, match="force=True") as info:
+        check_output_path(out)
+    assert "--force" not in str(info.value)
+
+
+def test_percentage_value_is_shown_by_its_value():
+    from edgelbp.plugin import FilterError
+
+    ms = _bone_meshset()
+    with pytest.raises(FilterError) as info:
+        ms.compute_scalar_by_edgelbp_per_vertex(radius=pymeshlab.PercentageValue(0))
+    assert "PercentageValue(0)" in str(info.value) and "object at" not in str(info.value)
