@@ -1,4 +1,4 @@
-"""Distances between edgeLBP descriptors (SPEC.md, "Descriptor and distances").
+"""Distances between edgeLBP descriptors (docs/method.md, "Descriptor and distances").
 
 - ``'bhattacharyya'`` (the paper's default): D / N_r is one distribution over (ring, value) and
   d = sqrt(max(0, 1 - sum sqrt(D_A D_B) / N_r)), the Hellinger distance, in [0, 1].

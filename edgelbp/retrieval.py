@@ -2,7 +2,7 @@
 
 Every model queries all the others, itself excluded, and the ranking is by increasing distance.
 For a query of class ``C`` (``|C|`` members, the query included) the relevant models are the
-other ``|C| - 1`` members of ``C``. The measures are those of ``SPEC.md`` ("Retrieval
+other ``|C| - 1`` members of ``C``. The measures are those of ``docs/method.md`` ("Retrieval
 evaluation") and of the SHREC tracks:
 
 - NN: the nearest neighbour is relevant;

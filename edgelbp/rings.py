@@ -1,7 +1,7 @@
 """The edgeLBP operator: validated wrappers over the Numba ring kernel.
 
 ``edge_lbp`` computes, for every vertex, the edgeLBP value of each of the ``rings`` concentric
-rings (SPEC.md): the ring of radius r is the boundary of the connected component, containing
+rings (docs/method.md): the ring of radius r is the boundary of the connected component, containing
 the vertex, of the part of the surface inside the open ball of radius r; it is walked
 counter-clockwise about the vertex normal from a start point, sampled at ``samples``
 equidistant points, and each sample whose h is strictly greater than h(v) sets one bit.
@@ -236,7 +236,7 @@ def edge_lbp(
 
     Notes
     -----
-    Choices where the paper is open follow SPEC.md: a vertex at distance exactly r is outside
+    Choices where the paper is open follow docs/method.md: a vertex at distance exactly r is outside
     the ball (and stays admissible); the start point is the maximum of h on the largest ring,
     ties broken by the largest sum of distances to the other ring points, then by the lowest
     index in a canonical traversal (from the cut point on the lowest-numbered edge); inner rings

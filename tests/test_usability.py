@@ -502,3 +502,28 @@ def test_percentage_value_is_shown_by_its_value():
     with pytest.raises(FilterError) as info:
         ms.compute_scalar_by_edgelbp_per_vertex(radius=pymeshlab.PercentageValue(0))
     assert "PercentageValue(0)" in str(info.value) and "object at" not in str(info.value)
+
+
+# --- 9. the method's decisions live in the repository ---------------------------------------
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_method_page_exists_and_is_what_the_docs_cite():
+    method = REPO / "docs" / "method.md"
+    text = method.read_text(encoding="utf-8")
+    for heading in (
+        "## Rings (§",
+        "## Admissibility (§",
+        "## Orientation, start point and sampling (§",
+        "## Codes (§",
+        "## Descriptor and distances (§",
+        "## Retrieval evaluation (§",
+        "## The default radius",
+        "## Fidelity to the release",
+    ):
+        assert heading in text, heading
+    assert text.count("**The release**") >= 3  # what the MATLAB release does differently
+    for path in ("README.md", "edgelbp/rings.py", "edgelbp/distances.py", "edgelbp/retrieval.py"):
+        source = (REPO / path).read_text(encoding="utf-8")
+        assert "SPEC.md" not in source and "docs/method.md" in source, path
