@@ -12,8 +12,9 @@
   ``open3d.t.io.read_point_cloud`` read every property; ``open3d.t.io.read_triangle_mesh``
   keeps only positions and colours.
 - :func:`save_descriptor_collection` writes the descriptors of a collection as one ``.npz``
-  (``names`` and ``edgelbp``, the layout :func:`edgelbp.retrieval.load_collection` reads), a
-  JSON sidecar (parameters, input files and their SHA-256, package version) and a CSV.
+  (``names`` and ``edgelbp``, the layout :func:`edgelbp.retrieval.load_collection` reads, with
+  the parameters, input files and their SHA-256 and the package version in its zip comment), a
+  JSON copy of that metadata and a CSV whose first line names the version and parameters.
 
 Every file is written atomically (:mod:`edgelbp._files`); no function overwrites an input, and
 an existing output only with ``force=True``.

@@ -211,7 +211,8 @@ def test_plugin_save_round_trips_through_pymeshlab_plyfile_and_open3d(tmp_path):
     assert again.compute_color_by_edgelbp_per_vertex()["ring"] == 5
 
     # Open3D's tensor point-cloud reader keeps every property
-    o3d = pytest.importorskip("open3d")
+    import open3d as o3d
+
     pcd = o3d.t.io.read_point_cloud(str(path))
     np.testing.assert_array_equal(pcd.point["edgelbp_ring3"].numpy().ravel(), expected[:, 2])
 

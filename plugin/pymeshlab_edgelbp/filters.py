@@ -183,8 +183,10 @@ def compute_scalar_by_edgelbp_per_vertex(
     the custom scalar attribute ``edgelbp_ring<k>``, admissibility in ``edgelbp_admissible``
     (1/0) and the reason a vertex is not admissible in ``edgelbp_reason`` (0 admissible,
     1 boundary, 2 multiply connected, 3 non-manifold, 4 degenerate, 5 unreferenced). Vertices
-    that are not admissible get -1. The mesh is changed in place: it keeps its id, name,
-    colours and texture.
+    that are not admissible get -1. The parameters go with the codes, one value per vertex, in
+    ``edgelbp_rings``, ``edgelbp_samples`` and ``edgelbp_radius`` (absolute), for
+    *compute_color_by_edgelbp_per_vertex* and for :func:`save`. Running it again replaces
+    these attributes. The mesh is changed in place: it keeps its id, name, colours and texture.
 
     Parameters
     ----------
@@ -220,8 +222,9 @@ def compute_scalar_by_edgelbp_per_vertex(
     Notes
     -----
     The attributes and quality are written with MeshLab's own filters (*Define New Per Vertex
-    Attribute* and *Per Vertex Quality Function*), which therefore appear in the MeshSet's
-    filter script.
+    Attribute*, *Per Vertex Quality Function* and, to replace an attribute of an earlier run,
+    *Vertex Attribute Transfer* from a temporary point cloud), which therefore appear in the
+    MeshSet's filter script. Save with :func:`save` (``edgelbp.plugin.save``) to keep them.
     """
     name = "compute_scalar_by_edgelbp_per_vertex"
     try:
@@ -255,6 +258,7 @@ def compute_scalar_by_edgelbp_per_vertex(
         _set_attributes(self, mesh, columns)
     except EdgeLBPError as exc:
         raise _fail(name, exc) from None
+    mesh = self.current_mesh()  # the MeshSet has held (and dropped) a temporary mesh since
     k = values.shape[1] + 1
     while _has_attribute(mesh, RING_ATTRIBUTE.format(k)):  # rings of an earlier, larger run
         self.compute_new_custom_scalar_attribute_per_vertex(
