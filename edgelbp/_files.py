@@ -123,7 +123,6 @@ def atomic_save_npz(
     arrays: Mapping[str, Any],
     *,
     compressed: bool = False,
-    comment: bytes = b"",
 ) -> Path:
     """Save ``arrays`` as a ``.npz`` archive at exactly ``path`` (no suffix added), atomically.
 
@@ -136,9 +135,6 @@ def atomic_save_npz(
         arrays are refused here rather than producing a file that cannot be read safely.
     compressed : bool
         Use ``np.savez_compressed``.
-    comment : bytes
-        The zip archive's comment (at most 65,535 bytes): data that travels inside the file
-        without being a member, so readers that take every member as an array never see it.
 
     Returns
     -------
@@ -154,9 +150,4 @@ def atomic_save_npz(
             )
     buffer = io.BytesIO()
     (np.savez_compressed if compressed else np.savez)(buffer, **members)
-    if comment:
-        import zipfile
-
-        with zipfile.ZipFile(buffer, "a") as archive:
-            archive.comment = comment
     return atomic_write_bytes(path, buffer.getvalue())

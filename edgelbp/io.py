@@ -13,7 +13,8 @@
   keeps only positions and colours.
 - :func:`save_descriptor_collection` writes the descriptors of a collection as one ``.npz``
   (``names`` and ``edgelbp``, the layout :func:`edgelbp.retrieval.load_collection` reads, with
-  the parameters, input files and their SHA-256 and the package version in its zip comment), a
+  the parameters, input files and their SHA-256 and the package version in its ``metadata``
+  member), a
   JSON copy of that metadata and a CSV whose first line names the version and parameters.
 
 Every file is written atomically (:mod:`edgelbp._files`); no function overwrites an input, and
@@ -67,6 +68,8 @@ COLLECTION_FORMAT = "edgelbp.DescriptorCollection"
 COLLECTION_VERSION = 1
 #: Key of the descriptor matrices in a collection ``.npz`` (the method name for evaluation).
 METHOD_KEY = "edgelbp"
+#: The collection .npz member holding its metadata (the JSON sidecar's content) as a JSON string.
+METADATA_KEY = "metadata"
 #: Code written for the vertices that are not admissible (quality and ring properties).
 NOT_ADMISSIBLE = -1
 
@@ -1042,7 +1045,8 @@ def save_descriptor_collection(
     -----
     The ``.npz`` holds ``names`` (N,) and ``edgelbp`` (N, rings, samples + 1), so that
     ``edgelbp evaluate`` reads it as the method 'edgelbp', and carries everything else (counts,
-    radii, parameters, version, provenance) in its zip comment, so that it is complete on its
+    radii, parameters, version, provenance) as JSON in its ``metadata`` member (which
+    ``edgelbp evaluate`` does not take for a method), so that it is complete on its
     own; the JSON sidecar is a readable copy and the CSV starts with a ``#`` line naming the
     version and parameters. No timestamp is written: the same inputs give byte-identical files.
     """
@@ -1122,53 +1126,19 @@ def save_descriptor_collection(
         {
             "names": np.array([d.name for d in descriptors], dtype=str),
             METHOD_KEY: np.stack([d.matrix for d in descriptors]),
+            METADATA_KEY: np.array(json.dumps(sidecar, sort_keys=True)),
         },
-        comment=_embedded_metadata(sidecar),
     )
     return npz_path, json_path, csv_path
 
 
-#: Tag that starts the metadata a collection ``.npz`` carries in its zip comment.
-_COMMENT_TAG = b"edgelbp.DescriptorCollection zlib json\n"
-_ZIP_COMMENT_LIMIT = 65535
-
-
-def _embedded_metadata(sidecar: dict[str, Any]) -> bytes:
-    """The sidecar, compressed, for the ``.npz``'s zip comment (which no reader takes for an array).
-
-    A member would do as well for ``load_descriptor_collection`` but not for
-    :func:`edgelbp.retrieval.load_collection` (``edgelbp evaluate``), which takes every member but
-    ``names`` for a method. A zip comment holds 65,535 bytes: about 1,500 models with their
-    SHA-256; past that the file hashes stay in the JSON only, and past about 4,000 models the
-    per-model fields too (then the JSON is needed again to read the collection).
-    """
-    import zlib
-
-    lean = {
-        **sidecar,
-        "items": [{k: v for k, v in it.items() if k != "sha256"} for it in sidecar["items"]],
-    }
-    for candidate in (sidecar, lean, {**sidecar, "items": None}):
-        blob = _COMMENT_TAG + zlib.compress(json.dumps(candidate, sort_keys=True).encode(), 9)
-        if len(blob) <= _ZIP_COMMENT_LIMIT:
-            return blob
-    return b""
-
-
 def _read_embedded_metadata(npz_path: Path) -> dict[str, Any] | None:
-    import zipfile
-    import zlib
-
     try:
-        with zipfile.ZipFile(npz_path) as archive:
-            comment = archive.comment
-    except (OSError, zipfile.BadZipFile):
-        return None
-    if not comment.startswith(_COMMENT_TAG):
-        return None
-    try:
-        meta = json.loads(zlib.decompress(comment[len(_COMMENT_TAG) :]))
-    except (zlib.error, ValueError):
+        with np.load(npz_path, allow_pickle=False) as data:
+            if METADATA_KEY not in data.files:
+                return None
+            meta = json.loads(str(data[METADATA_KEY]))
+    except (OSError, ValueError):
         return None
     return meta if isinstance(meta, dict) else None
 
@@ -1200,8 +1170,6 @@ def load_descriptor_collection(path: str | os.PathLike[str]) -> DescriptorCollec
     if not npz_path.is_file():
         raise ParameterError(f"descriptor file {npz_path} does not exist: {fix}")
     meta = _read_embedded_metadata(npz_path)
-    if meta is not None and meta.get("items") is None:  # too many models for the zip comment
-        meta = None
     if meta is not None:
         json_path = npz_path  # the metadata is the archive's own; messages name it
     elif not json_path.is_file():

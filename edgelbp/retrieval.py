@@ -409,6 +409,11 @@ def read_labels(path: str | os.PathLike[str]) -> dict[str, str]:
     return out
 
 
+# Members of a collection .npz that are not a method's descriptors (``metadata``: the JSON that
+# ``edgelbp describe`` stores with its parameters).
+_NOT_METHODS = ("names", "metadata")
+
+
 def load_collection(path: str | os.PathLike[str]) -> tuple[list[str], dict[str, np.ndarray]]:
     """Read the descriptors of a collection from one ``.npz`` file.
 
@@ -431,7 +436,9 @@ def load_collection(path: str | os.PathLike[str]) -> tuple[list[str], dict[str, 
         keys = list(data.keys())
         if "names" in keys:
             names = [str(x) for x in data["names"].tolist()]
-            features = {k: np.asarray(data[k], dtype=np.float64) for k in keys if k != "names"}
+            features = {
+                k: np.asarray(data[k], dtype=np.float64) for k in keys if k not in _NOT_METHODS
+            }
             bad = [k for k, v in features.items() if v.shape[:1] != (len(names),)]
             if bad:
                 raise ParameterError(
@@ -439,8 +446,8 @@ def load_collection(path: str | os.PathLike[str]) -> tuple[list[str], dict[str, 
                     "store one (N, ...) array per method"
                 )
         else:
-            names = keys
-            mats = [np.asarray(data[k], dtype=np.float64) for k in keys]
+            names = [k for k in keys if k != "metadata"]
+            mats = [np.asarray(data[k], dtype=np.float64) for k in names]
             if len({m.shape for m in mats}) != 1:
                 raise ParameterError(
                     f"{path}: the per-model descriptors have different shapes: compute them all "

@@ -398,7 +398,7 @@ def test_collection_errors(collection, tmp_path):
     sidecar.unlink()
     assert load_descriptor_collection(npz).names == [d.name for d in descriptors]  # complete
     with np.load(npz) as archive:  # an older archive: the arrays only, no metadata inside
-        np.savez(npz, **{k: archive[k] for k in archive.files})
+        np.savez(npz, **{k: archive[k] for k in archive.files if k != "metadata"})
     with pytest.raises(ParameterError, match="sidecar"):
         load_descriptor_collection(npz)
     with pytest.raises(ParameterError, match="does not exist"):
