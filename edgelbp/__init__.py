@@ -18,6 +18,7 @@ from importlib.metadata import version as _version
 from . import errors
 from .descriptor import Descriptor, describe, histogram_matrix
 from .distances import METRICS, distance, distance_matrix
+from .locate import LocateResult, locate
 from .mesh import Topology, mean_edge_length, topology, vertex_normals
 from .rings import EdgeLBPResult, Reason, RingGeometry, edge_lbp, ring_geometry, ring_radii
 from .signals import SIGNALS, compute_signal, gray, lightness, mean_curvature, shape_index
@@ -32,6 +33,7 @@ __all__ = [
     "SIGNALS",
     "Descriptor",
     "EdgeLBPResult",
+    "LocateResult",
     "Reason",
     "RingGeometry",
     "Topology",
@@ -44,6 +46,7 @@ __all__ = [
     "gray",
     "histogram_matrix",
     "lightness",
+    "locate",
     "mean_curvature",
     "mean_edge_length",
     "ring_geometry",

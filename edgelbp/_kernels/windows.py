@@ -1,0 +1,110 @@
+"""Pooling per-vertex codes over surface windows: the localisation kernels.
+
+Arrays in, arrays out; call them only through :func:`edgelbp.locate.locate`, which validates
+the input.
+
+The window of vertex v is the set of vertices reached from v over mesh edges without leaving
+the open ball of radius ``window`` about v: the connected part of the surface's vertex graph
+inside the ball that contains v. So a window never jumps a thin gap between two sheets (their
+vertices are in the ball but not connected to v inside it). Each window is grown by a
+breadth-first walk from v, so its cost is proportional to its size (never to the mesh), and
+its code histogram is accumulated as the walk goes: an integer count per (ring, value), so the
+result does not depend on the visiting order, the block split or the thread count.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True, error_model="numpy")
+def _pool_one(v, V, adj_ptr, adj_idx, codes, admissible, w2, nbins, stamp, queue, out):
+    # Breadth-first walk from v inside the ball; stamp[u] == v + 1 marks u as reached.
+    vx, vy, vz = V[v, 0], V[v, 1], V[v, 2]
+    rings = codes.shape[1]
+    tag = np.int32(v + 1)
+    stamp[v] = tag
+    queue[0] = v
+    head, tail = 0, 1
+    count = 0
+    while head < tail:
+        u = queue[head]
+        head += 1
+        if admissible[u]:
+            count += 1
+            for k in range(rings):
+                out[k * nbins + codes[u, k]] += 1
+        for e in range(adj_ptr[u], adj_ptr[u + 1]):
+            w = adj_idx[e]
+            if stamp[w] == tag:
+                continue
+            dx = V[w, 0] - vx
+            dy = V[w, 1] - vy
+            dz = V[w, 2] - vz
+            if dx * dx + dy * dy + dz * dz < w2:
+                stamp[w] = tag
+                queue[tail] = w
+                tail += 1
+    return count, tail
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def pool_counts(V, adj_ptr, adj_idx, codes, admissible, window, nbins, chunk, nblocks):
+    """Code counts of the window of each vertex of ``chunk``.
+
+    Parameters
+    ----------
+    V : float64 (n, 3)
+    adj_ptr, adj_idx : int64 (n + 1,), int32 (2 E,)
+        Vertex adjacency over the mesh edges (CSR).
+    codes : int16 (n, rings)
+        Per-vertex codes, values in 0..nbins - 1 where admissible.
+    admissible : bool (n,)
+    window : float
+        Radius of the ball.
+    nbins : int
+        samples + 1.
+    chunk : int64 (m,)
+        The vertices whose windows are pooled.
+    nblocks : int
+        Number of blocks the chunk is split into (each allocates its workspace once).
+
+    Returns
+    -------
+    counts : int32 (m, rings * nbins)
+        Row i, entry k * nbins + c: admissible vertices of the window with code c on ring k.
+    n_in : int32 (m,)
+        Admissible vertices in the window.
+    size : int32 (m,)
+        All vertices in the window.
+    """
+    n = V.shape[0]
+    m = chunk.shape[0]
+    rings = codes.shape[1]
+    counts = np.zeros((m, rings * nbins), np.int32)
+    n_in = np.zeros(m, np.int32)
+    size = np.zeros(m, np.int32)
+    w2 = window * window
+    step = (m + nblocks - 1) // nblocks
+    for b in prange(nblocks):
+        # Stamps are vertex ids + 1, so each block's workspace is zeroed once, not per vertex.
+        stamp = np.zeros(n, np.int32)
+        queue = np.empty(n, np.int32)
+        for i in range(b * step, min(m, (b + 1) * step)):
+            c, s = _pool_one(
+                chunk[i],
+                V,
+                adj_ptr,
+                adj_idx,
+                codes,
+                admissible,
+                w2,
+                nbins,
+                stamp,
+                queue,
+                counts[i],
+            )
+            n_in[i] = c
+            size[i] = s
+    return counts, n_in, size

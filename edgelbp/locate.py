@@ -1,0 +1,378 @@
+"""Where on a mesh a pattern is: the distance of each vertex's neighbourhood to a query.
+
+:func:`locate` computes the edgeLBP codes of the mesh once (one :func:`~edgelbp.edge_lbp`
+call), pools each vertex's codes over a surface window about it into a descriptor matrix (as
+:func:`~edgelbp.describe` does for a whole mesh), measures its distance to the query
+descriptor, and thresholds the distances into a region.
+
+Windows. The window of v holds the vertices reached from v over mesh edges without leaving
+the open ball of radius ``window`` about v (:mod:`edgelbp._kernels.windows`). It is the
+Euclidean ball restricted to the connected piece of surface about v, as the rings are: two
+sheets closer than ``window`` never share a window. Each window is walked once, breadth first,
+so the cost per vertex is proportional to the window's vertex count; no window is compared
+with another, so the whole is linear in the mesh size for a given window.
+
+Too few vertices. A window's histogram is trusted only when it counts at least
+``min_vertices`` admissible vertices (default 4 (samples + 1), 64 for P = 15): a histogram of
+B bins estimated from n samples has an expected squared Hellinger (Bhattacharyya) distance of
+about (B - 1) / (8 n) to its own distribution, 0.03 at n = 4 B, a tenth of the distance
+between two different patterns on the pattern datasets (0.3-0.6). Vertices below the minimum
+get distance NaN and are never in the region.
+
+The region. By default, Otsu's threshold on the finite distances (the split of their
+histogram into two classes of least within-class variance): the vertices whose distance is at
+most the threshold carry the query's pattern. Otsu assumes the mesh carries the pattern *and*
+something else; on a mesh covered by one pattern it still splits the distances in two, so pass
+a fixed ``threshold`` there (a distance, e.g. one measured between two samples of the pattern).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass
+from typing import Any
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._kernels import windows as _kernels
+from .descriptor import Descriptor
+from .distances import _check_metric, distance_matrix
+from .errors import ParameterError
+from .mesh import Topology, topology
+from .rings import EdgeLBPResult, edge_lbp
+from .signals import compute_signal
+
+__all__ = ["LocateResult", "locate", "otsu_threshold", "pool_windows"]
+
+_CHUNK = 1 << 16  # vertices pooled per kernel call: bounds the (chunk, rings * bins) counts
+_OTSU_BINS = 256
+_RADIUS_TOLERANCE = 1e-6  # relative: a radius read back from a file or a percentage
+
+
+@dataclass(frozen=True, eq=False)
+class LocateResult:
+    """Per-vertex localisation of a query pattern on a mesh, as :func:`locate` returns it.
+
+    Attributes
+    ----------
+    distance : ndarray of float64, shape (n,)
+        Distance, under ``metric``, between the query descriptor and the descriptor matrix
+        pooled over the window of each vertex; NaN where the window has fewer than
+        ``min_vertices`` admissible vertices.
+    region : ndarray of bool, shape (n,)
+        ``distance <= threshold`` (False where the distance is NaN).
+    threshold : float
+        The distance threshold of the region (Otsu's, unless one was given).
+    window_count : ndarray of int32, shape (n,)
+        Admissible vertices in each window.
+    codes : EdgeLBPResult
+        The per-vertex codes that were pooled.
+    radius, window : float
+        R_max and the window radius (model units).
+    rings, samples : int
+    signal, metric : str
+    min_vertices : int
+    threshold_rule : str
+        'otsu' or 'fixed'.
+    query : str
+        The query descriptor's name.
+    """
+
+    distance: np.ndarray
+    region: np.ndarray
+    threshold: float
+    window_count: np.ndarray
+    codes: EdgeLBPResult
+    radius: float
+    window: float
+    rings: int
+    samples: int
+    signal: str
+    metric: str
+    min_vertices: int
+    threshold_rule: str
+    query: str
+
+    @property
+    def parameters(self) -> dict[str, Any]:
+        """The parameters as plain Python values (for files and reports)."""
+        names = ("radius", "window", "rings", "samples", "signal", "metric", "min_vertices")
+        out = {name: getattr(self, name) for name in names}
+        out.update(threshold=self.threshold, threshold_rule=self.threshold_rule, query=self.query)
+        return out
+
+
+def otsu_threshold(values: ArrayLike) -> float:
+    """Otsu's threshold of the finite entries of ``values`` (256-bin histogram).
+
+    Returns the upper edge of the last bin of the lower class, so ``values <= t`` is that class;
+    the largest value when fewer than two distinct values are finite, NaN when none is.
+
+    References
+    ----------
+    .. [1] N. Otsu, "A threshold selection method from gray-level histograms", IEEE Trans.
+       Systems, Man and Cybernetics 9(1), 1979.
+    """
+    x = np.asarray(values, dtype=np.float64)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return math.nan
+    lo, hi = float(x.min()), float(x.max())
+    if not hi > lo:
+        return hi
+    counts, edges = np.histogram(x, bins=_OTSU_BINS, range=(lo, hi))
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    w0 = np.cumsum(counts)[:-1].astype(np.float64)
+    w1 = x.size - w0
+    s0 = np.cumsum(counts * centres)[:-1]
+    m0 = s0 / np.maximum(w0, 1)
+    m1 = (float((counts * centres).sum()) - s0) / np.maximum(w1, 1)
+    between = w0 * w1 * (m0 - m1) ** 2
+    return float(edges[1 + int(np.argmax(between))])
+
+
+def _vertex_adjacency(topo: Topology) -> tuple[np.ndarray, np.ndarray]:
+    # The other end of each edge of each vertex, in the CSR order of vertex_edge_idx.
+    ends = topo.edges[topo.vertex_edge_idx]
+    owner = np.repeat(np.arange(topo.n_vertices), np.diff(topo.vertex_edge_ptr))
+    other = np.where(ends[:, 0] == owner, ends[:, 1], ends[:, 0])
+    return np.ascontiguousarray(topo.vertex_edge_ptr, np.int64), other.astype(np.int32)
+
+
+def _positive_length(name: str, value: Any) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        x = math.nan
+    if isinstance(value, bool) or not math.isfinite(x) or x <= 0:
+        raise ParameterError(
+            f"{name} must be a positive finite length in model units, got {value!r}"
+            + (": a few times the radius is a good start" if name == "window" else "")
+        )
+    return x
+
+
+def pool_windows(
+    vertices: ArrayLike | Topology,
+    faces: ArrayLike | None,
+    codes: EdgeLBPResult,
+    window: float,
+    *,
+    progress: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Code counts pooled over the surface window of every vertex.
+
+    Parameters
+    ----------
+    vertices : array_like (n, 3) or Topology
+        The mesh (``faces`` is ignored for a Topology).
+    faces : array_like (m, 3) or None
+    codes : EdgeLBPResult
+        :func:`~edgelbp.edge_lbp` on this mesh.
+    window : float
+        Radius of the window's ball (model units).
+    progress : bool
+        Show a tqdm bar over chunks of vertices.
+
+    Returns
+    -------
+    counts : ndarray of int32, shape (n, rings, samples + 1)
+        ``counts[v, k, c]``: admissible vertices of v's window with value c on ring k.
+    window_count : ndarray of int32, shape (n,)
+        Admissible vertices of each window (every ring's counts sum to it).
+
+    Notes
+    -----
+    The window is defined in the module docstring. Integer counts: bit-identical for any
+    thread count.
+    """
+    window = _positive_length("window", window)
+    topo = vertices if isinstance(vertices, Topology) else topology(vertices, faces)
+    n = topo.n_vertices
+    values = np.ascontiguousarray(codes.values, dtype=np.int16)
+    if values.ndim != 2 or values.shape[0] != n:
+        raise ParameterError(
+            f"the codes are for {values.shape[0]} vertices but the mesh has {n}: pass the "
+            "edge_lbp result of this mesh"
+        )
+    admissible = np.ascontiguousarray(codes.admissible, dtype=np.bool_)
+    nbins = int(codes.samples) + 1
+    ptr, adj = _vertex_adjacency(topo)
+    counts = np.empty((n, values.shape[1] * nbins), np.int32)
+    window_count = np.empty(n, np.int32)
+    blocks = 4 * numba.get_num_threads()
+    starts = range(0, n, _CHUNK)
+    if progress:
+        from tqdm import tqdm
+
+        starts = tqdm(starts, desc="windows", unit="chunk", disable=None)
+    for s in starts:
+        chunk = np.arange(s, min(n, s + _CHUNK), dtype=np.int64)
+        c, k, _ = _kernels.pool_counts(
+            topo.vertices, ptr, adj, values, admissible, window, nbins, chunk, blocks
+        )
+        counts[chunk] = c
+        window_count[chunk] = k
+    return counts.reshape(n, values.shape[1], nbins), window_count
+
+
+def _check_query(query: Any, radius: Any, rings: int, samples: int) -> float:
+    if not isinstance(query, Descriptor):
+        raise ParameterError(
+            f"query must be an edgelbp Descriptor, got {type(query).__name__}: describe a "
+            "sample mesh with edgelbp.describe, or load one with Descriptor.load"
+        )
+    if (query.rings, query.samples) != (rings, samples):
+        raise ParameterError(
+            f"the query was described with rings={query.rings}, samples={query.samples} but "
+            f"rings={rings}, samples={samples} were asked: describe the query with the same "
+            "rings and samples"
+        )
+    if radius is None:
+        return query.radius
+    radius = _positive_length("radius", radius)
+    if abs(radius - query.radius) > _RADIUS_TOLERANCE * query.radius:
+        raise ParameterError(
+            f"the query was described at radius {query.radius:.6g} but radius {radius:.6g} was "
+            f"asked: describe the query at the same radius, or pass radius={query.radius:.6g}"
+        )
+    return radius
+
+
+def locate(
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    query: Descriptor,
+    colors: ArrayLike | None = None,
+    h: ArrayLike | None = None,
+    *,
+    radius: float | None,
+    window: float,
+    signal: str = "lightness",
+    rings: int = 5,
+    samples: int = 15,
+    metric: str = "bhattacharyya",
+    min_vertices: int | None = None,
+    threshold: float | str = "otsu",
+    quality: ArrayLike | None = None,
+    progress: bool = False,
+) -> LocateResult:
+    """Where on a mesh the pattern of ``query`` is.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 3)
+    faces : array_like, shape (m, 3)
+    query : Descriptor
+        The pattern sought, e.g. ``describe`` of a sample mesh or of a hand-cut fragment.
+    colors : array_like, shape (n, 3) or (n, 4), optional
+        Vertex colours, for a colour ``signal``.
+    h : array_like, shape (n,), optional
+        A ready-made scalar (then ``signal`` is not computed and not checked against the
+        query's).
+    radius : float or None
+        R_max (model units); must be the query's (``None`` takes the query's).
+    window : float
+        Radius of each vertex's window (model units); 2-3 x radius is a good start. A larger
+        window gives steadier distances and blurs the region's border by about ``window``.
+    signal : str
+        As in :func:`~edgelbp.describe`; must be the query's.
+    rings, samples : int
+        Must be the query's. The hole tolerance is the query's too.
+    metric : {'bhattacharyya', 'euclidean', 'emd'}
+        The distance between the query and each window's matrix (see :mod:`edgelbp.distances`).
+    min_vertices : int, optional
+        Fewest admissible vertices a window needs for a distance; default 4 (samples + 1)
+        (module docstring).
+    threshold : 'otsu' or float
+        The region's rule: Otsu's threshold on the finite distances, or a fixed distance.
+    quality : array_like, shape (n,), optional
+        Per-vertex quality, for ``signal='quality'``.
+    progress : bool
+        Show a tqdm bar while pooling.
+
+    Returns
+    -------
+    LocateResult
+
+    Raises
+    ------
+    ParameterError
+        A query of other rings / samples / radius / signal, a bad window, metric, threshold or
+        min_vertices.
+    SignalError, MeshError
+        As :func:`~edgelbp.edge_lbp`.
+
+    Notes
+    -----
+    Cost: one :func:`~edgelbp.edge_lbp` call plus one walk per window
+    (``scripts/bench_locate.py`` measures the ratio). Each window's histogram is normalised per
+    ring by its admissible count, as :class:`~edgelbp.Descriptor` is.
+    """
+    radius = _check_query(query, radius, rings, samples)
+    window = _positive_length("window", window)
+    metric = _check_metric(metric)
+    if min_vertices is None:
+        min_vertices = 4 * (samples + 1)
+    if (
+        isinstance(min_vertices, bool)
+        or not isinstance(min_vertices, numbers.Integral)
+        or min_vertices < 1
+    ):
+        raise ParameterError(f"min_vertices must be an integer >= 1, got {min_vertices!r}")
+    if isinstance(threshold, str):
+        if threshold != "otsu":
+            raise ParameterError(f"threshold must be 'otsu' or a distance, got {threshold!r}")
+    elif not math.isfinite(float(threshold)):
+        raise ParameterError(f"threshold must be a finite distance, got {threshold!r}")
+    topo = topology(vertices, faces)
+    if h is not None:
+        values = compute_signal(h, topo.vertices, topo.faces)
+    else:
+        if query.signal != signal:
+            raise ParameterError(
+                f"the query was described on signal {query.signal!r} but {signal!r} was asked: "
+                "use the query's signal"
+            )
+        values = compute_signal(signal, topo.vertices, topo.faces, colors=colors, quality=quality)
+    codes = edge_lbp(
+        topo,
+        None,
+        values,
+        radius,
+        rings=rings,
+        samples=samples,
+        hole_tolerance=query.hole_tolerance,
+    )
+    counts, window_count = pool_windows(topo, None, codes, window, progress=progress)
+    distance = np.full(topo.n_vertices, np.nan)
+    ok = np.flatnonzero(window_count >= min_vertices)
+    for s in range(0, ok.size, _CHUNK):
+        idx = ok[s : s + _CHUNK]
+        pooled = counts[idx] / window_count[idx, None, None].astype(np.float64)
+        distance[idx] = distance_matrix(pooled, metric, others=[query])[:, 0]
+    if isinstance(threshold, str):
+        t, rule = otsu_threshold(distance), "otsu"
+    else:
+        t, rule = float(threshold), "fixed"
+    region = np.zeros(topo.n_vertices, bool)
+    region[ok] = distance[ok] <= t
+    return LocateResult(
+        distance=distance,
+        region=region,
+        threshold=t,
+        window_count=window_count,
+        codes=codes,
+        radius=radius,
+        window=window,
+        rings=rings,
+        samples=samples,
+        signal=query.signal if h is None else "custom",
+        metric=metric,
+        min_vertices=int(min_vertices),
+        threshold_rule=rule,
+        query=query.name,
+    )
