@@ -524,10 +524,23 @@ EARTH = np.array(
 )
 
 
+def random_palette(rng: np.random.Generator) -> np.ndarray:
+    """An earthy (dark, light) pair of RGB colours, shape (2, 3)."""
+    return EARTH[rng.integers(len(EARTH))] * rng.uniform(0.9, 1.1)
+
+
 def photo_colours(
-    name: str, points: np.ndarray, normals: np.ndarray, edge: float, rng: np.random.Generator
+    name: str,
+    points: np.ndarray,
+    normals: np.ndarray,
+    edge: float,
+    rng: np.random.Generator,
+    palette: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Degraded, earth-coloured photograph ``name`` at each point, floats in [0, 1] (n, 3)."""
+    """Degraded, earth-coloured photograph ``name`` at each point, floats in [0, 1] (n, 3).
+
+    ``palette`` (dark, light), shape (2, 3), is drawn from :data:`EARTH` when not given.
+    """
     img = _photo(name)
     u, v = triplanar(points, normals, rng)
     px = PHOTO_TILE / img.shape[0]
@@ -536,7 +549,7 @@ def photo_colours(
     g = 0.5 + (g - 0.5) * fade
     worn = _noise(points, 0.35, rng) > 1.1
     g = g + rng.normal(0.0, 0.04, size=g.shape)
-    dark, light = EARTH[rng.integers(len(EARTH))] * rng.uniform(0.9, 1.1)
+    dark, light = random_palette(rng) if palette is None else palette
     rgb = dark + np.clip(g, 0, 1)[:, None] * (light - dark)
     base = 0.5 * (dark + light)
     rgb[worn] = base + rng.normal(0.0, 0.02, size=(int(worn.sum()), 3))
@@ -700,6 +713,221 @@ def make_dataset(
     return meta
 
 
+# --- two patterns: localisation ------------------------------------------------------------
+
+#: Two-pattern sets (``--two-patterns``): base shapes, models per shape, vertex count.
+TWO_SIZES = {
+    "tiny": {"shapes": ("bone", "cup"), "per_shape": 2, "vertices": 5000},
+    "small": {
+        "shapes": ("cow", "bunny", "cup", "vase", "bowl", "jar"),
+        "per_shape": 5,
+        "vertices": 20_000,
+    },
+    "full": {"shapes": ALL_SHAPES, "per_shape": 5, "vertices": 20_000},
+}
+#: Other models the queries come from: a whole sample model, or a fragment cut from one.
+QUERY_SHAPES = ("bottle", "pot", "amphora", "mug")
+REGION_FRACTION = (0.15, 0.4)  # area fraction of the inner pattern's region
+FRAGMENT_FRACTION = (0.2, 0.35)  # area fraction of a query model a fragment keeps
+WOBBLE = 0.35  # relative radial amplitude of a region's outline (its shape)
+
+
+def _edge_graph(v: np.ndarray, f: np.ndarray):
+    from scipy.sparse import coo_matrix
+
+    e = np.unique(np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    w = np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1)
+    n = len(v)
+    return coo_matrix((np.r_[w, w], (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), (n, n))
+
+
+def cut_region(
+    v: np.ndarray, f: np.ndarray, fraction: float, rng: np.random.Generator
+) -> np.ndarray:
+    """A hand-cut-like region: a wobbly geodesic disc holding about ``fraction`` of the area.
+
+    Centred on a random vertex (area-weighted); a vertex is in when its distance along the
+    mesh edges, divided by 1 + WOBBLE tanh(noise) (a low-frequency noise of the position), is
+    below the area-weighted ``fraction`` quantile. Only the piece containing the centre is kept.
+    """
+    from scipy.sparse.csgraph import connected_components, dijkstra
+
+    areas = vertex_areas(v, f)
+    centre = int(rng.choice(len(v), p=areas / areas.sum()))
+    graph = _edge_graph(v, f).tocsr()
+    d = dijkstra(graph, indices=centre)
+    score = d / (1.0 + WOBBLE * np.tanh(_noise(v, 0.5, rng, waves=8)))
+    order = np.argsort(score, kind="stable")
+    cum = np.cumsum(areas[order]) / areas.sum()
+    inside = np.zeros(len(v), dtype=bool)
+    inside[order[: int(np.searchsorted(cum, fraction)) + 1]] = True
+    sub = graph[inside][:, inside]
+    _, label = connected_components(sub, directed=False)
+    keep = np.flatnonzero(inside)
+    inside[:] = False
+    inside[keep[label == label[np.searchsorted(keep, centre)]]] = True
+    return inside
+
+
+def full_colours(
+    variant: str,
+    pattern: str,
+    v: np.ndarray,
+    f: np.ndarray,
+    period: float,
+    rng: np.random.Generator,
+    palette: np.ndarray | None,
+) -> np.ndarray:
+    """Pattern ``pattern`` over the whole surface, RGB floats in [0, 1] (n, 3)."""
+    normals = vertex_normals(v, f)
+    if variant == "bw":
+        ink = pattern_ink(pattern, v, normals, period, rng)
+        return np.repeat(np.where(ink, 0.0, 1.0)[:, None], 3, axis=1)
+    edge = equilateral_edge(float(vertex_areas(v, f).sum()), len(v))
+    return photo_colours(pattern, v, normals, edge, rng, palette=palette)
+
+
+def _ply_with_truth(v: np.ndarray, f: np.ndarray, rgb: np.ndarray, truth: np.ndarray) -> bytes:
+    # colored_ply_bytes' layout plus a uchar vertex property 'truth' (1 inside the region).
+    n, m = len(v), len(f)
+    header = (
+        "ply\nformat binary_little_endian 1.0\ncomment edgelbp two-pattern dataset\n"
+        f"element vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar truth\n"
+        f"element face {m}\nproperty list uchar int vertex_indices\nend_header\n"
+    ).encode("ascii")
+    vert = np.zeros(n, dtype=[("p", "<f4", 3), ("c", "u1", 3), ("t", "u1")])
+    vert["p"], vert["c"], vert["t"] = v, _uint8(rgb), truth
+    face = np.zeros(m, dtype=[("k", "u1"), ("i", "<i4", 3)])
+    face["k"], face["i"] = 3, f
+    return header + vert.tobytes() + face.tobytes()
+
+
+def _uint8(rgb: np.ndarray) -> np.ndarray:
+    return np.round(np.clip(rgb, 0, 1) * 255).astype(np.uint8).reshape(-1, 3)
+
+
+def _submesh(v: np.ndarray, f: np.ndarray, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The faces with every vertex in ``keep``, reindexed; returns (used vertex ids, faces)."""
+    faces = f[keep[f].all(axis=1)]
+    used = np.unique(faces)
+    index = np.full(len(v), -1, dtype=np.int64)
+    index[used] = np.arange(len(used))
+    return used, index[faces]
+
+
+def make_two_pattern_dataset(
+    out: str | os.PathLike[str],
+    *,
+    size: str = "small",
+    seed: int = 0,
+    variant: str = "photo",
+    period: float = DEFAULT_PERIOD,
+    vertices: int | None = None,
+    areas: tuple[float, float] = AREAS,
+    progress: bool = True,
+) -> dict:
+    """Meshes carrying two patterns, a region of one inside the other (``--two-patterns``).
+
+    Model ``<inner>_in_<outer>__<shape>_<j>``: the whole surface carries pattern ``outer``
+    except a region (:func:`cut_region`: a wobbly geodesic disc, area fraction drawn from
+    REGION_FRACTION, so area and outline vary) carrying ``inner``; both share one earthy palette
+    (photo variant), as two decorations of one vessel do, so the patterns differ in texture,
+    not in colour. The PLY has a vertex property ``truth`` (1 in the region).
+    Its query, ``queries/<model>.ply``, is another model (QUERY_SHAPES) carrying ``inner`` with
+    a palette of its own: the whole model for even j, a hand-cut fragment of it (a wobbly disc
+    of FRAGMENT_FRACTION of its area, an open mesh) for odd j. ``labels.csv`` gives each model
+    its inner pattern; ``meta.json`` has the outer pattern, region fraction and query kind.
+    """
+    from tqdm import tqdm
+
+    spec = TWO_SIZES[size]
+    classes = PHOTOS if variant == "photo" else PATTERNS
+    n_target = int(vertices or spec["vertices"])
+    root = Path(out)
+    for sub in ("models", "queries"):
+        (root / sub).mkdir(parents=True, exist_ok=True)
+    meta: dict = {
+        "kind": "two-patterns",
+        "size": size,
+        "seed": seed,
+        "variant": variant,
+        "period": period,
+        "area_range": list(areas),
+        "region_fraction_range": list(REGION_FRACTION),
+        "target_vertices": n_target,
+        "shapes": list(spec["shapes"]),
+        "models": [],
+    }
+    rows = ["name,class"]
+    meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+
+    def shape_mesh(name: str) -> tuple[np.ndarray, np.ndarray]:
+        if name not in meshes:
+            v0, f0 = base_mesh(name, n_target)
+            v, f = remesh(normalise(v0, f0), f0, n_target)
+            size_rng = np.random.default_rng(
+                np.random.SeedSequence([seed, ALL_SHAPES.index(name), 7])
+            )
+            area = float(np.exp(size_rng.uniform(np.log(areas[0]), np.log(areas[1]))))
+            meshes[name] = (normalise(v, f) * np.sqrt(area), f)
+        return meshes[name]
+
+    started = time.perf_counter()
+    bar = tqdm(total=len(spec["shapes"]) * spec["per_shape"], disable=not progress, desc="models")
+    for s_name in spec["shapes"]:
+        s_index = ALL_SHAPES.index(s_name)
+        v, f = shape_mesh(s_name)
+        for j in range(spec["per_shape"]):
+            rng = np.random.default_rng(np.random.SeedSequence([seed, s_index, j, 2]))
+            outer, inner = (str(p) for p in rng.choice(classes, size=2, replace=False))
+            palette = random_palette(rng)
+            fraction = float(rng.uniform(*REGION_FRACTION))
+            truth = cut_region(v, f, fraction, rng)
+            rgb = np.where(
+                truth[:, None],
+                full_colours(variant, inner, v, f, period, rng, palette),
+                full_colours(variant, outer, v, f, period, rng, palette),
+            )
+            name = f"{inner}_in_{outer}__{s_name}_{j}"
+            atomic_write_bytes(root / "models" / f"{name}.ply", _ply_with_truth(v, f, rgb, truth))
+            q_shape = QUERY_SHAPES[(s_index + j) % len(QUERY_SHAPES)]
+            qv, qf = shape_mesh(q_shape)
+            q_rgb = full_colours(variant, inner, qv, qf, period, rng, random_palette(rng))
+            kind = "fragment" if j % 2 else "model"
+            if kind == "fragment":
+                keep = cut_region(qv, qf, float(rng.uniform(*FRAGMENT_FRACTION)), rng)
+                used, qf = _submesh(qv, qf, keep)
+                qv, q_rgb = qv[used], q_rgb[used]
+            atomic_write_bytes(
+                root / "queries" / f"{name}.ply",
+                colored_ply_bytes(qv, qf, _uint8(q_rgb), f"query for {name} ({kind})"),
+            )
+            areas_v = vertex_areas(v, f)
+            rows.append(f"{name},{inner}")
+            meta["models"].append(
+                {
+                    "name": name,
+                    "class": inner,
+                    "outer": outer,
+                    "shape": s_name,
+                    "file": f"models/{name}.ply",
+                    "query": f"queries/{name}.ply",
+                    "query_kind": kind,
+                    "query_shape": q_shape,
+                    "n_vertices": int(len(v)),
+                    "region_fraction": round(float(areas_v[truth].sum() / areas_v.sum()), 6),
+                }
+            )
+            bar.update(1)
+    bar.close()
+    atomic_write_text(root / "labels.csv", "\n".join(rows) + "\n")
+    atomic_write_text(root / "meta.json", json.dumps(meta, indent=2) + "\n")
+    if progress:
+        print(f"{len(meta['models'])} models in {time.perf_counter() - started:.0f} s -> {root}")
+    return meta
+
+
 def _range_option(parser: argparse.ArgumentParser, flag: str, default: tuple, text: str) -> None:
     parser.add_argument(
         flag,
@@ -723,8 +951,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--patterns", nargs="+", default=None, help="override the patterns")
     _range_option(parser, "--coverage", COVERAGE, "range of the covered area fraction")
     _range_option(parser, "--areas", AREAS, "surface area of each shape, log-uniform (1 1: unit)")
+    parser.add_argument(
+        "--two-patterns",
+        action="store_true",
+        help="meshes carrying two patterns, a region of one inside the other, with a query "
+        "each (localisation; --variant photo recommended, --size sets TWO_SIZES)",
+    )
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
+    if args.two_patterns:
+        make_two_pattern_dataset(
+            args.output,
+            size=args.size,
+            seed=args.seed,
+            variant=args.variant,
+            period=args.period,
+            vertices=args.vertices,
+            areas=tuple(args.areas),
+            progress=not args.quiet,
+        )
+        return 0
     lo, hi = args.coverage
     if not 0.0 < lo <= hi <= 1.0:
         parser.error("--coverage needs 0 < LOW <= HIGH <= 1")
