@@ -45,7 +45,14 @@ from .mesh import Topology, topology
 from .rings import EdgeLBPResult, edge_lbp
 from .signals import compute_signal
 
-__all__ = ["LocateResult", "locate", "otsu_threshold", "pool_windows"]
+__all__ = [
+    "LocateResult",
+    "locate",
+    "otsu_threshold",
+    "pool_windows",
+    "threshold_region",
+    "window_distance",
+]
 
 _CHUNK = 1 << 16  # vertices pooled per kernel call: bounds the (chunk, rings * bins) counts
 _OTSU_BINS = 256
@@ -158,20 +165,27 @@ def _positive_length(name: str, value: Any) -> float:
 def pool_windows(
     vertices: ArrayLike | Topology,
     faces: ArrayLike | None,
-    codes: EdgeLBPResult,
+    labels: ArrayLike,
+    admissible: ArrayLike,
+    nbins: int,
     window: float,
     *,
     progress: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Code counts pooled over the surface window of every vertex.
+    """Histograms of per-vertex labels pooled over the surface window of every vertex.
 
     Parameters
     ----------
     vertices : array_like (n, 3) or Topology
         The mesh (``faces`` is ignored for a Topology).
     faces : array_like (m, 3) or None
-    codes : EdgeLBPResult
-        :func:`~edgelbp.edge_lbp` on this mesh.
+    labels : array_like of int, shape (n, k)
+        k labels per vertex in 0..nbins - 1 where admissible, e.g. ``EdgeLBPResult.values``
+        (one per ring), or a quantised colour (k = 1).
+    admissible : array_like of bool, shape (n,)
+        The vertices that count (e.g. ``EdgeLBPResult.admissible``).
+    nbins : int
+        Bins per label (samples + 1 for codes).
     window : float
         Radius of the window's ball (model units).
     progress : bool
@@ -179,10 +193,10 @@ def pool_windows(
 
     Returns
     -------
-    counts : ndarray of int32, shape (n, rings, samples + 1)
-        ``counts[v, k, c]``: admissible vertices of v's window with value c on ring k.
+    counts : ndarray of int32, shape (n, k, nbins)
+        ``counts[v, j, c]``: admissible vertices of v's window whose label j is c.
     window_count : ndarray of int32, shape (n,)
-        Admissible vertices of each window (every ring's counts sum to it).
+        Admissible vertices of each window (every ``counts[v, j]`` sums to it).
 
     Notes
     -----
@@ -192,14 +206,17 @@ def pool_windows(
     window = _positive_length("window", window)
     topo = vertices if isinstance(vertices, Topology) else topology(vertices, faces)
     n = topo.n_vertices
-    values = np.ascontiguousarray(codes.values, dtype=np.int16)
-    if values.ndim != 2 or values.shape[0] != n:
+    values = np.asarray(labels)
+    adm = np.ascontiguousarray(admissible, dtype=np.bool_)
+    if values.ndim != 2 or values.shape[0] != n or adm.shape != (n,):
         raise ParameterError(
-            f"the codes are for {values.shape[0]} vertices but the mesh has {n}: pass the "
-            "edge_lbp result of this mesh"
+            f"labels must have shape ({n}, k) and admissible ({n},) for this {n}-vertex mesh, "
+            f"got {values.shape} and {adm.shape}: pass the edge_lbp result of this mesh"
         )
-    admissible = np.ascontiguousarray(codes.admissible, dtype=np.bool_)
-    nbins = int(codes.samples) + 1
+    nbins = int(nbins)
+    if adm.any() and not (0 <= values[adm].min() and values[adm].max() < nbins <= 32767):
+        raise ParameterError(f"admissible labels must lie in 0..{nbins - 1}")
+    values = np.ascontiguousarray(values, dtype=np.int16)
     ptr, adj = _vertex_adjacency(topo)
     counts = np.empty((n, values.shape[1] * nbins), np.int32)
     window_count = np.empty(n, np.int32)
@@ -212,11 +229,35 @@ def pool_windows(
     for s in starts:
         chunk = np.arange(s, min(n, s + _CHUNK), dtype=np.int64)
         c, k, _ = _kernels.pool_counts(
-            topo.vertices, ptr, adj, values, admissible, window, nbins, chunk, blocks
+            topo.vertices, ptr, adj, values, adm, window, nbins, chunk, blocks
         )
         counts[chunk] = c
         window_count[chunk] = k
     return counts.reshape(n, values.shape[1], nbins), window_count
+
+
+def window_distance(
+    counts: np.ndarray,
+    window_count: np.ndarray,
+    query: Descriptor | ArrayLike,
+    metric: str,
+    min_vertices: int,
+) -> np.ndarray:
+    """Distance of each pooled histogram (normalised per row) to ``query``; NaN below the min."""
+    distance = np.full(len(window_count), np.nan)
+    ok = np.flatnonzero(window_count >= min_vertices)
+    for s in range(0, ok.size, _CHUNK):
+        idx = ok[s : s + _CHUNK]
+        pooled = counts[idx] / window_count[idx, None, None].astype(np.float64)
+        distance[idx] = distance_matrix(pooled, metric, others=[query])[:, 0]
+    return distance
+
+
+def threshold_region(distance: np.ndarray, threshold: float | str) -> tuple[np.ndarray, float]:
+    """The region ``distance <= t`` and t (Otsu's for 'otsu'); NaN distances are outside."""
+    t = otsu_threshold(distance) if isinstance(threshold, str) else float(threshold)
+    with np.errstate(invalid="ignore"):
+        return np.nan_to_num(distance, nan=np.inf) <= t, t
 
 
 def _check_query(query: Any, radius: Any, rings: int, samples: int) -> float:
@@ -347,19 +388,11 @@ def locate(
         samples=samples,
         hole_tolerance=query.hole_tolerance,
     )
-    counts, window_count = pool_windows(topo, None, codes, window, progress=progress)
-    distance = np.full(topo.n_vertices, np.nan)
-    ok = np.flatnonzero(window_count >= min_vertices)
-    for s in range(0, ok.size, _CHUNK):
-        idx = ok[s : s + _CHUNK]
-        pooled = counts[idx] / window_count[idx, None, None].astype(np.float64)
-        distance[idx] = distance_matrix(pooled, metric, others=[query])[:, 0]
-    if isinstance(threshold, str):
-        t, rule = otsu_threshold(distance), "otsu"
-    else:
-        t, rule = float(threshold), "fixed"
-    region = np.zeros(topo.n_vertices, bool)
-    region[ok] = distance[ok] <= t
+    counts, window_count = pool_windows(
+        topo, None, codes.values, codes.admissible, samples + 1, window, progress=progress
+    )
+    distance = window_distance(counts, window_count, query, metric, int(min_vertices))
+    region, t = threshold_region(distance, threshold)
     return LocateResult(
         distance=distance,
         region=region,
@@ -373,6 +406,6 @@ def locate(
         signal=query.signal if h is None else "custom",
         metric=metric,
         min_vertices=int(min_vertices),
-        threshold_rule=rule,
+        threshold_rule="otsu" if isinstance(threshold, str) else "fixed",
         query=query.name,
     )

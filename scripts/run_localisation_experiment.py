@@ -1,0 +1,277 @@
+#!/usr/bin/env python3
+"""Score :func:`edgelbp.locate` on a two-pattern dataset (make_pattern_dataset.py --two-patterns).
+
+For each model: its query (``queries/<model>.ply``, another model carrying the inner pattern,
+whole or a hand-cut fragment) is described at the radius, :func:`edgelbp.locate` gives the
+per-vertex distance and the region, and they are scored against the PLY's ``truth``:
+
+- ROC AUC of -distance as a per-vertex score of being in the region (vertices with a NaN
+  distance, too few admissible vertices in their window, are left out of the AUC and counted
+  outside the region for the IoU);
+- IoU of ``region`` with the truth.
+
+The baseline is a colour-histogram localisation on the same windows (the same pooling kernel,
+:func:`edgelbp.locate.pool_windows`): the 16-bin histogram of CIELab L* over each window, its
+Bhattacharyya distance to the L* histogram of the query, the region by Otsu's threshold.
+
+Writes ``<out>/<tag>-metrics.json`` and ``.md`` (a row per model, means overall and per query
+kind) and ``<out>/<tag>-*.png`` (mesh, distance, region, truth side by side) for ``--pictures``
+models.
+
+Usage::
+
+    python scripts/make_pattern_dataset.py --two-patterns --variant photo -o data/two
+    python scripts/run_localisation_experiment.py data/two -o docs/results --tag localisation
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from run_cpp_experiment import default_radius, read_dataset  # noqa: E402
+
+import edgelbp  # noqa: E402
+from edgelbp._files import atomic_write_text  # noqa: E402
+from edgelbp.io import load_mesh  # noqa: E402
+from edgelbp.locate import pool_windows, threshold_region, window_distance  # noqa: E402
+from edgelbp.signals import lightness  # noqa: E402
+
+L_BINS = 16
+WINDOW_RADII = 2.5  # default window, in radii
+
+
+def roc_auc(score: np.ndarray, truth: np.ndarray) -> float:
+    """Area under the ROC curve of ``score`` for ``truth`` (ties count half); NaN if one class."""
+    from scipy.stats import rankdata
+
+    pos = int(truth.sum())
+    neg = truth.size - pos
+    if pos == 0 or neg == 0:
+        return float("nan")
+    ranks = rankdata(score)
+    return float((ranks[truth].sum() - pos * (pos + 1) / 2) / (pos * neg))
+
+
+def iou(region: np.ndarray, truth: np.ndarray) -> float:
+    union = int((region | truth).sum())
+    return float((region & truth).sum() / union) if union else float("nan")
+
+
+def read_truth(path: Path) -> np.ndarray:
+    import plyfile
+
+    data = plyfile.PlyData.read(str(path))
+    if "truth" not in data["vertex"].data.dtype.names:
+        raise SystemExit(f"{path} has no vertex property 'truth': make it with --two-patterns")
+    return np.asarray(data["vertex"]["truth"]) > 0
+
+
+def l_labels(colors: np.ndarray) -> np.ndarray:
+    return np.clip((lightness(colors) / 100.0 * L_BINS).astype(np.int64), 0, L_BINS - 1)
+
+
+def score(truth: np.ndarray, distance: np.ndarray, region: np.ndarray) -> dict:
+    ok = np.isfinite(distance)
+    return {
+        "auc": roc_auc(-distance[ok], truth[ok]),
+        "iou": iou(region, truth),
+        "finite": float(ok.mean()),
+    }
+
+
+def run_model(folder: Path, entry: dict, radius: float, window: float, metric: str) -> dict:
+    mesh = load_mesh(folder / entry["file"])
+    truth = read_truth(folder / entry["file"])
+    query_mesh = load_mesh(folder / entry["query"])
+    query = edgelbp.describe(
+        query_mesh.vertices, query_mesh.faces, colors=query_mesh.colors, radius=radius
+    )
+    started = time.perf_counter()
+    res = edgelbp.locate(
+        mesh.vertices,
+        mesh.faces,
+        query,
+        colors=mesh.colors,
+        radius=radius,
+        window=window,
+        metric=metric,
+    )
+    seconds = time.perf_counter() - started
+    # Baseline: L* histograms of the same windows, against the query's L* histogram.
+    labels = l_labels(mesh.colors)[:, None]
+    counts, n_in = pool_windows(
+        mesh.vertices, mesh.faces, labels, np.ones(len(labels), bool), L_BINS, window
+    )
+    q_hist = (
+        np.bincount(l_labels(query_mesh.colors), minlength=L_BINS)[None] / query_mesh.n_vertices
+    )
+    base_d = window_distance(counts, n_in, q_hist, "bhattacharyya", res.min_vertices)
+    base_region, _ = threshold_region(base_d, "otsu")
+    return {
+        "name": entry["name"],
+        "shape": entry["shape"],
+        "inner": entry["class"],
+        "outer": entry["outer"],
+        "query_kind": entry["query_kind"],
+        "region_fraction": entry["region_fraction"],
+        "n_vertices": mesh.n_vertices,
+        "edgelbp": score(truth, res.distance, res.region),
+        "baseline": score(truth, base_d, base_region),
+        "threshold": res.threshold,
+        "seconds": round(seconds, 3),
+        "_arrays": (mesh, truth, res),
+    }
+
+
+def _mean(rows: list[dict], method: str, key: str) -> float:
+    return float(np.nanmean([r[method][key] for r in rows])) if rows else float("nan")
+
+
+def summary(rows: list[dict]) -> dict:
+    groups = {"all": rows}
+    for kind in sorted({r["query_kind"] for r in rows}):
+        groups[f"query: {kind}"] = [r for r in rows if r["query_kind"] == kind]
+    return {
+        name: {
+            m: {k: _mean(g, m, k) for k in ("auc", "iou")} | {"n": len(g)}
+            for m in ("edgelbp", "baseline")
+        }
+        for name, g in groups.items()
+    }
+
+
+def markdown(rows: list[dict], means: dict, params: dict, pictures: list[str]) -> str:
+    lines = [
+        "# Localisation on the two-pattern dataset",
+        "",
+        f"Dataset `{params['dataset']}` ({params['variant']} patterns, {len(rows)} models, "
+        f"about {params['target_vertices']:,} vertices). edgeLBP radius {params['radius']:g}, "
+        f"window {params['window']:g} (model units), {params['metric']} distance, region by "
+        f"Otsu's threshold. Baseline: {L_BINS}-bin L* histograms of the same windows, "
+        "Bhattacharyya distance to the query's L* histogram, Otsu's threshold. "
+        f"{params['seconds']:.0f} s in all on {params['cpu']} ({params['threads']} Numba "
+        f"threads, {params['numba_target']}).",
+        "",
+        "| models | edgeLBP AUC | edgeLBP IoU | L* histogram AUC | L* histogram IoU |",
+        "|---|---|---|---|---|",
+    ]
+    for name, m in means.items():
+        e, b = m["edgelbp"], m["baseline"]
+        lines.append(
+            f"| {name} ({e['n']}) | {e['auc']:.3f} | {e['iou']:.3f} | {b['auc']:.3f} | "
+            f"{b['iou']:.3f} |"
+        )
+    lines += [
+        "",
+        "Per model (region fraction: of the surface area; finite: vertices whose window has "
+        "enough admissible vertices):",
+        "",
+        "| model | query | region | edgeLBP AUC | IoU | finite | L* AUC | IoU |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        e, b = r["edgelbp"], r["baseline"]
+        lines.append(
+            f"| {r['name']} | {r['query_kind']} | {r['region_fraction']:.2f} | {e['auc']:.3f} | "
+            f"{e['iou']:.3f} | {e['finite']:.3f} | {b['auc']:.3f} | {b['iou']:.3f} |"
+        )
+    if pictures:
+        lines += ["", "Mesh, distance to the query (bright: near), region, ground truth:", ""]
+        lines += [f"![{p}]({p})" for p in pictures]
+    return "\n".join(lines) + "\n"
+
+
+def cpu_model() -> str:
+    try:
+        import subprocess
+
+        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
+        for line in out.splitlines():
+            if line.startswith("Model name:"):
+                return line.split(":", 1)[1].strip()
+    except (OSError, subprocess.CalledProcessError):
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def main(argv: list[str] | None = None) -> int:
+    import numba
+    from tqdm import tqdm
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("dataset", type=Path)
+    parser.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    parser.add_argument("--tag", default="localisation")
+    parser.add_argument("--radius", type=float, default=None, help="default 0.4 period")
+    parser.add_argument("--window", type=float, default=None, help="default 2.5 radius")
+    parser.add_argument("--metric", default="bhattacharyya", choices=edgelbp.METRICS)
+    parser.add_argument("--pictures", type=int, default=4, help="models pictured (default 4)")
+    parser.add_argument("--quiet", action="store_true")
+    args = parser.parse_args(argv)
+    names, _, meta = read_dataset(args.dataset)
+    if meta.get("kind") != "two-patterns":
+        raise SystemExit(
+            f"{args.dataset} is not a two-pattern dataset: make one with "
+            "scripts/make_pattern_dataset.py --two-patterns"
+        )
+    entries = {m["name"]: m for m in meta["models"]}
+    radius = args.radius if args.radius is not None else default_radius(meta)
+    window = args.window if args.window is not None else WINDOW_RADII * radius
+    args.output.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    rows = [
+        run_model(args.dataset, entries[n], radius, window, args.metric)
+        for n in tqdm(names, disable=args.quiet, desc="models")
+    ]
+    pictures = []
+    if args.pictures:
+        from edgelbp.viz.locate import render_locate
+
+        for r in rows[: args.pictures]:
+            mesh, truth, res = r["_arrays"]
+            name = f"{args.tag}-{r['name']}.png"
+            render_locate(
+                mesh.vertices, mesh.faces, res.distance, res.region, truth=truth,
+                colors=mesh.colors, panel_size=(280, 280),
+            ).save(args.output / name, force=True)  # fmt: skip
+            pictures.append(name)
+    for r in rows:
+        del r["_arrays"]
+    params = {
+        "dataset": args.dataset.name,
+        "variant": meta.get("variant"),
+        "target_vertices": meta.get("target_vertices", 0),
+        "radius": radius,
+        "window": window,
+        "metric": args.metric,
+        "seconds": time.perf_counter() - started,
+        "cpu": cpu_model(),
+        "threads": numba.get_num_threads(),
+        "numba_target": f"numba {numba.__version__}, {numba.config.THREADING_LAYER} layer",
+    }
+    means = summary(rows)
+    result = {"parameters": params, "means": means, "models": rows}
+    atomic_write_text(args.output / f"{args.tag}-metrics.json", json.dumps(result, indent=2) + "\n")
+    atomic_write_text(
+        args.output / f"{args.tag}-metrics.md", markdown(rows, means, params, pictures)
+    )
+    e, b = means["all"]["edgelbp"], means["all"]["baseline"]
+    print(
+        f"{len(rows)} models: edgeLBP AUC {e['auc']:.3f} IoU {e['iou']:.3f}; "
+        f"L* histogram AUC {b['auc']:.3f} IoU {b['iou']:.3f} ({params['seconds']:.0f} s)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
