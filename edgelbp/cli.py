@@ -6,6 +6,7 @@ Subcommands (``edgelbp SUBCOMMAND --help`` shows each one's options and an examp
 - ``describe``: descriptors of a collection of meshes, as ``.npz`` + ``.json`` + ``.csv``;
 - ``distance``: the distance between two meshes (or descriptor files);
 - ``retrieve``: the models of a collection nearest to a query, as a ranked table;
+- ``locate``: where on a mesh a query pattern is (distance as quality, region as a property);
 - ``demo``: runs on meshes that ship with PyMeshLab and on generated patterns, and writes
   coloured PLYs and a short report.
 
@@ -395,6 +396,159 @@ def _distance_run(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- locate --------------------------------------------------------------------------------
+
+
+def _locate_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("mesh", help="the mesh to search (PLY, OBJ, OFF, ...)")
+    parser.add_argument(
+        "--query",
+        "-q",
+        required=True,
+        help="the pattern sought: a sample mesh (described at --radius) or a descriptor .npz "
+        "(Descriptor.save; then --radius defaults to its radius)",
+    )
+    parser.add_argument("-o", "--output", required=True, help="output .ply")
+    parser.add_argument(
+        "--window",
+        "-w",
+        required=True,
+        help="radius of each vertex's window: a length or a percentage of the bounding-box "
+        "diagonal (5%%); 2-3 x the radius is a good start",
+    )
+    parser.add_argument("--metric", "-m", choices=_METRICS, default="bhattacharyya")
+    parser.add_argument(
+        "--threshold",
+        type=float,
+        default=None,
+        help="distance at or below which a vertex is in the region (default: Otsu's threshold "
+        "of the distances)",
+    )
+    _add_parameters(parser, radius_required=False)
+    _add_force(parser)
+
+
+def _locate_query(args: argparse.Namespace, radius: float | None) -> Any:
+    """The query descriptor: loaded from .npz, or described on the sample mesh at ``radius``."""
+    from .descriptor import Descriptor
+    from .io import compute_codes, load_mesh
+
+    path = Path(args.query)
+    if not path.is_file():
+        raise ParameterError(f"query {path} does not exist: pass a sample mesh or a .npz")
+    if path.suffix.lower() == ".npz":
+        return Descriptor.load(path)
+    if radius is None:
+        raise ParameterError(f"query {path} is a mesh: pass --radius to describe it (e.g. 2%)")
+    sample = load_mesh(path)
+    parameters = _parameters(args) | {"radius": radius}
+    return compute_codes(sample, **parameters).descriptor
+
+
+def save_located_ply(path: Path, mesh: Any, result: Any, comments: Sequence[str]) -> Path:
+    """Write ``mesh`` with ``result`` (a LocateResult) as a binary PLY, atomically.
+
+    Vertex properties: ``x y z``, the mesh's colours if any, ``quality`` (the distance, -1
+    where it is undefined, so that MeshLab's colour ramps work), ``edgelbp_distance`` (NaN
+    where undefined) and ``edgelbp_region`` (uchar 1 in the region).
+    """
+    import numpy as np
+    import plyfile
+
+    from ._files import atomic_writer
+
+    n = mesh.n_vertices
+    dtype = [("x", "f8"), ("y", "f8"), ("z", "f8")]
+    if mesh.colors is not None:
+        dtype += [(c, "u1") for c in ("red", "green", "blue", "alpha")]
+    dtype += [("quality", "f4"), ("edgelbp_distance", "f4"), ("edgelbp_region", "u1")]
+    vertex = np.empty(n, dtype=dtype)
+    vertex["x"], vertex["y"], vertex["z"] = mesh.vertices.T
+    if mesh.colors is not None:
+        rgba = np.clip(np.rint(np.asarray(mesh.colors, float) * 255.0), 0, 255)
+        if rgba.shape[1] == 3:
+            rgba = np.column_stack([rgba, np.full(n, 255.0)])
+        for j, channel in enumerate(("red", "green", "blue", "alpha")):
+            vertex[channel] = rgba[:, j]
+    vertex["quality"] = np.nan_to_num(result.distance, nan=-1.0)
+    vertex["edgelbp_distance"] = result.distance
+    vertex["edgelbp_region"] = result.region
+    face = np.empty(mesh.n_faces, dtype=[("vertex_indices", "i4", (3,))])
+    face["vertex_indices"] = mesh.faces
+    data = plyfile.PlyData(
+        [
+            plyfile.PlyElement.describe(vertex, "vertex"),
+            plyfile.PlyElement.describe(face, "face", len_types={"vertex_indices": "u1"}),
+        ],
+        text=False,
+        byte_order="<",
+        comments=[" ".join(str(c).split()) for c in comments],
+    )
+    with atomic_writer(path, "wb") as fh:
+        data.write(fh)
+    return path
+
+
+def _locate_run(args: argparse.Namespace) -> int:
+    from .io import check_output_path, load_mesh, package_version
+    from .locate import locate
+    from .radius import parse_radius
+
+    _check_parameters(args)
+    window_spec = parse_radius(args.window)
+    out = check_output_path(
+        args.output, inputs=[args.mesh, args.query], force=args.force, suffix=".ply"
+    )
+    with _progress(total=3, desc=Path(args.mesh).name, unit="step") as bar:
+        mesh = load_mesh(args.mesh)
+        for note in mesh.notes:
+            _say(note)
+        radius = None if args.radius is None else parse_radius(args.radius).resolve(mesh.vertices)
+        query = _locate_query(args, radius)
+        bar.update()
+        try:
+            result = locate(
+                mesh.vertices,
+                mesh.faces,
+                query,
+                colors=mesh.colors,
+                radius=radius,
+                window=window_spec.resolve(mesh.vertices),
+                signal=args.signal,
+                rings=args.rings,
+                samples=args.samples,
+                metric=args.metric,
+                threshold="otsu" if args.threshold is None else args.threshold,
+                quality=mesh.quality,
+            )
+        except ParameterError as exc:
+            raise ParameterError(f"query {args.query}: {exc}") from None
+        bar.update()
+        p = result.parameters
+        save_located_ply(
+            out,
+            mesh,
+            result,
+            [
+                f"edgelbp {package_version()} locate",
+                "quality = edgelbp_distance (-1 where undefined)",
+                f"query {Path(args.query).name} radius {p['radius']:.6g} window "
+                f"{p['window']:.6g} metric {p['metric']} threshold {p['threshold']:.6g} "
+                f"({p['threshold_rule']})",
+            ],
+        )
+        bar.update()
+    n = mesh.n_vertices
+    undefined = int((~(result.window_count >= result.min_vertices)).sum())
+    print(
+        f"wrote {out}: {int(result.region.sum()):,} of {n:,} vertices in the region (distance "
+        f"<= {result.threshold:.4g}, {result.threshold_rule}); radius {result.radius:.6g}, "
+        f"window {result.window:.6g}; {undefined:,} vertices with too few admissible "
+        f"neighbours (< {result.min_vertices}) have no distance"
+    )
+    return 0
+
+
 # --- retrieve ------------------------------------------------------------------------------
 
 
@@ -642,6 +796,13 @@ COMMANDS: dict[str, Command] = {
             "edgelbp retrieve descriptors.npz --query cow -k 10",
             _retrieve_arguments,
             _retrieve_run,
+        ),
+        Command(
+            "locate",
+            "where on a mesh a pattern is: per-vertex distance of its window to a query, a region",
+            "edgelbp locate vase.ply --query sherd.ply -o located.ply --radius 2% --window 5%",
+            _locate_arguments,
+            _locate_run,
         ),
         Command(
             "demo",
