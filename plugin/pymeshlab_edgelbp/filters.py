@@ -23,6 +23,7 @@ __all__ = [
     "compute_scalar_by_edgelbp_per_vertex",
     "compute_color_by_edgelbp_per_vertex",
     "get_edgelbp_distance_matrix",
+    "compute_scalar_by_edgelbp_pattern_distance_per_vertex",
     "FILTERS",
 ]
 
@@ -339,6 +340,148 @@ def compute_color_by_edgelbp_per_vertex(
     return {"ring": k, "colored": int((values >= 0).sum())}
 
 
+#: Per-vertex custom scalar attributes of the localisation filter.
+DISTANCE_ATTRIBUTE = "edgelbp_pattern_distance"
+REGION_ATTRIBUTE = "edgelbp_pattern_region"
+#: Default window of the localisation filter: 5% of the bounding-box diagonal.
+DEFAULT_WINDOW = pymeshlab.PercentageValue(5.0)
+
+
+def _query_descriptor(ms: Any, query: Any, radius: Any, rings, samples, signal, tol) -> Any:
+    """A Descriptor from a Descriptor, a descriptor .npz path, or a mesh id of the MeshSet."""
+    from pathlib import Path
+
+    from edgelbp.descriptor import Descriptor
+
+    if isinstance(query, Descriptor):
+        return query
+    if isinstance(query, (int, np.integer)) and not isinstance(query, bool):
+        ids = [m.id() for m in ms]
+        if int(query) not in ids:
+            raise EdgeLBPError(f"query mesh id {query} is not in the MeshSet (ids: {ids})")
+        mesh = ms.mesh(int(query))
+        data = _mesh_data(mesh, mesh.label())
+        return compute_codes(
+            data, radius=radius, rings=rings, samples=samples, signal=signal, hole_tolerance=tol
+        ).descriptor
+    if isinstance(query, (str, Path)):
+        return Descriptor.load(query)
+    raise EdgeLBPError(
+        f"query must be a Descriptor, a descriptor .npz path or a mesh id, got {query!r}"
+    )
+
+
+def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
+    self: pymeshlab.MeshSet,
+    query: Any = -1,
+    window: pymeshlab.PercentageValue | pymeshlab.PureValue | float = DEFAULT_WINDOW,
+    radius: pymeshlab.PercentageValue | pymeshlab.PureValue | float = DEFAULT_RADIUS,
+    rings: int = 5,
+    samples: int = 15,
+    signal: str = "lightness",
+    metric: str = "bhattacharyya",
+    threshold: float = -1.0,
+    holetolerance: float = 0.5,
+) -> dict[str, Any]:
+    """edgeLBP pattern distance: where on the current mesh the pattern of a query is.
+
+    For every vertex of the current mesh, the edgeLBP codes (see
+    *compute_scalar_by_edgelbp_per_vertex*) of the vertices within ``window`` of it, on the
+    connected piece of surface about it, are pooled into a descriptor and compared with the
+    query's (:func:`edgelbp.locate`). The distance is stored in the vertex **quality** and in
+    the custom scalar attribute ``edgelbp_pattern_distance`` (-1 where the window has too few
+    admissible vertices); the vertices judged to carry the pattern (distance at most the
+    threshold) get 1 in ``edgelbp_pattern_region``, the others 0. The mesh keeps its id, name
+    and colours.
+
+    Parameters
+    ----------
+    query : int | str | Descriptor = -1
+        *Query*: the pattern sought: the id of another mesh of the MeshSet (a sample or a
+        hand-cut fragment, described here with the same parameters), a descriptor ``.npz``
+        file (``Descriptor.save``, ``edgelbp describe``) or a Descriptor.
+    window : PercentageValue | PureValue | float = 5%
+        *Window*: radius of each vertex's window, a percentage of the current mesh's
+        bounding-box diagonal or a length; 2-3 times the radius is a good start.
+    radius : PercentageValue | PureValue | float = 2%
+        *Radius*: radius of the largest ring, of the current mesh's bounding-box diagonal; a
+        file or Descriptor query must have been described at the same absolute radius.
+    rings : int = 5
+        *Rings*: number of concentric rings (the query's).
+    samples : int = 15
+        *Samples*: points per ring (the query's).
+    signal : str = 'lightness'
+        *Signal*: as in *compute_scalar_by_edgelbp_per_vertex* (the query's).
+    metric : str = 'bhattacharyya'
+        *Distance*: 'bhattacharyya', 'euclidean' or 'emd'.
+    threshold : float = -1
+        *Threshold*: distance at or below which a vertex is in the region; -1 is Otsu's
+        threshold of the distances.
+    holetolerance : float = 0.5
+        *Hole tolerance*: for a mesh-id query (a file or Descriptor query brings its own).
+
+    Returns
+    -------
+    dict
+        ``threshold``, ``threshold_rule`` ('otsu' or 'fixed'), ``n_region``, ``n_vertices``,
+        ``n_undefined`` (vertices without a distance), ``distance_range`` (min, max of the
+        defined distances), and the parameters ``radius`` and ``window`` (absolute),
+        ``rings``, ``samples``, ``signal``, ``metric``, ``min_vertices``, ``query``.
+    """
+    from edgelbp.locate import locate
+    from edgelbp.radius import parse_radius
+
+    name = "compute_scalar_by_edgelbp_pattern_distance_per_vertex"
+    try:
+        if self.mesh_number() == 0:
+            raise EdgeLBPError("the MeshSet is empty: load a mesh first (load_new_mesh)")
+        if isinstance(query, (int, np.integer)) and query == -1:
+            raise EdgeLBPError(
+                "pass query=: the id of a sample mesh of the MeshSet, or a descriptor .npz"
+            )
+        mesh = self.current_mesh()
+        data = _mesh_data(mesh, mesh.label())
+        absolute = parse_radius(radius).resolve(data.vertices)
+        q = _query_descriptor(self, query, absolute, rings, samples, signal, holetolerance)
+        result = locate(
+            data.vertices,
+            data.faces,
+            q,
+            colors=data.colors,
+            radius=absolute,
+            window=parse_radius(window).resolve(data.vertices),
+            signal=signal,
+            rings=rings,
+            samples=samples,
+            metric=metric,
+            threshold="otsu" if threshold == -1 else float(threshold),
+            quality=data.quality,
+        )
+    except EdgeLBPError as exc:
+        raise _fail(name, exc) from None
+    distance = np.nan_to_num(result.distance, nan=-1.0)
+    _set_attribute(self, mesh, DISTANCE_ATTRIBUTE, distance)
+    _set_attribute(self, mesh, REGION_ATTRIBUTE, result.region)
+    self.compute_scalar_by_function_per_vertex(q=DISTANCE_ATTRIBUTE)
+    defined = result.distance[np.isfinite(result.distance)]
+    return {
+        "threshold": result.threshold,
+        "threshold_rule": result.threshold_rule,
+        "n_region": int(result.region.sum()),
+        "n_vertices": data.n_vertices,
+        "n_undefined": int(data.n_vertices - defined.size),
+        "distance_range": (float(defined.min()), float(defined.max())) if defined.size else None,
+        "radius": result.radius,
+        "window": result.window,
+        "rings": result.rings,
+        "samples": result.samples,
+        "signal": result.signal,
+        "metric": result.metric,
+        "min_vertices": result.min_vertices,
+        "query": result.query,
+    }
+
+
 #: The plugin's filters, by name.
 FILTERS = {
     f.__name__: f
@@ -346,5 +489,6 @@ FILTERS = {
         compute_scalar_by_edgelbp_per_vertex,
         compute_color_by_edgelbp_per_vertex,
         get_edgelbp_distance_matrix,
+        compute_scalar_by_edgelbp_pattern_distance_per_vertex,
     )
 }
