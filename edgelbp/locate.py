@@ -115,7 +115,8 @@ class LocateResult:
 def otsu_threshold(values: ArrayLike) -> float:
     """Otsu's threshold of the finite entries of ``values`` (256-bin histogram).
 
-    Returns the upper edge of the last bin of the lower class, so ``values <= t`` is that class;
+    Returns an edge between two bins, so ``values <= t`` is the lower class (the middle edge
+    when several splits tie, as across an empty stretch of the histogram);
     the largest value when fewer than two distinct values are finite, NaN when none is.
 
     References
@@ -138,7 +139,12 @@ def otsu_threshold(values: ArrayLike) -> float:
     m0 = s0 / np.maximum(w0, 1)
     m1 = (float((counts * centres).sum()) - s0) / np.maximum(w1, 1)
     between = w0 * w1 * (m0 - m1) ** 2
-    return float(edges[1 + int(np.argmax(between))])
+    # Thresholds in an empty stretch of the histogram split alike: take the middle of the
+    # first run of (near-)maximal ones, not its lower end.
+    best = np.flatnonzero(between >= between.max() * (1.0 - 1e-12))
+    breaks = np.flatnonzero(np.diff(best) > 1)
+    last = best[breaks[0]] if breaks.size else best[-1]
+    return float(0.5 * (edges[1 + best[0]] + edges[1 + last]))
 
 
 def _vertex_adjacency(topo: Topology) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,249 @@
+"""edgelbp.locate: window pooling, distances, the region, on real and generated meshes."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numba
+import numpy as np
+import pymeshlab
+import pytest
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+import edgelbp
+from edgelbp.errors import ParameterError
+from edgelbp.io import load_mesh
+from edgelbp.locate import otsu_threshold, pool_windows
+from edgelbp.synthetic import grid_mesh, icosphere
+
+SAMPLES = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes"
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _two_patterns(v: np.ndarray, inside: np.ndarray, period: float) -> np.ndarray:
+    """Stripes outside ``inside``, checks inside (a signal in [0, 100])."""
+    stripes = np.sin(2 * np.pi * v[:, 0] / period) > 0
+    checks = (np.sin(2 * np.pi * v[:, 0] / period) > 0) ^ (np.sin(2 * np.pi * v[:, 1] / period) > 0)
+    return 100.0 * np.where(inside, checks, stripes)
+
+
+def _auc(score: np.ndarray, truth: np.ndarray) -> float:
+    from scipy.stats import rankdata
+
+    r = rankdata(score)
+    p, n = truth.sum(), (~truth).sum()
+    return float((r[truth].sum() - p * (p + 1) / 2) / (p * n))
+
+
+def _brute_windows(v, f, labels, admissible, nbins, window):
+    """Windows by definition: the connected piece of the in-ball vertex graph holding v."""
+    e = np.unique(np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    out = np.zeros((len(v), labels.shape[1], nbins), np.int64)
+    for i in range(len(v)):
+        inside = np.linalg.norm(v - v[i], axis=1) < window
+        keep = e[inside[e[:, 0]] & inside[e[:, 1]]]
+        g = coo_matrix((np.ones(len(keep)), (keep[:, 0], keep[:, 1])), (len(v), len(v)))
+        _, comp = connected_components(g, directed=False)
+        members = np.flatnonzero((comp == comp[i]) & inside & admissible)
+        for k in range(labels.shape[1]):
+            out[i, k] = np.bincount(labels[members, k], minlength=nbins)
+    return out
+
+
+def test_pooled_counts_are_the_windows_by_definition():
+    v, f = icosphere(3)  # 642 vertices
+    rng = np.random.default_rng(0)
+    labels = rng.integers(0, 6, size=(len(v), 2))
+    admissible = rng.random(len(v)) > 0.2
+    counts, n_in = pool_windows(v, f, labels, admissible, 6, 0.35)
+    expected = _brute_windows(v, f, labels, admissible, 6, 0.35)
+    np.testing.assert_array_equal(counts, expected)
+    np.testing.assert_array_equal(n_in, expected[:, 0].sum(axis=1))
+    assert 5 < n_in.mean() < 200  # windows are neither single vertices nor the whole sphere
+
+
+def test_no_pooling_across_a_thin_gap_between_two_sheets():
+    # Two parallel grids 0.3 window apart (the ball about a vertex reaches the other sheet).
+    v1, f1 = grid_mesh(30, 30)
+    v2 = v1 + np.array([0.0, 0.0, 0.6])
+    v = np.vstack([v1, v2])
+    f = np.vstack([f1, f1 + len(v1)])
+    labels = np.zeros((len(v), 1), np.int64)
+    labels[len(v1) :] = 1  # the other sheet's label
+    counts, n_in = pool_windows(v, f, labels, np.ones(len(v), bool), 2, 2.0)
+    assert (counts[: len(v1), 0, 1] == 0).all() and (counts[len(v1) :, 0, 0] == 0).all()
+    alone, n_alone = pool_windows(v1, f1, labels[: len(v1)], np.ones(len(v1), bool), 2, 2.0)
+    np.testing.assert_array_equal(n_in[: len(v1)], n_alone)
+    # Joined along one edge, the sheets do share windows near the seam (the test can fail).
+    seam = np.column_stack([np.arange(30), np.arange(30) + len(v1), np.arange(1, 31)])
+    counts_joined, _ = pool_windows(
+        v, np.vstack([f, seam[:-1]]), labels, np.ones(len(v), bool), 2, 2.0
+    )
+    assert counts_joined[: len(v1), 0, 1].max() > 0
+
+
+@pytest.fixture(scope="module")
+def cap_sphere():
+    v, f = icosphere(5)  # 10,242 vertices, edge ~0.024
+    cap = v[:, 2] > 0.3
+    h = _two_patterns(v, cap, 0.25)
+    query = edgelbp.describe(v, f, h=_two_patterns(v, np.ones(len(v), bool), 0.25), radius=0.1)
+    return v, f, h, cap, query
+
+
+def test_locate_finds_a_cap_of_another_pattern(cap_sphere):
+    v, f, h, cap, query = cap_sphere
+    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25)
+    ok = np.isfinite(res.distance)
+    assert ok.all()
+    assert _auc(-res.distance, cap) > 0.95
+    iou = (res.region & cap).sum() / (res.region | cap).sum()
+    assert iou > 0.7
+    assert res.threshold == otsu_threshold(res.distance)
+    assert res.parameters["window"] == 0.25 and res.radius == 0.1
+
+
+def test_distance_is_the_descriptor_distance_of_the_window(cap_sphere):
+    v, f, h, cap, query = cap_sphere
+    res = edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, metric="emd")
+    i = int(np.flatnonzero(cap)[0])
+    inside = np.linalg.norm(v - v[i], axis=1) < 0.25  # a convex cap: the ball is connected
+    window = inside & res.codes.admissible
+    d = edgelbp.histogram_matrix(res.codes.values, window, 15)
+    assert res.distance[i] == pytest.approx(edgelbp.distance(query, d, "emd"), abs=1e-12)
+
+
+def test_identical_for_any_thread_count(cap_sphere):
+    v, f, h, _, query = cap_sphere
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25)
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25)
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(one.distance, many.distance)
+    np.testing.assert_array_equal(one.window_count, many.window_count)
+
+
+def test_too_few_vertices_give_nan_and_stay_outside(cap_sphere):
+    v, f, h, _, query = cap_sphere
+    res = edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, min_vertices=10**6)
+    assert np.isnan(res.distance).all() and not res.region.any()
+    small = edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.05)
+    assert (np.isnan(small.distance) == (small.window_count < 64)).all()
+    assert np.isnan(small.distance).any()
+
+
+def test_queries_of_other_parameters_are_refused(cap_sphere):
+    v, f, h, _, query = cap_sphere
+    with pytest.raises(ParameterError, match="rings=5"):
+        edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, rings=4)
+    with pytest.raises(ParameterError, match="radius 0.1"):
+        edgelbp.locate(v, f, query, h=h, radius=0.2, window=0.25)
+    with pytest.raises(ParameterError, match="signal"):
+        edgelbp.locate(v, f, query, colors=np.ones((len(v), 3)), radius=0.1, window=0.25)
+    with pytest.raises(ParameterError, match="Descriptor"):
+        edgelbp.locate(v, f, query.matrix, h=h, radius=0.1, window=0.25)
+    with pytest.raises(ParameterError, match="window"):
+        edgelbp.locate(v, f, query, h=h, radius=0.1, window=-1)
+
+
+def test_otsu_splits_two_modes():
+    rng = np.random.default_rng(1)
+    x = np.r_[rng.normal(0.1, 0.01, 500), rng.normal(0.5, 0.02, 300), np.nan]
+    t = otsu_threshold(x)
+    assert (x[:500] <= t).all() and (x[500:800] > t).all()
+    gap = (x[:500].max(), x[500:800].min())
+    assert abs(t - 0.5 * sum(gap)) < 0.1 * (gap[1] - gap[0])  # the middle of the gap
+    assert otsu_threshold([np.nan]) != otsu_threshold([np.nan])  # NaN
+    assert otsu_threshold([0.3, 0.3]) == 0.3
+
+
+def test_pymeshlab_bunny_half_and_half():
+    mesh = load_mesh(SAMPLES / "bunny.obj")
+    v, f = mesh.vertices, mesh.faces
+    scale = np.ptp(v, axis=0).max()
+    inside = v[:, 0] > np.median(v[:, 0])
+    period = 0.08 * scale
+    h = _two_patterns(v, inside, period)
+    query = edgelbp.describe(
+        v, f, h=_two_patterns(v, np.ones(len(v), bool), period), radius=0.03 * scale
+    )
+    res = edgelbp.locate(v, f, query, h=h, radius=0.03 * scale, window=0.08 * scale)
+    ok = np.isfinite(res.distance)
+    assert ok.mean() > 0.9
+    assert _auc(-res.distance[ok], inside[ok]) > 0.9
+
+
+def _generator():
+    spec = importlib.util.spec_from_file_location(
+        "gen", ROOT / "scripts" / "make_pattern_dataset.py"
+    )
+    gen = importlib.util.module_from_spec(spec)
+    sys.modules["gen"] = gen  # dataclasses look their module up
+    spec.loader.exec_module(gen)
+    return gen
+
+
+@pytest.fixture(scope="module")
+def two_tiny(tmp_path_factory):
+    out = tmp_path_factory.mktemp("two")
+    meta = _generator().make_two_pattern_dataset(
+        out, size="tiny", variant="bw", vertices=3000, progress=False
+    )
+    return out, meta
+
+
+def test_two_pattern_dataset_truth_and_queries(two_tiny):
+    import plyfile
+
+    out, meta = two_tiny
+    assert len(meta["models"]) == 4
+    kinds = {m["query_kind"] for m in meta["models"]}
+    assert kinds == {"model", "fragment"}
+    fractions = []
+    for m in meta["models"]:
+        data = plyfile.PlyData.read(str(out / m["file"]))
+        truth = np.asarray(data["vertex"]["truth"])
+        assert set(np.unique(truth)) == {0, 1}
+        fractions.append(m["region_fraction"])
+        assert m["class"] != m["outer"]
+        query = load_mesh(out / m["query"])
+        full = load_mesh(out / m["file"])
+        if m["query_kind"] == "fragment":
+            assert query.n_vertices < 0.5 * full.n_vertices  # a piece, not the model
+    assert len(set(fractions)) == 4 and 0.1 < min(fractions) and max(fractions) < 0.5
+
+
+def test_two_pattern_dataset_is_reproducible(two_tiny, tmp_path):
+    out, meta = two_tiny
+    _generator().make_two_pattern_dataset(
+        tmp_path, size="tiny", variant="bw", vertices=3000, progress=False
+    )
+    for m in meta["models"]:
+        assert (tmp_path / m["file"]).read_bytes() == (out / m["file"]).read_bytes()
+        assert (tmp_path / m["query"]).read_bytes() == (out / m["query"]).read_bytes()
+
+
+def test_experiment_script_on_the_tiny_set(two_tiny, tmp_path):
+    import json
+    import subprocess
+
+    out, _ = two_tiny
+    run = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "run_localisation_experiment.py"), str(out),
+         "-o", str(tmp_path), "--tag", "t", "--pictures", "1", "--quiet"],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    result = json.loads((tmp_path / "t-metrics.json").read_text())
+    assert len(result["models"]) == 4
+    for row in result["models"]:
+        for method in ("edgelbp", "baseline"):
+            assert 0.0 <= row[method]["auc"] <= 1.0 and 0.0 <= row[method]["iou"] <= 1.0
+    assert (tmp_path / f"t-{result['models'][0]['name']}.png").stat().st_size > 1000
