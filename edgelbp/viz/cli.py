@@ -16,7 +16,7 @@ from ..errors import ParameterError
 
 __all__ = ["cli_command", "default_vertex", "PICTURES", "DEFAULT_FRACTIONS"]
 
-PICTURES = ("codes", "rings", "field")
+PICTURES = ("codes", "rings", "field", "locate")
 #: Simplified copies of the field picture, as fractions of the mesh's vertices: the paper's
 #: 40K, 16K and 8K vertices are the mesh and 40% and 20% of it.
 DEFAULT_FRACTIONS = (0.4, 0.2)
@@ -37,8 +37,9 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
         choices=PICTURES,
         default="codes",
         help="codes: the mesh coloured by its codes (default); rings: the rings of one vertex; "
-        "field: arrows toward the start points, on the mesh and two simplified copies. "
-        "Without --radius the radius is 4 mean edge lengths",
+        "field: arrows toward the start points, on the mesh and two simplified copies; "
+        "locate: the distance to --query and the region (edgelbp locate). Without --radius the "
+        "radius is 4 mean edge lengths",
     )
     parser.add_argument(
         "--png",
@@ -81,6 +82,13 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="field: show only a ball of this radius (length or %% of the bounding-box "
         "diagonal) around --vertex, or the centre of the mesh",
+    )
+    where = parser.add_argument_group("locate picture (edgelbp locate's options)")
+    where.add_argument(
+        "--query", default=None, help="locate: the sample mesh or descriptor .npz sought"
+    )
+    where.add_argument(
+        "--window", default=None, help="locate: window radius, a length or %% (default 3 radii)"
     )
     parser.add_argument("--force", "-f", action="store_true", help="replace an existing PNG")
 
@@ -155,6 +163,8 @@ def _run(args: argparse.Namespace) -> int:
     size = render.parse_size(args.size) if args.size else default_size
     if args.ring is not None and not 1 <= args.ring <= args.rings:
         raise ParameterError(f"--ring must lie in 1..{args.rings}, got {args.ring}")
+    if (args.picture == "locate") != (args.query is not None):
+        raise ParameterError("--picture locate needs --query, and --query is for it only")
     if args.picture != "field" and (args.targets or args.detail):
         raise ParameterError("--targets and --detail are for --picture field")
 
@@ -166,8 +176,7 @@ def _run(args: argparse.Namespace) -> int:
         raise ParameterError(
             f"--vertex must be a vertex index in 0..{mesh.n_vertices - 1}, got {args.vertex}"
         )
-    codes = _codes(mesh, args, radius)
-    result = codes.result
+    result = None if args.picture == "locate" else _codes(mesh, args, radius).result
     what = ""
     if args.picture == "codes":
         ring = args.ring or args.rings
@@ -185,6 +194,10 @@ def _run(args: argparse.Namespace) -> int:
             f"codes of ring {ring}, {result.n_admissible:,} of {mesh.n_vertices:,} vertices "
             "admissible"
         )
+    elif args.picture == "locate":
+        picture, what = _locate(mesh, args, radius, out, size)
+        if picture is None:
+            return 0
     elif args.picture == "rings":
         picture, what = _rings(mesh, args, radius, result, out, size)
         if picture is None:
@@ -264,6 +277,39 @@ def _field(mesh, args, radius, result, out, size) -> tuple[Any, str]:
     return picture, f"start-point field ({counts})"
 
 
+def _locate(mesh, args, radius, out, size) -> tuple[Any, str]:
+    from ..cli import _locate_query
+    from ..locate import locate
+    from ..radius import parse_radius
+    from . import locate as pictures
+
+    if args.radius is None and args.query.lower().endswith(".npz"):
+        radius = None  # the descriptor's own
+    query = _locate_query(args, radius)
+    window = 3.0 * query.radius if args.window is None else args.window
+    try:
+        res = locate(
+            mesh.vertices, mesh.faces, query, colors=mesh.colors, radius=radius,
+            window=parse_radius(window).resolve(mesh.vertices), signal=args.signal,
+            rings=args.rings, samples=args.samples, quality=mesh.quality,
+        )  # fmt: skip
+    except ParameterError as exc:
+        raise ParameterError(f"query {args.query}: {exc}") from None
+    if out is None:
+        pictures.show_locate(mesh.vertices, mesh.faces, res.distance, res.region, mesh.colors)
+        return None, ""
+    w = size[0] // (3 if mesh.colors is not None else 2)
+    picture = pictures.render_locate(
+        mesh.vertices, mesh.faces, res.distance, res.region, colors=mesh.colors,
+        panel_size=(w, size[1] - pictures.CAPTION_HEIGHT), shading=args.shading,
+    )  # fmt: skip
+    what = (
+        f"distance to {args.query} and region ({int(res.region.sum()):,} of {mesh.n_vertices:,}"
+        f" vertices), window {res.window:.4g}"
+    )
+    return picture, what
+
+
 def cli_command() -> Any:
     """The ``edgelbp view`` subcommand (a :class:`edgelbp.cli.Command`)."""
     from ..cli import Command
@@ -274,7 +320,8 @@ def cli_command() -> Any:
         "or render them to a PNG (needs Open3D)",
         "edgelbp view mesh.ply --ring 5 --png codes.png\n"
         "  edgelbp view mesh.ply --picture rings --vertex 120 --png rings.png\n"
-        "  edgelbp view mesh.ply --picture field --detail 10% --png field.png",
+        "  edgelbp view mesh.ply --picture field --detail 10% --png field.png\n"
+        "  edgelbp view vase.ply --picture locate --query sherd.ply --radius 2% --png where.png",
         _arguments,
         _run,
     )

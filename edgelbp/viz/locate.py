@@ -22,6 +22,7 @@ __all__ = ["distance_colors", "region_colors", "locate_panels", "render_locate",
 REGION_COLOR = (0.93, 0.42, 0.10)
 OUTSIDE_COLOR = (0.82, 0.82, 0.84)
 DISTANCE_COLORMAP = "viridis"
+CAPTION_HEIGHT = 24  # pixels above each panel
 
 
 def distance_colors(
@@ -131,7 +132,7 @@ def render_locate(
         panels = [(c, rgb) for c, (_, rgb) in zip(captions, panels, strict=True)]
     d, u = _camera_axes(base, direction, up)
     w, h = panel_size
-    caption_h = 24
+    caption_h = CAPTION_HEIGHT
     images, placed = [], []
     for i, (_, rgb) in enumerate(panels):
         scene = Scene({"mesh": base.with_colors(rgb)}, base.vertices, d, u)
