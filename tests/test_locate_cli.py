@@ -1,0 +1,158 @@
+"""Localisation at the edges: the ``edgelbp locate`` command, the PyMeshLab filter, pictures."""
+
+from __future__ import annotations
+
+import numpy as np
+import plyfile
+import pymeshlab
+import pytest
+
+import edgelbp
+import edgelbp.plugin  # noqa: F401  # binds the filters to MeshSet
+from edgelbp.cli import main
+from edgelbp.io import colored_ply_bytes, load_mesh
+from edgelbp.synthetic import icosphere
+
+RADIUS, WINDOW = 0.1, 0.25
+
+
+def _colours(v: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    stripes = np.sin(2 * np.pi * v[:, 0] / 0.25) > 0
+    checks = stripes ^ (np.sin(2 * np.pi * v[:, 1] / 0.25) > 0)
+    grey = np.where(np.where(inside, checks, stripes), 40, 220).astype(np.uint8)
+    return np.repeat(grey[:, None], 3, axis=1)
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    """A sphere with a checked cap on stripes, and a checked sample sphere, as PLY files."""
+    folder = tmp_path_factory.mktemp("locate")
+    v, f = icosphere(5)
+    cap = v[:, 2] > 0.3
+    mesh = folder / "vase.ply"
+    mesh.write_bytes(colored_ply_bytes(v, f, _colours(v, cap)))
+    sample = folder / "sherd.ply"
+    sample.write_bytes(colored_ply_bytes(v * 0.9, f, _colours(v * 0.9, np.ones(len(v), bool))))
+    return folder, mesh, sample, cap
+
+
+def _library(mesh_path, sample_path):
+    mesh, sample = load_mesh(mesh_path), load_mesh(sample_path)
+    q = edgelbp.describe(sample.vertices, sample.faces, colors=sample.colors, radius=RADIUS)
+    return edgelbp.locate(
+        mesh.vertices, mesh.faces, q, colors=mesh.colors, radius=RADIUS, window=WINDOW
+    )
+
+
+def test_cli_writes_distance_and_region(files, capsys):
+    folder, mesh, sample, cap = files
+    out = folder / "located.ply"
+    args = ["locate", str(mesh), "--query", str(sample), "-o", str(out)]
+    assert main([*args, "--radius", str(RADIUS), "--window", str(WINDOW)]) == 0
+    assert "vertices in the region" in capsys.readouterr().out
+    vertex = plyfile.PlyData.read(str(out))["vertex"]
+    expected = _library(mesh, sample)
+    np.testing.assert_allclose(vertex["edgelbp_distance"], expected.distance, rtol=1e-6)
+    np.testing.assert_array_equal(vertex["edgelbp_region"] == 1, expected.region)
+    np.testing.assert_allclose(vertex["quality"], vertex["edgelbp_distance"])
+    iou = (expected.region & cap).sum() / (expected.region | cap).sum()
+    assert iou > 0.7
+    # No overwrite without --force; the file is untouched.
+    before = out.read_bytes()
+    assert main([*args, "--radius", str(RADIUS), "--window", "0.3"]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert out.read_bytes() == before
+    assert main([*args, "--radius", str(RADIUS), "--window", "0.3", "--force"]) == 0
+    assert out.read_bytes() != before
+
+
+def test_cli_descriptor_query_and_bad_queries(files, capsys):
+    folder, mesh, sample, _ = files
+    s = load_mesh(sample)
+    npz = folder / "q.npz"
+    edgelbp.describe(s.vertices, s.faces, colors=s.colors, radius=RADIUS).save(npz)
+    out = folder / "from_npz.ply"
+    # --radius defaults to the descriptor's
+    assert main(["locate", str(mesh), "-q", str(npz), "-o", str(out), "-w", str(WINDOW)]) == 0
+    capsys.readouterr()
+    vertex = plyfile.PlyData.read(str(out))["vertex"]
+    np.testing.assert_array_equal(vertex["edgelbp_region"] == 1, _library(mesh, sample).region)
+    bad = folder / "bad.npz"
+    bad.write_bytes(b"not an archive")
+    cases = [
+        (["-q", str(npz), "--rings", "4"], "rings=5"),
+        (["-q", str(npz), "--radius", "0.2"], "radius"),
+        (["-q", str(bad)], "not a descriptor"),
+        (["-q", str(folder / "missing.ply"), "--radius", "0.1"], "does not exist"),
+        (["-q", str(sample)], "--radius"),
+    ]
+    for extra, message in cases:
+        target = folder / "never.ply"
+        code = main(["locate", str(mesh), "-o", str(target), "-w", str(WINDOW), *extra])
+        err = capsys.readouterr().err
+        assert code == 2, extra
+        assert message in err and len(err.strip().splitlines()) == 1, err
+        assert not target.exists()
+
+
+def test_plugin_filter_on_a_real_meshset(files):
+    _, mesh, sample, _ = files
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(sample))
+    ms.load_new_mesh(str(mesh))
+    out = ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(
+        query=0, window=pymeshlab.PureValue(WINDOW), radius=pymeshlab.PureValue(RADIUS)
+    )
+    expected = _library(mesh, sample)
+    m = ms.current_mesh()
+    assert m.id() == 1
+    np.testing.assert_allclose(m.vertex_scalar_array(), expected.distance, rtol=1e-6)
+    region = m.vertex_custom_scalar_attribute_array("edgelbp_pattern_region") == 1
+    np.testing.assert_array_equal(region, expected.region)
+    assert out["n_region"] == int(expected.region.sum())
+    assert out["threshold"] == pytest.approx(expected.threshold, rel=1e-6)
+    assert out["threshold_rule"] == "otsu" and out["n_undefined"] == 0
+    with pytest.raises(pymeshlab.PyMeshLabException, match="query mesh id 5"):
+        ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(query=5)
+    other = edgelbp.describe(*icosphere(3), h=np.arange(642.0), radius=RADIUS, rings=4)
+    with pytest.raises(pymeshlab.PyMeshLabException, match="rings=4"):
+        ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(
+            query=other, radius=pymeshlab.PureValue(RADIUS)
+        )
+
+
+def test_picture_shows_the_region_where_it_is(files, tmp_path):
+    from edgelbp.viz.locate import REGION_COLOR, render_locate
+
+    _, mesh, sample, cap = files
+    res = _library(mesh, sample)
+    m = load_mesh(mesh)
+    top = {"direction": (0.0, 0.0, -1.0), "up": (0.0, 1.0, 0.0)}  # looking down at the cap
+    picture = render_locate(
+        m.vertices, m.faces, res.distance, res.region, truth=cap, panel_size=(200, 200),
+        shading="unlit", **top,
+    )  # fmt: skip
+    assert picture.size == (600, 224)
+    orange = np.all(
+        np.abs(picture.image.astype(int) - np.rint(np.array(REGION_COLOR) * 255)) <= 2, axis=2
+    )
+    region_panel, truth_panel = orange[:, 200:400], orange[:, 400:]
+    assert truth_panel.sum() > 0.3 * 200 * 200  # the cap fills the view from above
+    assert region_panel.sum() > 0.6 * truth_panel.sum()
+    assert orange[:, :200].sum() == 0  # the distance panel has no region colour
+    path = picture.save(tmp_path / "where.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_view_command_renders_the_locate_picture(files, tmp_path, capsys):
+    _, mesh, sample, _ = files
+    out = tmp_path / "view.png"
+    argv = ["view", str(mesh), "--picture", "locate", "--query", str(sample)]
+    argv += ["--radius", str(RADIUS), "--window", str(WINDOW), "--png", str(out)]
+    argv += ["--size", "600x224"]
+    assert main(argv) == 0, capsys.readouterr().err
+    from PIL import Image
+
+    assert Image.open(out).size == (600, 224)
+    assert main(["view", str(mesh), "--picture", "locate", "--png", str(tmp_path / "x.png")]) == 2
+    assert "--query" in capsys.readouterr().err
