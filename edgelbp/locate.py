@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._kernels import windows as _kernels
-from .descriptor import Descriptor
+from .descriptor import Descriptor, _check_radius
 from .distances import _check_metric, distance_matrix
 from .errors import ParameterError
 from .mesh import Topology, topology
@@ -155,17 +155,14 @@ def _vertex_adjacency(topo: Topology) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(topo.vertex_edge_ptr, np.int64), other.astype(np.int32)
 
 
-def _positive_length(name: str, value: Any) -> float:
+def _check_window(window: Any) -> float:
     try:
-        x = float(value)
-    except (TypeError, ValueError):
-        x = math.nan
-    if isinstance(value, bool) or not math.isfinite(x) or x <= 0:
+        return _check_radius(window)
+    except ParameterError:
         raise ParameterError(
-            f"{name} must be a positive finite length in model units, got {value!r}"
-            + (": a few times the radius is a good start" if name == "window" else "")
-        )
-    return x
+            f"window must be a positive finite length in model units, got {window!r}: a few "
+            "times the radius is a good start"
+        ) from None
 
 
 def pool_windows(
@@ -209,7 +206,7 @@ def pool_windows(
     The window is defined in the module docstring. Integer counts: bit-identical for any
     thread count.
     """
-    window = _positive_length("window", window)
+    window = _check_window(window)
     topo = vertices if isinstance(vertices, Topology) else topology(vertices, faces)
     n = topo.n_vertices
     values = np.asarray(labels)
@@ -280,7 +277,7 @@ def _check_query(query: Any, radius: Any, rings: int, samples: int) -> float:
         )
     if radius is None:
         return query.radius
-    radius = _positive_length("radius", radius)
+    radius = _check_radius(radius)
     if abs(radius - query.radius) > _RADIUS_TOLERANCE * query.radius:
         raise ParameterError(
             f"the query was described at radius {query.radius:.6g} but radius {radius:.6g} was "
@@ -360,7 +357,7 @@ def locate(
     ring by its admissible count, as :class:`~edgelbp.Descriptor` is.
     """
     radius = _check_query(query, radius, rings, samples)
-    window = _positive_length("window", window)
+    window = _check_window(window)
     metric = _check_metric(metric)
     if min_vertices is None:
         min_vertices = 4 * (samples + 1)

@@ -616,6 +616,21 @@ def colour_model(
     )
 
 
+def sized_shape(
+    name: str, n_target: int, seed: int, areas: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Shape ``name`` remeshed to ``n_target`` vertices at its physical size: (V, F, area).
+
+    A physical size per shape (log-uniform surface area): the same vertex count then means
+    another edge length, while the pattern keeps its period in model units.
+    """
+    v0, f0 = base_mesh(name, n_target)
+    v, f = remesh(normalise(v0, f0), f0, n_target)
+    size_rng = np.random.default_rng(np.random.SeedSequence([seed, ALL_SHAPES.index(name), 7]))
+    area = float(np.exp(size_rng.uniform(np.log(areas[0]), np.log(areas[1]))))
+    return normalise(v, f) * np.sqrt(area), f, area
+
+
 def make_dataset(
     out: str | os.PathLike[str],
     *,
@@ -666,13 +681,7 @@ def make_dataset(
     bar = tqdm(total=len(shapes) * len(patterns), disable=not progress, desc="models")
     for s_name in shapes:
         s_index = ALL_SHAPES.index(s_name)
-        v0, f0 = base_mesh(s_name, n_target)
-        v, f = remesh(normalise(v0, f0), f0, n_target)
-        # A physical size per shape (log-uniform surface area): the same vertex count then
-        # means another edge length, while the pattern keeps its period in model units.
-        size_rng = np.random.default_rng(np.random.SeedSequence([seed, s_index, 7]))
-        area = float(np.exp(size_rng.uniform(np.log(areas[0]), np.log(areas[1]))))
-        v = normalise(v, f) * np.sqrt(area)
+        v, f, area = sized_shape(s_name, n_target, seed, areas)
         for p_name in patterns:
             model = colour_model(
                 s_name,
@@ -864,13 +873,7 @@ def make_two_pattern_dataset(
 
     def shape_mesh(name: str) -> tuple[np.ndarray, np.ndarray]:
         if name not in meshes:
-            v0, f0 = base_mesh(name, n_target)
-            v, f = remesh(normalise(v0, f0), f0, n_target)
-            size_rng = np.random.default_rng(
-                np.random.SeedSequence([seed, ALL_SHAPES.index(name), 7])
-            )
-            area = float(np.exp(size_rng.uniform(np.log(areas[0]), np.log(areas[1]))))
-            meshes[name] = (normalise(v, f) * np.sqrt(area), f)
+            meshes[name] = sized_shape(name, n_target, seed, areas)[:2]
         return meshes[name]
 
     started = time.perf_counter()
