@@ -231,7 +231,7 @@ def pool_windows(
         starts = tqdm(starts, desc="windows", unit="chunk", disable=None)
     for s in starts:
         chunk = np.arange(s, min(n, s + _CHUNK), dtype=np.int64)
-        c, k, _ = _kernels.pool_counts(
+        c, k = _kernels.pool_counts(
             topo.vertices, ptr, adj, values, adm, window, nbins, chunk, blocks
         )
         counts[chunk] = c
@@ -370,8 +370,8 @@ def locate(
     if isinstance(threshold, str):
         if threshold != "otsu":
             raise ParameterError(f"threshold must be 'otsu' or a distance, got {threshold!r}")
-    elif not math.isfinite(float(threshold)):
-        raise ParameterError(f"threshold must be a finite distance, got {threshold!r}")
+    elif not isinstance(threshold, numbers.Real) or not math.isfinite(threshold):
+        raise ParameterError(f"threshold must be 'otsu' or a finite distance, got {threshold!r}")
     topo = topology(vertices, faces)
     if h is not None:
         values = compute_signal(h, topo.vertices, topo.faces)

@@ -257,7 +257,7 @@ def main(argv: list[str] | None = None) -> int:
         "seconds": time.perf_counter() - started,
         "cpu": cpu_model(),
         "threads": numba.get_num_threads(),
-        "numba_target": f"numba {numba.__version__}, {numba.config.THREADING_LAYER} layer",
+        "numba_target": f"numba {numba.__version__}, {numba.threading_layer()} layer",
     }
     means = summary(rows)
     result = {"parameters": params, "means": means, "models": rows}

@@ -46,7 +46,7 @@ def _pool_one(v, V, adj_ptr, adj_idx, codes, admissible, w2, nbins, stamp, queue
                 stamp[w] = tag
                 queue[tail] = w
                 tail += 1
-    return count, tail
+    return count
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -76,15 +76,12 @@ def pool_counts(V, adj_ptr, adj_idx, codes, admissible, window, nbins, chunk, nb
         Row i, entry k * nbins + c: admissible vertices of the window with code c on ring k.
     n_in : int32 (m,)
         Admissible vertices in the window.
-    size : int32 (m,)
-        All vertices in the window.
     """
     n = V.shape[0]
     m = chunk.shape[0]
     rings = codes.shape[1]
     counts = np.zeros((m, rings * nbins), np.int32)
     n_in = np.zeros(m, np.int32)
-    size = np.zeros(m, np.int32)
     w2 = window * window
     step = (m + nblocks - 1) // nblocks
     for b in prange(nblocks):
@@ -92,7 +89,7 @@ def pool_counts(V, adj_ptr, adj_idx, codes, admissible, window, nbins, chunk, nb
         stamp = np.zeros(n, np.int32)
         queue = np.empty(n, np.int32)
         for i in range(b * step, min(m, (b + 1) * step)):
-            c, s = _pool_one(
+            n_in[i] = _pool_one(
                 chunk[i],
                 V,
                 adj_ptr,
@@ -105,6 +102,4 @@ def pool_counts(V, adj_ptr, adj_idx, codes, admissible, window, nbins, chunk, nb
                 queue,
                 counts[i],
             )
-            n_in[i] = c
-            size[i] = s
-    return counts, n_in, size
+    return counts, n_in
