@@ -13,11 +13,15 @@ so the cost per vertex is proportional to the window's vertex count; no window i
 with another, so the whole is linear in the mesh size for a given window.
 
 Too few vertices. A window's histogram is trusted only when it counts at least
-``min_vertices`` admissible vertices (default 4 (samples + 1), 64 for P = 15): a histogram of
-B bins estimated from n samples has an expected squared Hellinger (Bhattacharyya) distance of
-about (B - 1) / (8 n) to its own distribution, 0.03 at n = 4 B, a tenth of the distance
-between two different patterns on the pattern datasets (0.3-0.6). Vertices below the minimum
-get distance NaN and are never in the region.
+``min_vertices`` admissible vertices (default 4 (samples + 1), 64 for P = 15): an average of 4
+counts per bin, the usual floor for comparing a histogram with a distribution. Below it, the
+sampling noise alone dominates: a histogram of B bins estimated from n samples lies at an
+expected squared Hellinger (Bhattacharyya) distance of about (B - 1) / (8 n) from its own
+distribution, so a distance of about 0.17 at n = 4 B, and about 0.06 at n = 600 (the windows of
+2.5 R_max on the 20K-vertex pattern datasets), where the distances between windows of two
+photographs lie around 0.05-0.15. So the minimum only rules out meaningless windows; choose
+``window`` so that windows hold a few hundred vertices. Vertices below the minimum get
+distance NaN and are never in the region.
 
 The region. By default, Otsu's threshold on the finite distances (the split of their
 histogram into two classes of least within-class variance): the vertices whose distance is at
