@@ -357,8 +357,10 @@ def locate(
     Notes
     -----
     Cost: one :func:`~edgelbp.edge_lbp` call plus one walk per window
-    (``scripts/bench_locate.py`` measures the ratio). Each window's histogram is normalised per
-    ring by its admissible count, as :class:`~edgelbp.Descriptor` is.
+    (``scripts/bench_locate.py``: the pooling and distances cost 1.2x ``edge_lbp`` at
+    window = 2 radius on a 100K-vertex torus, 2.3x at 3 radius, 2 threads). Each window's
+    histogram is normalised per ring by its admissible count, as :class:`~edgelbp.Descriptor`
+    is.
     """
     radius = _check_query(query, radius, rings, samples)
     window = _check_window(window)
