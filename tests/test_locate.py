@@ -247,3 +247,7 @@ def test_experiment_script_on_the_tiny_set(two_tiny, tmp_path):
         for method in ("edgelbp", "baseline"):
             assert 0.0 <= row[method]["auc"] <= 1.0 and 0.0 <= row[method]["iou"] <= 1.0
     assert (tmp_path / f"t-{result['models'][0]['name']}.png").stat().st_size > 1000
+    # On black-and-white patterns edgeLBP finds the region, and better than L* histograms.
+    means = result["means"]["all"]
+    assert means["edgelbp"]["auc"] > 0.7
+    assert means["edgelbp"]["auc"] > means["baseline"]["auc"] + 0.1
