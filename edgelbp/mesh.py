@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._kernels import topology as _topo
 from .errors import MeshError
 
 __all__ = ["Topology", "topology", "validate_mesh", "vertex_normals", "mean_edge_length"]
@@ -122,46 +123,30 @@ class Topology:
         return self.edges.shape[0]
 
 
-def _csr(keys: np.ndarray, values: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    order = np.argsort(keys, kind="stable")
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(keys, minlength=n), out=ptr[1:])
-    return ptr, np.ascontiguousarray(values[order], dtype=np.int32)
-
-
 def clean_faces(faces: np.ndarray) -> np.ndarray:
     """Drop faces that repeat a vertex index and later copies of duplicate faces (order kept)."""
-    f = np.asarray(faces, dtype=np.int64)
-    ok = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
-    f = f[ok]
+    f = np.ascontiguousarray(faces, dtype=np.int64)
     if f.shape[0] == 0:
         return f.reshape(0, 3)
-    _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
-    return f[np.sort(first)]
+    n = int(f.max()) + 1
+    return f[_topo.clean_mask(f, n)]
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted vertex normals (unit length; zero where the normal is undefined).
 
     The weight of a face is its area because the face normal is taken from the unnormalised
-    cross product. Sums use ``np.bincount``, so the result does not depend on threads.
+    cross product. Each vertex sums its faces in face order (one serial pass), so the result
+    does not depend on threads.
     """
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    n = v.shape[0]
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    idx = f.ravel()
-    out = np.empty((n, 3))
-    for c in range(3):
-        out[:, c] = np.bincount(idx, weights=np.repeat(fn[:, c], 3), minlength=n)
-    length = np.linalg.norm(out, axis=1)
-    # Below this the direction is rounding noise (opposite faces cancelling), not a normal.
-    scale = np.repeat(np.linalg.norm(fn, axis=1), 3)
-    ref = np.bincount(idx, weights=scale, minlength=n)
-    good = length > 1e-12 * np.maximum(ref, np.finfo(float).tiny)
-    out[good] /= length[good, None]
-    out[~good] = 0.0
-    return out
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
+    if f.size and (f.min() < 0 or f.max() >= v.shape[0]):
+        raise MeshError(
+            f"face indices must lie in [0, {v.shape[0] - 1}]: the faces refer to vertices "
+            "that do not exist (0-based indices expected)"
+        )
+    return _topo.vertex_normals(v, f)
 
 
 def topology(vertices, faces) -> Topology:
@@ -183,60 +168,50 @@ def topology(vertices, faces) -> Topology:
     ------
     MeshError
         As :func:`validate_mesh`, or when no face is left after dropping degenerate ones.
+
+    Notes
+    -----
+    Numba kernels (``edgelbp._kernels.topology``), linear time: every grouping is a stable
+    counting sort, so the arrays are those of stable sorts and ``np.unique``.
     """
     v, f = validate_mesh(vertices, faces)
-    f = clean_faces(f)
-    n, m = v.shape[0], f.shape[0]
+    n = v.shape[0]
+    f = f[_topo.clean_mask(f, n)]
+    m = f.shape[0]
     if m == 0:
         raise MeshError(
             "every face repeats a vertex index, so the mesh has no surface: check the face list"
         )
-    half = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    lo = half.min(axis=1)
-    hi = half.max(axis=1)
-    uniq, inverse = np.unique(lo * n + hi, return_inverse=True)
-    edges = np.stack([uniq // n, uniq % n], axis=1).astype(np.int32)
+    edges, half_edge = _topo.unique_edges(f, n)
     n_edges = edges.shape[0]
-    face_edges = inverse.reshape(m, 3).astype(np.int32)
-
     face_of_half = np.repeat(np.arange(m, dtype=np.int32), 3)
-    ef_ptr, ef_idx = _csr(inverse.ravel(), face_of_half, n_edges)
+    ef_ptr, ef_idx = _topo.csr(half_edge, face_of_half, n_edges)
     count = np.diff(ef_ptr)
-    first = ef_idx[ef_ptr[:-1]]
-    second = ef_idx[np.minimum(ef_ptr[:-1] + 1, len(ef_idx) - 1)]
-    he_edge = inverse.ravel()
-    other = np.where(first[he_edge] == face_of_half, second[he_edge], first[he_edge])
-    face_neighbors = np.where(
-        count[he_edge] == 2, other, np.where(count[he_edge] == 1, -1, -2)
-    ).astype(np.int32)
-    vf_ptr, vf_idx = _csr(f.ravel(), face_of_half, n)
-    ve_ptr, ve_idx = _csr(
+    vf_ptr, vf_idx = _topo.csr(f.ravel(), face_of_half, n)
+    ve_ptr, ve_idx = _topo.csr(
         edges.ravel().astype(np.int64), np.repeat(np.arange(n_edges, dtype=np.int32), 2), n
     )
-    referenced = np.diff(vf_ptr) > 0
     return Topology(
         vertices=v,
-        faces=np.ascontiguousarray(f, dtype=np.int32),
+        faces=f.astype(np.int32),
         edges=edges,
-        face_edges=face_edges,
+        face_edges=half_edge.astype(np.int32).reshape(m, 3),
         edge_face_ptr=ef_ptr,
         edge_face_idx=ef_idx,
-        face_neighbors=face_neighbors.reshape(m, 3),
+        face_neighbors=_topo.face_neighbors(half_edge, ef_ptr, ef_idx).reshape(m, 3),
         vertex_face_ptr=vf_ptr,
         vertex_face_idx=vf_idx,
         vertex_edge_ptr=ve_ptr,
         vertex_edge_idx=ve_idx,
         boundary_edges=count == 1,
         nonmanifold_edges=count > 2,
-        normals=vertex_normals(v, f),
-        referenced=referenced,
+        normals=_topo.vertex_normals(v, f),
+        referenced=np.diff(vf_ptr) > 0,
     )
 
 
 def mean_edge_length(vertices, faces) -> float:
     """Mean length of the unique edges of a triangle mesh."""
     v, f = validate_mesh(vertices, faces)
-    f = clean_faces(f)
-    half = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    e = np.unique(np.sort(half, axis=1), axis=0)
+    e, _ = _topo.unique_edges(clean_faces(f), v.shape[0])
     return float(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1).mean())
