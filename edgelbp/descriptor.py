@@ -8,8 +8,6 @@ to 1 (SPEC.md, "Descriptor and distances"). :func:`describe` goes from a mesh to
 from __future__ import annotations
 
 import json
-import math
-import numbers
 import os
 import zipfile
 from dataclasses import dataclass, field, fields
@@ -20,6 +18,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._files import atomic_save_npz
+from ._parameters import check_hole_tolerance as _check_hole_tolerance
+from ._parameters import check_int as _check_int
+from ._parameters import check_radius as _check_radius
+from ._parameters import check_ring_parameters
 from .errors import EdgeLBPError, NoAdmissibleVertexError, ParameterError
 from .signals import compute_signal
 
@@ -29,38 +31,6 @@ MAPPINGS = ("sum",)
 _FORMAT = "edgelbp.Descriptor"
 _FORMAT_VERSION = 1
 _ROW_SUM_TOLERANCE = 1e-6
-
-
-def _check_int(name: str, value: Any, minimum: int, fix: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
-        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}: {fix}")
-    return int(value)
-
-
-def _check_radius(radius: Any) -> float:
-    try:
-        r = float(radius)
-    except (TypeError, ValueError):
-        r = math.nan
-    if isinstance(radius, bool) or not math.isfinite(r) or r <= 0:
-        raise ParameterError(
-            f"radius must be a positive finite length, got {radius!r}: pass the radius of the "
-            "largest ring in model units (a few mean edge lengths is a good start)"
-        )
-    return r
-
-
-def _check_hole_tolerance(value: Any) -> float:
-    try:
-        t = float(value)
-    except (TypeError, ValueError):
-        t = math.nan
-    if isinstance(value, bool) or not (0.0 <= t <= 1.0):
-        raise ParameterError(
-            f"hole_tolerance must be a fraction in [0, 1], got {value!r}: 0 rejects any second "
-            "loop of a ring, 0.5 (the default) ignores loops shorter than half of the longest"
-        )
-    return t
 
 
 def histogram_matrix(values: ArrayLike, admissible: ArrayLike, samples: int) -> np.ndarray:
@@ -403,10 +373,9 @@ def describe(
     from .mesh import mean_edge_length, validate_mesh
     from .rings import edge_lbp  # imported here: the descriptor module must not need the kernels
 
-    radius = _check_radius(radius)
-    rings = _check_int("rings", rings, 1, "use at least one ring (the paper uses 5)")
-    samples = _check_int("samples", samples, 3, "use at least 3 samples per ring (paper: 15)")
-    hole_tolerance = _check_hole_tolerance(hole_tolerance)
+    radius, rings, samples, hole_tolerance = check_ring_parameters(
+        radius, rings, samples, hole_tolerance
+    )
     if not isinstance(name, str):
         raise ParameterError(f"name must be a string, got {name!r}: pass a label such as 'cow'")
     v, f = validate_mesh(vertices, faces)

@@ -10,14 +10,14 @@ equidistant points, and each sample whose h is strictly greater than h(v) sets o
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
 from ._kernels import rings as _kernels
-from .errors import MeshError, ParameterError, SignalError
+from ._parameters import check_ring_parameters
+from .errors import MeshError, SignalError
 from .mesh import Topology, topology
 
 __all__ = ["Reason", "EdgeLBPResult", "RingGeometry", "edge_lbp", "ring_geometry", "ring_radii"]
@@ -113,36 +113,6 @@ def ring_radii(radius: float, rings: int) -> np.ndarray:
     return radius * np.arange(1, rings + 1, dtype=np.float64) / rings
 
 
-def _check_parameters(radius, rings, samples, hole_tolerance) -> tuple[float, int, int, float]:
-    try:
-        radius = float(radius)
-    except (TypeError, ValueError):
-        raise ParameterError(
-            f"radius must be a number, got {radius!r}: pass the largest ring's radius "
-            "in model units"
-        ) from None
-    if not math.isfinite(radius) or radius <= 0:
-        raise ParameterError(
-            f"radius must be a positive finite length, got {radius}: pass the radius of the "
-            "largest ring in model units (a few mean edge lengths is a good start)"
-        )
-    if isinstance(rings, bool) or int(rings) != rings or rings < 1:
-        raise ParameterError(f"rings must be an integer >= 1, got {rings!r} (the paper uses 5)")
-    if isinstance(samples, bool) or int(samples) != samples or samples < 3:
-        raise ParameterError(
-            f"samples must be an integer >= 3, got {samples!r} (the paper uses 15)"
-        )
-    if samples > 32767:
-        raise ParameterError(f"samples must be at most 32767, got {samples}")
-    hole_tolerance = float(hole_tolerance)
-    if not 0.0 <= hole_tolerance <= 1.0:
-        raise ParameterError(
-            f"hole_tolerance must lie in [0, 1], got {hole_tolerance}: 0 rejects any second "
-            "loop (strictest), 0.5 is the default"
-        )
-    return radius, int(rings), int(samples), hole_tolerance
-
-
 def _check_signal(h, n: int) -> np.ndarray:
     try:
         h = np.asarray(h, dtype=np.float64)
@@ -170,7 +140,7 @@ def _unsigned(a: np.ndarray) -> np.ndarray:
 
 
 def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance):
-    radius, rings, samples, hole_tolerance = _check_parameters(
+    radius, rings, samples, hole_tolerance = check_ring_parameters(
         radius, rings, samples, hole_tolerance
     )
     topo = vertices if isinstance(vertices, Topology) else topology(vertices, faces)
