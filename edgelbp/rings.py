@@ -179,7 +179,10 @@ def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance):
         topo.vertices,
         _unsigned(topo.faces),
         _unsigned(topo.face_edges),
-        topo.edges,
+        _unsigned(topo.edges),
+        # Cut points are ordered by edge id (the canonical traversal); a renumbered mesh
+        # passes its original ids here.
+        np.arange(topo.n_edges, dtype=np.uint32),
         topo.face_neighbors,
         topo.vertex_face_ptr,
         _unsigned(topo.vertex_face_idx),
@@ -265,9 +268,9 @@ def edge_lbp(
         admissible=reason == Reason.ADMISSIBLE,
         reason=reason,
         start=start,
-        radii=args[9],
-        samples=args[10],
-        hole_tolerance=args[11],
+        radii=args[10],
+        samples=args[11],
+        hole_tolerance=args[12],
     )
 
 
@@ -294,14 +297,14 @@ def ring_geometry(
     reason = Reason(int(res))
     ok = reason == Reason.ADMISSIBLE
     polylines = [pts[k, : counts[k]].copy() for k in range(len(counts))] if ok else []
-    hv = args[8][vertex]
+    hv = args[9][vertex]
     return RingGeometry(
         vertex=vertex,
         admissible=ok,
         reason=reason,
         normal=topo.normals[vertex].copy(),
         start=st,
-        radii=args[9],
+        radii=args[10],
         polylines=polylines,
         samples=samp,
         sample_h=samp_h,

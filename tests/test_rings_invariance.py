@@ -190,7 +190,7 @@ def test_stamp_clock_wrap_leaves_no_stale_marks():
     v, f = grid_mesh(25, 25)
     h = np.random.default_rng(3).random(len(v))
     topo, args = _prepare(v, f, h, 4.0, 5, 15, 0.5)
-    mesh, radii = args[:3] + args[4:9], args[9]  # the kernel's mesh tuple (no edges), radii
+    mesh, radii = args[:10], args[10]  # the kernel's mesh tuple, radii
     centre = 12 * 25 + 12
     expected = edge_lbp(v, f, h, 4.0, rings=5, samples=15)
     stale = (

@@ -42,15 +42,14 @@ def _d2(V, i, vx, vy, vz):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _edge_gap2(V, p, q, dp, dq, vx, vy, vz):
-    """Squared distance from the vertex to segment (p, q), whose ends are at ``dp``, ``dq``.
+def _edge_gap2(V, a, b, ca, cb, vx, vy, vz):
+    """Squared distance from the vertex to edge a -> b, whose ends are at ``ca``, ``cb``.
 
-    Evaluated from the lower-numbered endpoint, with the arithmetic of ``_edge_cuts``, so that
-    growing the region (the segment meets the ball of radius r when this is < r^2) and cutting
-    the edge always agree.
+    Evaluated from the edge's first endpoint ``a = edges[e, 0]``, with the arithmetic of
+    ``_edge_cuts``, so that growing the region (the segment meets the ball of radius r when
+    this is < r^2) and cutting the edge always agree.
     """
-    a, b, ca = (p, q, dp) if p < q else (q, p, dq)
-    gap = min(dp, dq)
+    gap = min(ca, cb)
     dx = V[b, 0] - V[a, 0]
     dy = V[b, 1] - V[a, 1]
     dz = V[b, 2] - V[a, 2]
@@ -74,7 +73,7 @@ def _add_face(V, F, f, vx, vy, vz, stamp, face_tag, faces, face_d2, nf):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _edge_cuts(V, a, b, ca, cb, vx, vy, vz, r2):
-    """Parameters t (along a -> b, a < b) where the segment crosses the sphere.
+    """Parameters t along edge a = edges[e, 0] -> b = edges[e, 1] where it crosses the sphere.
 
     Returns (count, t_lo, t_hi). A vertex at distance exactly r is outside and its cut is the
     vertex itself (t exactly 0 or 1). The roots use the cancellation-free forms of the
@@ -186,14 +185,17 @@ def _alloc_workspace(cap, nr, P):
 def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, oriented):
     """edgeLBP of vertex v: fills out_val/out_tr (nr,) and out_start (3,); returns the reason.
 
-    ``mesh`` is (V, F, face_edges, face_nb, vf_ptr, vf_idx, normals, h), with F, face_edges and
-    vf_idx as uint32. ``tags`` is the per-thread (face_tag, edge_mark, clock): int32 face
+    ``mesh`` is (V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h), with
+    F, face_edges, edges and vf_idx as uint32. Edge e is oriented edges[e, 0] -> edges[e, 1]
+    (cut parameters, cut order) and cut points are ordered by ``edge_key[e]``, so a caller that
+    renumbers the mesh internally gets the same bits by passing the original orientation and
+    ids. ``tags`` is the per-thread (face_tag, edge_mark, clock): int32 face
     stamps, uint32 edge (stamp, slot) pairs (one cache line) and the thread's clock (1,).
     Every call, retries included, takes fresh stamps.
     With ``oriented`` the rings' counter-clockwise direction and the sample positions are also
     found (for pictures): values and transitions do not depend on them.
     """
-    V, F, face_edges, face_nb, vf_ptr, vf_idx, normals, h = mesh
+    V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h = mesh
     face_tag, edge_mark, clock = tags
     (
         faces,
@@ -287,7 +289,11 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                 dq = face_d2[li, j1]
                 gap = 0.0
                 if not (dp < r2 or dq < r2):
-                    gap = _edge_gap2(V, F[f, j], F[f, j1], dp, dq, vx, vy, vz)
+                    e = face_edges[f, j]
+                    if edges[e, 0] == F[f, j]:
+                        gap = _edge_gap2(V, edges[e, 0], edges[e, 1], dp, dq, vx, vy, vz)
+                    else:
+                        gap = _edge_gap2(V, edges[e, 0], edges[e, 1], dq, dp, vx, vy, vz)
                 if gap < r2:
                     if g == -1:
                         return BOUNDARY
@@ -324,7 +330,7 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
             act[keep] = li
             keep += 1
             # Cut events around the face boundary, in walking order. An edge with both ends
-            # inside has no cut and gets no slot; edges are stored with a < b.
+            # inside has no cut and gets no slot; cuts are along edges[e, 0] -> edges[e, 1].
             nev = 0
             for j in range(3):
                 j1 = j + 1 if j < 2 else 0
@@ -333,19 +339,17 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                 if dp < r2 and dq < r2:
                     continue
                 e = face_edges[f, j]
-                p = F[f, j]
-                q = F[f, j1]
-                forward = p < q
+                a = edges[e, 0]
+                b = edges[e, 1]
+                forward = F[f, j] == a
                 if edge_mark[e, 0] != estamp:
                     edge_mark[e, 0] = estamp
                     s = np.uint32(nslot)
                     nslot += 1
                     edge_mark[e, 1] = s
                     if forward:
-                        a, b = p, q
                         c, tlo, thi = _edge_cuts(V, a, b, dp, dq, vx, vy, vz, r2)
                     else:
-                        a, b = q, p
                         c, tlo, thi = _edge_cuts(V, a, b, dq, dp, vx, vy, vz, r2)
                     slot_n[s] = c
                     for rt in range(c):
@@ -364,7 +368,7 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                                 cut_pos[cid, d] = V[a, d] + t * (V[b, d] - V[a, d])
                             # h(a) + t (h(b) - h(a)) is exactly h(a) on flat colour.
                             cut_h[cid] = h[a] + t * (h[b] - h[a])
-                        cut_key[cid] = 2 * np.int64(e) + rt
+                        cut_key[cid] = 2 * np.int64(edge_key[e]) + rt
                         cut_nb[cid, 0] = _NONE
                         cut_nb[cid, 1] = _NONE
                         cut_seen[cid] = False
@@ -666,6 +670,7 @@ def edge_lbp_all(
     F,
     face_edges,
     edges,
+    edge_key,
     face_nb,
     vf_ptr,
     vf_idx,
@@ -691,7 +696,7 @@ def edge_lbp_all(
     edge_mark = np.full((nthreads, edges.shape[0], 2), _NONE, np.uint32)
     clocks = np.zeros((nthreads, 1), np.int64)
     nblocks = (n + block - 1) // block
-    mesh = (V, F, face_edges, face_nb, vf_ptr, vf_idx, normals, h)
+    mesh = (V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h)
     for blk in prange(nblocks):
         tid = numba.get_thread_id()
         tags = (face_tag[tid], edge_mark[tid], clocks[tid])
@@ -722,7 +727,7 @@ def edge_lbp_all(
 
 @njit(cache=True, error_model="numpy")
 def edge_lbp_one(
-    v, V, F, face_edges, edges, face_nb, vf_ptr, vf_idx, normals, h, radii, P, hole_tol
+    v, V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h, radii, P, hole_tol
 ):
     """edgeLBP of one vertex with its geometry: the oriented rings and the samples.
 
@@ -736,7 +741,7 @@ def edge_lbp_one(
         np.full((edges.shape[0], 2), _NONE, np.uint32),
         np.zeros(1, np.int64),
     )
-    mesh = (V, F, face_edges, face_nb, vf_ptr, vf_idx, normals, h)
+    mesh = (V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h)
     val = np.full(nr, -1, np.int64)
     tr = np.full(nr, -1, np.int64)
     st = np.full(3, np.nan)
