@@ -13,7 +13,16 @@ import numpy as np
 from ._kernels import topology as _topo
 from .errors import MeshError
 
-__all__ = ["Topology", "topology", "validate_mesh", "vertex_normals", "mean_edge_length"]
+__all__ = [
+    "Renumbering",
+    "Topology",
+    "locality_order",
+    "mean_edge_length",
+    "renumber",
+    "topology",
+    "validate_mesh",
+    "vertex_normals",
+]
 
 
 def validate_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
@@ -215,3 +224,100 @@ def mean_edge_length(vertices, faces) -> float:
     v, f = validate_mesh(vertices, faces)
     e, _ = _topo.unique_edges(clean_faces(f), v.shape[0])
     return float(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1).mean())
+
+
+def locality_order(vertices: np.ndarray) -> np.ndarray:
+    """A vertex order along a space-filling (Morton, Z-order) curve, ties by index.
+
+    Vertices close in space come close in this order, whatever the input order: the ring
+    kernel, which reads a vertex's neighbourhood, then finds it in nearby memory.
+
+    Parameters
+    ----------
+    vertices : ndarray of float64, shape (n, 3)
+
+    Returns
+    -------
+    order : ndarray of int64, shape (n,)
+        ``vertices[order]`` is the mesh's vertex array in curve order.
+    """
+    return np.argsort(_topo.morton_codes(np.ascontiguousarray(vertices)), kind="stable")
+
+
+@dataclass(frozen=True)
+class Renumbering:
+    """A mesh with its vertices in another order, in the arrays the ring kernel reads.
+
+    Vertex ``i`` is the input's ``order[i]`` (``rank`` is the inverse: input vertex ``v`` is
+    ``rank[v]``). Faces keep their corners' order and edges their orientation; ``edge_key[k]``
+    is the input id of edge ``k``. Fields are as in :class:`Topology`.
+    """
+
+    order: np.ndarray
+    rank: np.ndarray
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_edges: np.ndarray
+    edges: np.ndarray
+    edge_key: np.ndarray
+    face_neighbors: np.ndarray
+    vertex_face_ptr: np.ndarray
+    vertex_face_idx: np.ndarray
+
+    @classmethod
+    def identity(cls, topo: Topology) -> Renumbering:
+        """The mesh as it is (its own arrays, edge keys 0..n_edges - 1)."""
+        index = np.arange(topo.n_vertices)
+        return cls(
+            order=index,
+            rank=index,
+            vertices=topo.vertices,
+            faces=topo.faces,
+            face_edges=topo.face_edges,
+            edges=topo.edges,
+            edge_key=np.arange(topo.n_edges, dtype=np.uint32),
+            face_neighbors=topo.face_neighbors,
+            vertex_face_ptr=topo.vertex_face_ptr,
+            vertex_face_idx=topo.vertex_face_idx,
+        )
+
+    def to_new(self, a: np.ndarray) -> np.ndarray:
+        """A per-vertex array of the input, in the new vertex order."""
+        return np.ascontiguousarray(a[self.order])
+
+    def to_input(self, a: np.ndarray) -> np.ndarray:
+        """A per-vertex array in the new order, back in the input's order."""
+        return a[self.rank]
+
+
+def renumber(topo: Topology, order: np.ndarray | None = None) -> Renumbering:
+    """Renumber a mesh's vertices (by :func:`locality_order` by default), faces and edges.
+
+    Parameters
+    ----------
+    topo : Topology
+    order : ndarray of int, shape (n,), optional
+        A permutation of the vertices: new vertex i is ``order[i]``.
+
+    Returns
+    -------
+    Renumbering
+    """
+    order = locality_order(topo.vertices) if order is None else np.asarray(order, np.int64)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.shape[0])
+    faces, face_edges, edges, edge_key, neighbors, vf_ptr, vf_idx = _topo.renumber(
+        order, topo.faces, topo.face_edges, topo.edges, topo.face_neighbors
+    )
+    return Renumbering(
+        order=order,
+        rank=rank,
+        vertices=np.ascontiguousarray(topo.vertices[order]),
+        faces=faces,
+        face_edges=face_edges,
+        edges=edges,
+        edge_key=edge_key,
+        face_neighbors=neighbors,
+        vertex_face_ptr=vf_ptr,
+        vertex_face_idx=vf_idx,
+    )

@@ -18,7 +18,7 @@ import numpy as np
 from ._kernels import rings as _kernels
 from ._parameters import check_ring_parameters
 from .errors import MeshError, SignalError
-from .mesh import Topology, topology
+from .mesh import Renumbering, Topology, renumber, topology
 
 __all__ = ["Reason", "EdgeLBPResult", "RingGeometry", "edge_lbp", "ring_geometry", "ring_radii"]
 
@@ -139,30 +139,35 @@ def _unsigned(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.int32).view(np.uint32)
 
 
-def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance):
+def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance, reorder=True):
     radius, rings, samples, hole_tolerance = check_ring_parameters(
         radius, rings, samples, hole_tolerance
     )
     topo = vertices if isinstance(vertices, Topology) else topology(vertices, faces)
     h = _check_signal(h, topo.n_vertices)
+    # The kernel runs on the mesh renumbered along a space-filling curve, so that a vertex's
+    # neighbourhood lies in nearby memory whatever the input order (a shuffled 100K torus ran
+    # at half speed). Edges keep their input orientation and their input ids as keys and
+    # normals are computed in input order, so the codes are those of the input numbering bit
+    # for bit. reorder=False (tests, benchmarks) keeps the input numbering.
+    mesh = renumber(topo) if reorder else Renumbering.identity(topo)
     args = (
-        topo.vertices,
-        _unsigned(topo.faces),
-        _unsigned(topo.face_edges),
-        _unsigned(topo.edges),
-        # Cut points are ordered by edge id (the canonical traversal); a renumbered mesh
-        # passes its original ids here.
-        np.arange(topo.n_edges, dtype=np.uint32),
-        topo.face_neighbors,
-        topo.vertex_face_ptr,
-        _unsigned(topo.vertex_face_idx),
-        topo.normals,
-        h,
+        mesh.vertices,
+        _unsigned(mesh.faces),
+        _unsigned(mesh.face_edges),
+        _unsigned(mesh.edges),
+        # Cut points are ordered by edge id (the canonical traversal): the input's ids.
+        mesh.edge_key,
+        mesh.face_neighbors,
+        mesh.vertex_face_ptr,
+        _unsigned(mesh.vertex_face_idx),
+        mesh.to_new(topo.normals),
+        mesh.to_new(h),
         ring_radii(radius, rings),
         samples,
         hole_tolerance,
     )
-    return topo, args
+    return topo, mesh, args
 
 
 def edge_lbp(
@@ -173,6 +178,8 @@ def edge_lbp(
     rings: int = 5,
     samples: int = 15,
     hole_tolerance: float = 0.5,
+    *,
+    reorder: bool = True,
 ) -> EdgeLBPResult:
     """Per-vertex edgeLBP values of a triangle mesh.
 
@@ -196,6 +203,10 @@ def edge_lbp(
         A second boundary loop of a ring region at least this fraction of the longest loop
         makes the vertex multiply connected (not admissible); shorter loops are holes and are
         ignored. 0 rejects any second loop.
+    reorder : bool, default True
+        Run the kernel on the mesh renumbered along a space-filling curve (results mapped
+        back), so that speed does not depend on the input's vertex order. The codes are the
+        same bit for bit either way; False is for tests and benchmarks.
 
     Returns
     -------
@@ -222,7 +233,7 @@ def edge_lbp(
     .. [1] E. Moscoso Thompson and S. Biasotti, "Edge-based LBP description of surfaces with
        colorimetric patterns", Eurographics Workshop on 3D Object Retrieval, 2018.
     """
-    topo, args = _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance)
+    topo, mesh, args = _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance, reorder)
     nthreads = numba.get_num_threads()
     # Blocks go to threads one at a time (dynamic scheduling): neighbourhood sizes vary.
     previous = numba.set_parallel_chunksize(1)
@@ -232,12 +243,13 @@ def edge_lbp(
         )
     finally:
         numba.set_parallel_chunksize(previous)
+    reason = mesh.to_input(reason)
     return EdgeLBPResult(
-        values=values,
-        transitions=transitions,
+        values=mesh.to_input(values),
+        transitions=mesh.to_input(transitions),
         admissible=reason == Reason.ADMISSIBLE,
         reason=reason,
-        start=start,
+        start=mesh.to_input(start),
         radii=args[10],
         samples=args[11],
         hole_tolerance=args[12],
@@ -253,21 +265,25 @@ def ring_geometry(
     rings: int = 5,
     samples: int = 15,
     hole_tolerance: float = 0.5,
+    *,
+    reorder: bool = True,
 ) -> RingGeometry:
     """The rings, samples and bits of one vertex (the paper's ring figure).
 
     Parameters are those of :func:`edge_lbp`, plus ``vertex``, the index of the vertex.
     Where the vertex is not admissible, ``polylines`` is empty and the arrays are NaN.
     """
-    topo, args = _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance)
+    topo, mesh, args = _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance, reorder)
     if isinstance(vertex, bool) or int(vertex) != vertex or not 0 <= vertex < topo.n_vertices:
         raise MeshError(f"vertex must be an index in [0, {topo.n_vertices - 1}], got {vertex!r}")
     vertex = int(vertex)
-    res, val, tr, st, pts, counts, samp, samp_h = _kernels.edge_lbp_one(vertex, *args)
+    res, val, tr, st, pts, counts, samp, samp_h = _kernels.edge_lbp_one(
+        int(mesh.rank[vertex]), *args
+    )
     reason = Reason(int(res))
     ok = reason == Reason.ADMISSIBLE
     polylines = [pts[k, : counts[k]].copy() for k in range(len(counts))] if ok else []
-    hv = args[9][vertex]
+    hv = args[9][mesh.rank[vertex]]
     return RingGeometry(
         vertex=vertex,
         admissible=ok,

@@ -187,3 +187,92 @@ def vertex_normals(vertices, faces):
             for c in range(3):
                 out[v, c] = 0.0
     return out
+
+
+@njit(cache=True)
+def _spread(x):
+    # The 21 low bits of x, moved to every third bit (bit i to bit 3 i).
+    x &= 0x1FFFFF
+    x = (x | (x << 32)) & 0x1F00000000FFFF
+    x = (x | (x << 16)) & 0x1F0000FF0000FF
+    x = (x | (x << 8)) & 0x100F00F00F00F00F
+    x = (x | (x << 4)) & 0x10C30C30C30C30C3
+    x = (x | (x << 2)) & 0x1249249249249249
+    return x
+
+
+@njit(cache=True)
+def morton_codes(vertices):
+    """Z-order (Morton) code of each vertex, positions quantised to 2**21 steps per axis.
+
+    One scale for the three axes (the largest extent), so that the curve's cells are cubes.
+    """
+    n = vertices.shape[0]
+    lo = np.empty(3)
+    extent = 0.0
+    for c in range(3):
+        lo[c] = vertices[:, c].min()
+        extent = max(extent, vertices[:, c].max() - lo[c])
+    scale = (2**21 - 1) / extent if extent > 0 else 0.0
+    codes = np.empty(n, dtype=np.int64)
+    for v in range(n):
+        code = 0
+        for c in range(3):
+            q = np.int64((vertices[v, c] - lo[c]) * scale)
+            code |= _spread(q) << c
+        codes[v] = code
+    return codes
+
+
+@njit(cache=True)
+def renumber(order, faces, face_edges, edges, face_neighbors):
+    """The mesh with vertex ``order[i]`` renamed i, faces and edges renumbered to match.
+
+    Faces and edges are put in order of their lowest new vertex (ties in the old order), so
+    that what one vertex touches lies close in memory. Faces keep their corner order and edges
+    their orientation: new edge ``k`` runs from the new name of ``edges[edge_key[k], 0]`` to
+    that of ``edges[edge_key[k], 1]``. Returns new faces, face_edges, edges, edge_key (the old
+    id of each new edge), face_neighbors, and the vertex-face CSR of the new faces.
+    """
+    n = order.shape[0]
+    m = faces.shape[0]
+    n_edges = edges.shape[0]
+    rank = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        rank[order[i]] = i
+    key = np.empty(m, dtype=np.int64)
+    for f in range(m):
+        key[f] = min(rank[faces[f, 0]], rank[faces[f, 1]], rank[faces[f, 2]])
+    face_order, _ = counting_order(key, n)
+    ekey = np.empty(n_edges, dtype=np.int64)
+    for e in range(n_edges):
+        ekey[e] = min(rank[edges[e, 0]], rank[edges[e, 1]])
+    edge_order, _ = counting_order(ekey, n)
+    face_rank = np.empty(m, dtype=np.int64)
+    for i in range(m):
+        face_rank[face_order[i]] = i
+    edge_rank = np.empty(n_edges, dtype=np.int64)
+    for i in range(n_edges):
+        edge_rank[edge_order[i]] = i
+    new_faces = np.empty((m, 3), dtype=np.int32)
+    new_face_edges = np.empty((m, 3), dtype=np.int32)
+    new_neighbors = np.empty((m, 3), dtype=np.int32)
+    for i in range(m):
+        f = face_order[i]
+        for j in range(3):
+            new_faces[i, j] = rank[faces[f, j]]
+            new_face_edges[i, j] = edge_rank[face_edges[f, j]]
+            g = face_neighbors[f, j]
+            new_neighbors[i, j] = face_rank[g] if g >= 0 else g
+    new_edges = np.empty((n_edges, 2), dtype=np.int32)
+    edge_key = np.empty(n_edges, dtype=np.uint32)
+    for i in range(n_edges):
+        e = edge_order[i]
+        new_edges[i, 0] = rank[edges[e, 0]]
+        new_edges[i, 1] = rank[edges[e, 1]]
+        edge_key[i] = e
+    face_of_corner = np.empty(3 * m, dtype=np.int32)
+    for i in range(3 * m):
+        face_of_corner[i] = i // 3
+    vf_ptr, vf_idx = csr(new_faces.ravel(), face_of_corner, n)
+    return new_faces, new_face_edges, new_edges, edge_key, new_neighbors, vf_ptr, vf_idx
