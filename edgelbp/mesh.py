@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._kernels import topology as _topo
+from ._kernels.cache import announce_compile
 from .errors import MeshError
 
 __all__ = [
@@ -23,6 +24,18 @@ __all__ = [
     "validate_mesh",
     "vertex_normals",
 ]
+
+
+# What topology() compiles on first use (renumber: what edge_lbp adds).
+TOPOLOGY_KERNELS = (
+    _topo.clean_mask,
+    _topo.unique_edges,
+    _topo.csr,
+    _topo.face_neighbors,
+    _topo.vertex_normals,
+    _topo.morton_codes,
+    _topo.renumber,
+)
 
 
 def validate_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
@@ -184,6 +197,7 @@ def topology(vertices, faces) -> Topology:
     counting sort, so the arrays are those of stable sorts and ``np.unique``.
     """
     v, f = validate_mesh(vertices, faces)
+    announce_compile(*TOPOLOGY_KERNELS)
     n = v.shape[0]
     f = f[_topo.clean_mask(f, n)]
     m = f.shape[0]

@@ -16,9 +16,10 @@ import numba
 import numpy as np
 
 from ._kernels import rings as _kernels
+from ._kernels.cache import announce_compile
 from ._parameters import check_ring_parameters
 from .errors import MeshError, SignalError
-from .mesh import Renumbering, Topology, renumber, topology
+from .mesh import TOPOLOGY_KERNELS, Renumbering, Topology, renumber, topology
 
 __all__ = ["Reason", "EdgeLBPResult", "RingGeometry", "edge_lbp", "ring_geometry", "ring_radii"]
 
@@ -139,10 +140,11 @@ def _unsigned(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.int32).view(np.uint32)
 
 
-def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance, reorder=True):
+def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, kernel):
     radius, rings, samples, hole_tolerance = check_ring_parameters(
         radius, rings, samples, hole_tolerance
     )
+    announce_compile(kernel, *TOPOLOGY_KERNELS)
     topo = vertices if isinstance(vertices, Topology) else topology(vertices, faces)
     h = _check_signal(h, topo.n_vertices)
     # The kernel runs on the mesh renumbered along a space-filling curve, so that a vertex's
@@ -233,7 +235,9 @@ def edge_lbp(
     .. [1] E. Moscoso Thompson and S. Biasotti, "Edge-based LBP description of surfaces with
        colorimetric patterns", Eurographics Workshop on 3D Object Retrieval, 2018.
     """
-    topo, mesh, args = _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance, reorder)
+    topo, mesh, args = _prepare(
+        vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, _kernels.edge_lbp_all
+    )
     nthreads = numba.get_num_threads()
     # Blocks go to threads one at a time (dynamic scheduling): neighbourhood sizes vary.
     previous = numba.set_parallel_chunksize(1)
@@ -273,7 +277,9 @@ def ring_geometry(
     Parameters are those of :func:`edge_lbp`, plus ``vertex``, the index of the vertex.
     Where the vertex is not admissible, ``polylines`` is empty and the arrays are NaN.
     """
-    topo, mesh, args = _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance, reorder)
+    topo, mesh, args = _prepare(
+        vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, _kernels.edge_lbp_one
+    )
     if isinstance(vertex, bool) or int(vertex) != vertex or not 0 <= vertex < topo.n_vertices:
         raise MeshError(f"vertex must be an index in [0, {topo.n_vertices - 1}], got {vertex!r}")
     vertex = int(vertex)
