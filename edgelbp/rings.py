@@ -9,7 +9,9 @@ equidistant points, and each sample whose h is strictly greater than h(v) sets o
 
 from __future__ import annotations
 
+import contextlib
 import enum
+import threading
 from dataclasses import dataclass
 
 import numba
@@ -101,6 +103,20 @@ class RingGeometry:
         return np.array(
             [np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1).sum() for p in self.polylines]
         )
+
+
+_LOCK = threading.Lock()
+
+
+def _launch_lock():
+    # Numba's workqueue layer aborts the process when two Python threads launch parallel
+    # kernels at once; omp and tbb do not. Which layer loads is known after the first launch,
+    # so calls are serialised until then and, under workqueue, always.
+    try:
+        layer = numba.threading_layer()
+    except ValueError:  # no parallel kernel has run yet
+        layer = None
+    return _LOCK if layer in (None, "workqueue") else contextlib.nullcontext()
 
 
 def _block_size(n: int, nthreads: int) -> int:
@@ -242,9 +258,10 @@ def edge_lbp(
     # Blocks go to threads one at a time (dynamic scheduling): neighbourhood sizes vary.
     previous = numba.set_parallel_chunksize(1)
     try:
-        values, transitions, reason, start = _kernels.edge_lbp_all(
-            *args, _block_size(topo.n_vertices, nthreads), nthreads
-        )
+        with _launch_lock():
+            values, transitions, reason, start = _kernels.edge_lbp_all(
+                *args, _block_size(topo.n_vertices, nthreads), nthreads
+            )
     finally:
         numba.set_parallel_chunksize(previous)
     reason = mesh.to_input(reason)
