@@ -190,10 +190,10 @@ def test_stamp_clock_wrap_leaves_no_stale_marks():
     v, f = grid_mesh(25, 25)
     h = np.random.default_rng(3).random(len(v))
     topo, args = _prepare(v, f, h, 4.0, 5, 15, 0.5)
-    mesh, radii = args[:10], args[10]  # the kernel's mesh tuple, radii
+    mesh, radii = _kernels.Mesh(*args[:10]), args[10]
     centre = 12 * 25 + 12
     expected = edge_lbp(v, f, h, 4.0, rings=5, samples=15)
-    stale = (
+    stale = _kernels.Marks(
         np.ones(len(topo.faces), np.int32),  # every face "already in the region"
         np.ones((len(topo.edges), 2), np.uint32),
         np.array([_kernels._CLOCK_MAX - 1]),

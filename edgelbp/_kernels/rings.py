@@ -16,6 +16,8 @@ the kernel's time.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numba
 import numpy as np
 from numba import njit, prange
@@ -119,400 +121,449 @@ def _edge_cuts(V, a, b, ca, cb, vx, vy, vz, r2):
     return 2, tlo, thi
 
 
+# The mesh as the kernels read it. F, face_edges, edges and vf_idx are uint32. Edge e is
+# oriented edges[e, 0] -> edges[e, 1] (cut parameters, cut order) and cut points are ordered by
+# edge_key[e], so a caller that renumbers the mesh internally gets the same bits by passing
+# each edge's original orientation and id.
+Mesh = namedtuple("Mesh", "V F face_edges edges edge_key face_nb vf_ptr vf_idx normals h")
+
+# Per-thread marks, reset only when the clock wraps: int32 face stamps (the face is in the
+# current vertex's region), uint32 edge (stamp, slot) pairs (one cache line; the edge was cut
+# at ring `stamp - face stamp`, its cuts are slot 2 * slot + rt) and the thread's clock (1,).
+Marks = namedtuple("Marks", "face_tag edge_mark clock")
+
+# One thread's scratch for one vertex; sized by the face capacity ``cap`` (see _alloc_workspace).
+Workspace = namedtuple(
+    "Workspace",
+    [
+        # Region: faces in the order they joined, and their vertices' squared distances.
+        "region_faces",  # (cap,) face ids
+        "region_d2",  # (cap, 3)
+        "crossing",  # (cap,) region positions of the faces that cross the current sphere
+        "blocked_face",  # (3 cap,) face across an edge the region could not cross yet (-1, -2)
+        "blocked_gap2",  # (3 cap,) that edge's squared distance to the vertex
+        # Cut points, numbered 2 * slot + rt across all rings (slot: an edge cut at one ring).
+        "slot_cuts",  # (3 cap nr,) number of cuts (0, 1, 2) of each slot's edge
+        "cut_pos",  # (6 cap nr, 3)
+        "cut_h",  # (6 cap nr,)
+        "cut_key",  # (6 cap nr,) canonical order: 2 * edge_key + rt
+        "cut_link",  # (6 cap nr, 2) the cut points joined to it by a chord (_NONE: none yet)
+        "cut_chained",  # (6 cap nr,) already on a loop
+        "new_cuts",  # (6 cap,) cut ids made at the current ring, in increasing id
+        "face_cuts",  # (6,) one face's cut points in walking order
+        # Loops: row best_row holds the longest so far, the other row the current loop.
+        "loop_cuts",  # (2, 6 cap)
+        "loop_seg",  # (2, 6 cap) segment lengths, loop_seg[q]: from point q to q + 1
+        # Rings, in canonical order.
+        "ring_cuts",  # (nr, 6 cap) cut ids
+        "ring_seg",  # (nr, 6 cap) segment lengths
+        "ring_len",  # (nr,) number of points
+        "ring_reversed",  # (nr,) canonical order is clockwise about the normal
+        "ring_start",  # (nr,) index in ring_cuts[k] of the ring's start point
+        "ring_xyz",  # (3, 6 cap) the largest ring's points, one row per coordinate
+        "start_candidates",  # (6 cap,) ring indices of the points with max h
+        "dist_sum",  # (6 cap,) sum of distances to the other ring points
+        "sample_pos",  # (nr, P, 3) counter-clockwise (only with ``oriented``)
+        "sample_h",  # (nr, P)
+    ],
+)
+
+
 @njit(cache=True, error_model="numpy")
 def _alloc_workspace(cap, nr, P):
     # Sizes follow from the face capacity: per ring a face adds at most 3 edges and 6 cuts;
     # cut ids run on across the rings, so every ring's loop stays addressable until sampling.
-    faces = np.empty(cap, np.uint32)
-    face_d2 = np.empty((cap, 3), np.float64)
-    act = np.empty(cap, np.uint32)
-    pend = np.empty(3 * cap, np.int32)
-    pend_gap = np.empty(3 * cap, np.float64)
-    slot_n = np.empty(3 * cap * nr, np.int8)
-    cut_pos = np.empty((6 * cap * nr, 3), np.float64)
-    cut_h = np.empty(6 * cap * nr, np.float64)
-    cut_key = np.empty(6 * cap * nr, np.int64)
-    cut_nb = np.empty((6 * cap * nr, 2), np.uint32)
-    cut_seen = np.empty(6 * cap * nr, np.bool_)
-    loop = np.empty(6 * cap, np.uint32)
-    best = np.empty(6 * cap, np.uint32)
-    loop_seg = np.empty(6 * cap, np.float64)
-    best_seg = np.empty(6 * cap, np.float64)
-    ring_ids = np.empty((nr, 6 * cap), np.uint32)
-    ring_seg = np.empty((nr, 6 * cap), np.float64)
-    ring_n = np.empty(nr, np.int64)
-    ring_rev = np.empty(nr, np.bool_)
-    ring_start = np.empty(nr, np.uint32)
-    samp_pos = np.empty((nr, P, 3), np.float64)
-    samp_h = np.empty((nr, P), np.float64)
-    evs = np.empty(6, np.uint32)
-    ring_xyz = np.empty((3, 6 * cap), np.float64)
-    cand = np.empty(6 * cap, np.uint32)
-    tots = np.empty(6 * cap, np.float64)
-    ring_cuts = np.empty(6 * cap, np.uint32)
-    return (
-        faces,
-        act,
-        pend,
-        slot_n,
-        cut_pos,
-        cut_h,
-        cut_key,
-        cut_nb,
-        cut_seen,
-        loop,
-        best,
-        loop_seg,
-        best_seg,
-        ring_ids,
-        ring_seg,
-        ring_n,
-        ring_rev,
-        ring_start,
-        samp_pos,
-        samp_h,
-        evs,
-        face_d2,
-        ring_xyz,
-        cand,
-        tots,
-        ring_cuts,
-        pend_gap,
+    return Workspace(
+        np.empty(cap, np.uint32),
+        np.empty((cap, 3), np.float64),
+        np.empty(cap, np.uint32),
+        np.empty(3 * cap, np.int32),
+        np.empty(3 * cap, np.float64),
+        np.empty(3 * cap * nr, np.int8),
+        np.empty((6 * cap * nr, 3), np.float64),
+        np.empty(6 * cap * nr, np.float64),
+        np.empty(6 * cap * nr, np.int64),
+        np.empty((6 * cap * nr, 2), np.uint32),
+        np.empty(6 * cap * nr, np.bool_),
+        np.empty(6 * cap, np.uint32),
+        np.empty(6, np.uint32),
+        np.empty((2, 6 * cap), np.uint32),
+        np.empty((2, 6 * cap), np.float64),
+        np.empty((nr, 6 * cap), np.uint32),
+        np.empty((nr, 6 * cap), np.float64),
+        np.empty(nr, np.int64),
+        np.empty(nr, np.bool_),
+        np.empty(nr, np.uint32),
+        np.empty((3, 6 * cap), np.float64),
+        np.empty(6 * cap, np.uint32),
+        np.empty(6 * cap, np.float64),
+        np.empty((nr, P, 3), np.float64),
+        np.empty((nr, P), np.float64),
     )
 
 
-@njit(cache=True, error_model="numpy")
-def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, oriented):
-    """edgeLBP of vertex v: fills out_val/out_tr (nr,) and out_start (3,); returns the reason.
-
-    ``mesh`` is (V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h), with
-    F, face_edges, edges and vf_idx as uint32. Edge e is oriented edges[e, 0] -> edges[e, 1]
-    (cut parameters, cut order) and cut points are ordered by ``edge_key[e]``, so a caller that
-    renumbers the mesh internally gets the same bits by passing the original orientation and
-    ids. ``tags`` is the per-thread (face_tag, edge_mark, clock): int32 face
-    stamps, uint32 edge (stamp, slot) pairs (one cache line) and the thread's clock (1,).
-    Every call, retries included, takes fresh stamps.
-    With ``oriented`` the rings' counter-clockwise direction and the sample positions are also
-    found (for pictures): values and transitions do not depend on them.
-    """
-    V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h = mesh
-    face_tag, edge_mark, clock = tags
-    (
-        faces,
-        act,
-        pend,
-        slot_n,
-        cut_pos,
-        cut_h,
-        cut_key,
-        cut_nb,
-        cut_seen,
-        loop,
-        best,
-        loop_seg,
-        best_seg,
-        ring_ids,
-        ring_seg,
-        ring_n,
-        ring_rev,
-        ring_start,
-        samp_pos,
-        samp_h,
-        evs,
-        face_d2,
-        ring_xyz,
-        cand,
-        tots,
-        ring_cuts,
-        pend_gap,
-    ) = ws
-    cap = faces.shape[0]
-    nr = radii.shape[0]
-    if vf_ptr[v + 1] == vf_ptr[v]:
-        return UNREFERENCED
-    nx, ny, nz = normals[v, 0], normals[v, 1], normals[v, 2]
-    if nx == 0.0 and ny == 0.0 and nz == 0.0:
-        return DEGENERATE
-    vx, vy, vz = V[v, 0], V[v, 1], V[v, 2]
-    if clock[0] > _CLOCK_MAX - nr - 1:
-        face_tag[:] = -1
-        edge_mark[:, 0] = _NONE
-        clock[0] = 0
-    stamp = clock[0] + 1  # faces; ring k's edges use stamp + k
-    clock[0] = stamp + nr
-
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _seed_region(v, mesh, vx, vy, vz, stamp, face_tag, ws):
+    """The faces around v start the region. Returns their number, or _OVERFLOW."""
+    cap = ws.region_faces.shape[0]
     nf = 0
-    for i in range(vf_ptr[v], vf_ptr[v + 1]):
-        f = vf_idx[i]
+    for i in range(mesh.vf_ptr[v], mesh.vf_ptr[v + 1]):
+        f = mesh.vf_idx[i]
         if face_tag[f] != stamp:
             if nf == cap:
                 return _OVERFLOW
-            nf = _add_face(V, F, f, vx, vy, vz, stamp, face_tag, faces, face_d2, nf)
-    head = 0
-    npend = 0
-    nact = 0
-    nact_from = 0
-    nslot = 0
-    for k in range(nr):
-        r = radii[k]
-        r2 = r * r
-        # Grow the region: half-edges blocked at the previous radius first, then new faces.
-        keep = 0
-        for i in range(npend):
-            g = pend[i]
+            nf = _add_face(
+                mesh.V, mesh.F, f, vx, vy, vz, stamp, face_tag, ws.region_faces, ws.region_d2, nf
+            )
+    return nf
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _grow_region(mesh, vx, vy, vz, r2, stamp, face_tag, ws, nf, head, nblocked):
+    """SPEC region growth to radius r: add every face across an edge that meets the open ball.
+
+    ``nf`` faces are in the region, the first ``head`` of them expanded; ``nblocked`` edges
+    were blocked at the previous radius. Returns (reason, nf, head, nblocked) with reason
+    ADMISSIBLE when the region grew (or BOUNDARY, NON_MANIFOLD, _OVERFLOW).
+    """
+    V = mesh.V
+    F = mesh.F
+    edges = mesh.edges
+    face_nb = mesh.face_nb
+    faces = ws.region_faces
+    face_d2 = ws.region_d2
+    blocked_face = ws.blocked_face
+    blocked_gap2 = ws.blocked_gap2
+    cap = faces.shape[0]
+    # Edges blocked at the previous radius first, then the new faces.
+    keep = 0
+    for i in range(nblocked):
+        g = blocked_face[i]
+        if g >= 0 and face_tag[np.uint32(g)] == stamp:
+            continue
+        if blocked_gap2[i] < r2:
+            if g == -1:
+                return BOUNDARY, nf, head, keep
+            if g < -1:
+                return NON_MANIFOLD, nf, head, keep
+            if nf == cap:
+                return _OVERFLOW, nf, head, keep
+            nf = _add_face(V, F, np.uint32(g), vx, vy, vz, stamp, face_tag, faces, face_d2, nf)
+        else:
+            blocked_face[keep] = g
+            blocked_gap2[keep] = blocked_gap2[i]
+            keep += 1
+    nblocked = keep
+    while head < nf:
+        li = np.uint32(head)
+        f = faces[li]
+        head += 1
+        for j in range(3):
+            g = face_nb[f, j]
+            # Most edges lead back into the region: skip them before any geometry.
             if g >= 0 and face_tag[np.uint32(g)] == stamp:
                 continue
-            if pend_gap[i] < r2:
+            j1 = j + 1 if j < 2 else 0
+            dp = face_d2[li, j]
+            dq = face_d2[li, j1]
+            gap = 0.0
+            if not (dp < r2 or dq < r2):
+                e = mesh.face_edges[f, j]
+                if edges[e, 0] == F[f, j]:
+                    gap = _edge_gap2(V, edges[e, 0], edges[e, 1], dp, dq, vx, vy, vz)
+                else:
+                    gap = _edge_gap2(V, edges[e, 0], edges[e, 1], dq, dp, vx, vy, vz)
+            if gap < r2:
                 if g == -1:
-                    return BOUNDARY
+                    return BOUNDARY, nf, head, nblocked
                 if g < -1:
-                    return NON_MANIFOLD
+                    return NON_MANIFOLD, nf, head, nblocked
                 if nf == cap:
-                    return _OVERFLOW
+                    return _OVERFLOW, nf, head, nblocked
                 nf = _add_face(V, F, np.uint32(g), vx, vy, vz, stamp, face_tag, faces, face_d2, nf)
             else:
-                pend[keep] = g
-                pend_gap[keep] = pend_gap[i]
-                keep += 1
-        npend = keep
-        while head < nf:
-            li = np.uint32(head)
-            f = faces[li]
-            head += 1
-            for j in range(3):
-                g = face_nb[f, j]
-                # Most edges lead back into the region: skip them before any geometry.
-                if g >= 0 and face_tag[np.uint32(g)] == stamp:
-                    continue
-                j1 = j + 1 if j < 2 else 0
-                dp = face_d2[li, j]
-                dq = face_d2[li, j1]
-                gap = 0.0
-                if not (dp < r2 or dq < r2):
-                    e = face_edges[f, j]
-                    if edges[e, 0] == F[f, j]:
-                        gap = _edge_gap2(V, edges[e, 0], edges[e, 1], dp, dq, vx, vy, vz)
-                    else:
-                        gap = _edge_gap2(V, edges[e, 0], edges[e, 1], dq, dp, vx, vy, vz)
-                if gap < r2:
-                    if g == -1:
-                        return BOUNDARY
-                    if g < -1:
-                        return NON_MANIFOLD
-                    if nf == cap:
-                        return _OVERFLOW
-                    nf = _add_face(
-                        V, F, np.uint32(g), vx, vy, vz, stamp, face_tag, faces, face_d2, nf
-                    )
-                else:
-                    # Blocked at this radius: kept with its gap for the larger ones.
-                    pend[npend] = g
-                    pend_gap[npend] = gap
-                    npend += 1
+                # Blocked at this radius: kept with its gap for the larger ones.
+                blocked_face[nblocked] = g
+                blocked_gap2[nblocked] = gap
+                nblocked += 1
+    return ADMISSIBLE, nf, head, nblocked
 
-        # Chords of the faces that cross the sphere; faces wholly inside stay inside.
-        for i in range(nact_from, nf):
-            act[nact] = i
-            nact += 1
-        nact_from = nf
-        estamp = stamp + k
-        ncut = 0
-        keep = 0
-        for i in range(nact):
-            li = act[i]
-            f = faces[li]
-            dd0 = face_d2[li, 0]
-            dd1 = face_d2[li, 1]
-            dd2 = face_d2[li, 2]
-            in0 = dd0 < r2
-            if in0 and dd1 < r2 and dd2 < r2:
-                continue
-            act[keep] = li
-            keep += 1
-            # Cut events around the face boundary, in walking order. An edge with both ends
-            # inside has no cut and gets no slot; cuts are along edges[e, 0] -> edges[e, 1].
-            nev = 0
-            for j in range(3):
-                j1 = j + 1 if j < 2 else 0
-                dp = dd0 if j == 0 else (dd1 if j == 1 else dd2)
-                dq = dd1 if j == 0 else (dd2 if j == 1 else dd0)
-                if dp < r2 and dq < r2:
-                    continue
-                e = face_edges[f, j]
-                a = edges[e, 0]
-                b = edges[e, 1]
-                forward = F[f, j] == a
-                if edge_mark[e, 0] != estamp:
-                    edge_mark[e, 0] = estamp
-                    s = np.uint32(nslot)
-                    nslot += 1
-                    edge_mark[e, 1] = s
-                    if forward:
-                        c, tlo, thi = _edge_cuts(V, a, b, dp, dq, vx, vy, vz, r2)
-                    else:
-                        c, tlo, thi = _edge_cuts(V, a, b, dq, dp, vx, vy, vz, r2)
-                    slot_n[s] = c
-                    for rt in range(c):
-                        t = tlo if rt == 0 else thi
-                        cid = np.uint32(2 * s + rt)
-                        if t == 0.0:
-                            for d in range(3):
-                                cut_pos[cid, d] = V[a, d]
-                            cut_h[cid] = h[a]
-                        elif t == 1.0:
-                            for d in range(3):
-                                cut_pos[cid, d] = V[b, d]
-                            cut_h[cid] = h[b]
-                        else:
-                            for d in range(3):
-                                cut_pos[cid, d] = V[a, d] + t * (V[b, d] - V[a, d])
-                            # h(a) + t (h(b) - h(a)) is exactly h(a) on flat colour.
-                            cut_h[cid] = h[a] + t * (h[b] - h[a])
-                        cut_key[cid] = 2 * np.int64(edge_key[e]) + rt
-                        cut_nb[cid, 0] = _NONE
-                        cut_nb[cid, 1] = _NONE
-                        cut_seen[cid] = False
-                        ring_cuts[ncut] = cid
-                        ncut += 1
-                else:
-                    s = edge_mark[e, 1]
-                    c = slot_n[s]
-                for rr in range(c):
-                    rt = rr if forward else c - 1 - rr
-                    evs[nev] = 2 * s + rt
-                    nev += 1
-            if nev == 0:
-                continue
-            if nev & 1:
-                return DEGENERATE
-            # The first event is an exit when the walk starts inside; pair exit -> next entry.
-            first = 0 if in0 else 1
-            for q in range(nev // 2):
-                # Wrap by comparison: an integer modulo here costs more than the geometry.
-                qa = first + 2 * q
-                qb = qa + 1
-                ca = evs[np.uint32(qa if qa < nev else qa - nev)]
-                cb = evs[np.uint32(qb if qb < nev else qb - nev)]
-                # A chord links two cut points; on a manifold each cut point has two.
-                if cut_nb[ca, 0] == _NONE:
-                    cut_nb[ca, 0] = cb
-                elif cut_nb[ca, 1] == _NONE:
-                    cut_nb[ca, 1] = cb
-                else:
-                    return DEGENERATE
-                if cut_nb[cb, 0] == _NONE:
-                    cut_nb[cb, 0] = ca
-                elif cut_nb[cb, 1] == _NONE:
-                    cut_nb[cb, 1] = ca
-                else:
-                    return DEGENERATE
-        nact = keep
 
-        # Chain the cut points into closed loops; the longest is the ring, the others holes.
-        best_len = -1.0
-        second = -1.0
-        nbest = 0
-        dist_best = 0
-        # The ring's cuts in increasing id, as they were made.
-        for ic in range(ncut):
-            c0 = ring_cuts[ic]
-            if cut_seen[c0]:
+@njit(cache=True, inline="always", error_model="numpy")
+def _link(cut_link, a, b):
+    # A chord links two cut points; on a manifold each cut point has two.
+    if cut_link[a, 0] == _NONE:
+        cut_link[a, 0] = b
+    elif cut_link[a, 1] == _NONE:
+        cut_link[a, 1] = b
+    else:
+        return False
+    return True
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, crossing_from, nslot):
+    """SPEC cut points and chords of the faces that cross the sphere of radius r.
+
+    Faces ``crossing_from`` .. ``nf`` of the region are new; the first ``ncrossing`` of
+    ``ws.crossing`` crossed the previous sphere (faces wholly inside stay inside). Each edge is
+    cut once per ring (``edge_stamp``), its cuts numbered 2 * slot + rt along
+    edges[e, 0] -> edges[e, 1]; each crossing face joins its cut points pairwise by chords
+    (``ws.cut_link``). Returns (reason, ncut, ncrossing, nslot); the ring's cut ids are
+    ``ws.new_cuts[:ncut]``.
+    """
+    V = mesh.V
+    F = mesh.F
+    h = mesh.h
+    face_edges = mesh.face_edges
+    edges = mesh.edges
+    edge_key = mesh.edge_key
+    faces = ws.region_faces
+    face_d2 = ws.region_d2
+    crossing = ws.crossing
+    slot_cuts = ws.slot_cuts
+    cut_pos = ws.cut_pos
+    cut_h = ws.cut_h
+    cut_key = ws.cut_key
+    cut_link = ws.cut_link
+    cut_chained = ws.cut_chained
+    new_cuts = ws.new_cuts
+    face_cuts = ws.face_cuts
+    for i in range(crossing_from, nf):
+        crossing[ncrossing] = i
+        ncrossing += 1
+    ncut = 0
+    keep = 0
+    for i in range(ncrossing):
+        li = crossing[i]
+        f = faces[li]
+        dd0 = face_d2[li, 0]
+        dd1 = face_d2[li, 1]
+        dd2 = face_d2[li, 2]
+        in0 = dd0 < r2
+        if in0 and dd1 < r2 and dd2 < r2:
+            continue
+        crossing[keep] = li
+        keep += 1
+        # Cut points around the face boundary, in walking order. An edge with both ends
+        # inside has no cut and gets no slot; cuts are along edges[e, 0] -> edges[e, 1].
+        nfc = 0
+        for j in range(3):
+            dp = dd0 if j == 0 else (dd1 if j == 1 else dd2)
+            dq = dd1 if j == 0 else (dd2 if j == 1 else dd0)
+            if dp < r2 and dq < r2:
                 continue
-            if cut_nb[c0, 1] == _NONE:
-                return DEGENERATE  # an open chain: the region is not a surface here
-            cut_seen[c0] = True
-            loop[0] = c0
-            nl = 0  # segments so far, then points
-            length = 0.0
-            ndist = 0
-            prev = c0
-            px, py, pz = cut_pos[c0, 0], cut_pos[c0, 1], cut_pos[c0, 2]
-            cur = cut_nb[c0, 0]
-            while True:
-                cx, cy, cz = cut_pos[cur, 0], cut_pos[cur, 1], cut_pos[cur, 2]
-                dx = cx - px
-                dy = cy - py
-                dz = cz - pz
-                sl = np.sqrt(dx * dx + dy * dy + dz * dz)
-                loop_seg[nl] = sl
-                nl += 1
-                length += sl
-                if sl > 0.0:
-                    ndist += 1
-                if cur == c0:
-                    break
-                if cut_seen[cur] or cut_nb[cur, 1] == _NONE:
-                    return DEGENERATE
-                cut_seen[cur] = True
-                loop[nl] = cur
-                nxt = cut_nb[cur, 1] if cut_nb[cur, 0] == prev else cut_nb[cur, 0]
-                prev = cur
-                cur = nxt
-                px, py, pz = cx, cy, cz
-            if length > best_len:
-                second = best_len
-                best_len = length
-                loop, best = best, loop
-                loop_seg, best_seg = best_seg, loop_seg
-                nbest = nl
-                dist_best = ndist
-            elif length > second:
-                second = length
-        if nbest == 0:
-            return DEGENERATE  # the region is a closed surface inside the ball
-        if second >= 0.0 and second >= hole_tol * best_len:
-            return MULTIPLY_CONNECTED
-        if dist_best < 3:
-            return DEGENERATE
-        # Canonical traversal: from the cut with the smallest key toward its smaller neighbour,
-        # so the raw order depends neither on face orientation nor on the growth order.
-        imin = 0
-        for q in range(1, nbest):
-            if cut_key[best[q]] < cut_key[best[imin]]:
-                imin = q
-        step = 1
-        before = imin - 1 if imin > 0 else nbest - 1
-        after = imin + 1 if imin < nbest - 1 else 0
-        if nbest > 2 and cut_key[best[before]] < cut_key[best[after]]:
-            step = -1
-        # Segment lengths come from the chaining, so sampling needs no square roots.
-        idx = imin
-        for q in range(nbest):
-            ring_ids[k, q] = best[idx]
-            if step == 1:
-                ring_seg[k, q] = best_seg[idx]
-                idx = idx + 1 if idx < nbest - 1 else 0
+            e = face_edges[f, j]
+            a = edges[e, 0]
+            b = edges[e, 1]
+            forward = F[f, j] == a
+            if edge_mark[e, 0] != edge_stamp:
+                edge_mark[e, 0] = edge_stamp
+                s = np.uint32(nslot)
+                nslot += 1
+                edge_mark[e, 1] = s
+                if forward:
+                    c, tlo, thi = _edge_cuts(V, a, b, dp, dq, vx, vy, vz, r2)
+                else:
+                    c, tlo, thi = _edge_cuts(V, a, b, dq, dp, vx, vy, vz, r2)
+                slot_cuts[s] = c
+                for rt in range(c):
+                    t = tlo if rt == 0 else thi
+                    cid = np.uint32(2 * s + rt)
+                    if t == 0.0:
+                        for d in range(3):
+                            cut_pos[cid, d] = V[a, d]
+                        cut_h[cid] = h[a]
+                    elif t == 1.0:
+                        for d in range(3):
+                            cut_pos[cid, d] = V[b, d]
+                        cut_h[cid] = h[b]
+                    else:
+                        for d in range(3):
+                            cut_pos[cid, d] = V[a, d] + t * (V[b, d] - V[a, d])
+                        # h(a) + t (h(b) - h(a)) is exactly h(a) on flat colour.
+                        cut_h[cid] = h[a] + t * (h[b] - h[a])
+                    cut_key[cid] = 2 * np.int64(edge_key[e]) + rt
+                    cut_link[cid, 0] = _NONE
+                    cut_link[cid, 1] = _NONE
+                    cut_chained[cid] = False
+                    new_cuts[ncut] = cid
+                    ncut += 1
             else:
-                idx = idx - 1 if idx > 0 else nbest - 1
-                ring_seg[k, q] = best_seg[idx]
-        ring_n[k] = nbest
-        ring_rev[k] = False
-        if oriented:
-            ox, oy, oz = 0.0, 0.0, 0.0
-            for q in range(nbest):
-                ca = ring_ids[k, q]
-                cb = ring_ids[k, q + 1 if q < nbest - 1 else 0]
-                ax = cut_pos[ca, 0] - vx
-                ay = cut_pos[ca, 1] - vy
-                az = cut_pos[ca, 2] - vz
-                bx = cut_pos[cb, 0] - vx
-                by = cut_pos[cb, 1] - vy
-                bz = cut_pos[cb, 2] - vz
-                ox += ay * bz - az * by
-                oy += az * bx - ax * bz
-                oz += ax * by - ay * bx
-            ring_rev[k] = nx * ox + ny * oy + nz * oz < 0.0
+                s = edge_mark[e, 1]
+                c = slot_cuts[s]
+            for rr in range(c):
+                rt = rr if forward else c - 1 - rr
+                face_cuts[nfc] = 2 * s + rt
+                nfc += 1
+        if nfc == 0:
+            continue
+        if nfc & 1:
+            return DEGENERATE, ncut, keep, nslot
+        # The first cut point is an exit when the walk starts inside; pair exit -> next entry.
+        first = 0 if in0 else 1
+        for q in range(nfc // 2):
+            # Wrap by comparison: an integer modulo here costs more than the geometry.
+            qa = first + 2 * q
+            qb = qa + 1
+            exit_cut = face_cuts[np.uint32(qa if qa < nfc else qa - nfc)]
+            entry_cut = face_cuts[np.uint32(qb if qb < nfc else qb - nfc)]
+            if not _link(cut_link, exit_cut, entry_cut):
+                return DEGENERATE, ncut, keep, nslot
+            if not _link(cut_link, entry_cut, exit_cut):
+                return DEGENERATE, ncut, keep, nslot
+    return ADMISSIBLE, ncut, keep, nslot
 
-    # Start point on the largest ring: max h, then farthest from the others, then lowest index.
-    K = nr - 1
-    nK = ring_n[K]
-    hmax = cut_h[ring_ids[K, 0]]
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _choose_loop(ws, ncut, hole_tol):
+    """SPEC ring choice: chain the cut points into closed loops; the longest is the ring.
+
+    A second loop at least ``hole_tol`` times as long makes the vertex MULTIPLY_CONNECTED;
+    shorter ones are holes. Returns (reason, npoints, best_row): the ring's points and segment
+    lengths are ``ws.loop_cuts[best_row, :npoints]``, ``ws.loop_seg[best_row, :npoints]``.
+    """
+    cut_pos = ws.cut_pos
+    cut_link = ws.cut_link
+    cut_chained = ws.cut_chained
+    new_cuts = ws.new_cuts
+    best_len = -1.0
+    second = -1.0
+    npoints = 0
+    distinct_best = 0
+    best_row = 0
+    # The ring's cuts in increasing id, as they were made.
+    for ic in range(ncut):
+        c0 = new_cuts[ic]
+        if cut_chained[c0]:
+            continue
+        if cut_link[c0, 1] == _NONE:
+            return DEGENERATE, 0, best_row  # an open chain: the region is not a surface here
+        row = 1 - best_row
+        loop = ws.loop_cuts[row]
+        loop_seg = ws.loop_seg[row]
+        cut_chained[c0] = True
+        loop[0] = c0
+        nl = 0  # segments so far, then points
+        length = 0.0
+        ndistinct = 0  # segments of nonzero length
+        prev = c0
+        px, py, pz = cut_pos[c0, 0], cut_pos[c0, 1], cut_pos[c0, 2]
+        cur = cut_link[c0, 0]
+        while True:
+            cx, cy, cz = cut_pos[cur, 0], cut_pos[cur, 1], cut_pos[cur, 2]
+            dx = cx - px
+            dy = cy - py
+            dz = cz - pz
+            sl = np.sqrt(dx * dx + dy * dy + dz * dz)
+            loop_seg[nl] = sl
+            nl += 1
+            length += sl
+            if sl > 0.0:
+                ndistinct += 1
+            if cur == c0:
+                break
+            if cut_chained[cur] or cut_link[cur, 1] == _NONE:
+                return DEGENERATE, 0, best_row
+            cut_chained[cur] = True
+            loop[nl] = cur
+            nxt = cut_link[cur, 1] if cut_link[cur, 0] == prev else cut_link[cur, 0]
+            prev = cur
+            cur = nxt
+            px, py, pz = cx, cy, cz
+        if length > best_len:
+            second = best_len
+            best_len = length
+            best_row = row
+            npoints = nl
+            distinct_best = ndistinct
+        elif length > second:
+            second = length
+    if npoints == 0:
+        return DEGENERATE, 0, best_row  # the region is a closed surface inside the ball
+    if second >= 0.0 and second >= hole_tol * best_len:
+        return MULTIPLY_CONNECTED, npoints, best_row
+    if distinct_best < 3:
+        return DEGENERATE, npoints, best_row
+    return ADMISSIBLE, npoints, best_row
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _order_ring(k, ws, npoints, best_row):
+    """SPEC canonical traversal of ring k: from the cut with the smallest key toward its
+    smaller neighbour, so the order depends neither on face orientation nor on growth order.
+
+    Fills ``ws.ring_cuts[k]``, ``ws.ring_seg[k]`` (copied from the chaining, so sampling needs
+    no square roots) and ``ws.ring_len[k]``.
+    """
+    cut_key = ws.cut_key
+    best = ws.loop_cuts[best_row]
+    best_seg = ws.loop_seg[best_row]
+    ring_cuts = ws.ring_cuts[k]
+    ring_seg = ws.ring_seg[k]
+    imin = 0
+    for q in range(1, npoints):
+        if cut_key[best[q]] < cut_key[best[imin]]:
+            imin = q
+    step = 1
+    before = imin - 1 if imin > 0 else npoints - 1
+    after = imin + 1 if imin < npoints - 1 else 0
+    if npoints > 2 and cut_key[best[before]] < cut_key[best[after]]:
+        step = -1
+    idx = imin
+    for q in range(npoints):
+        ring_cuts[q] = best[idx]
+        if step == 1:
+            ring_seg[q] = best_seg[idx]
+            idx = idx + 1 if idx < npoints - 1 else 0
+        else:
+            idx = idx - 1 if idx > 0 else npoints - 1
+            ring_seg[q] = best_seg[idx]
+    ws.ring_len[k] = npoints
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _ring_is_clockwise(k, ws, vx, vy, vz, nx, ny, nz):
+    """Whether ring k's canonical order turns clockwise about the normal (SPEC orientation)."""
+    cut_pos = ws.cut_pos
+    ids = ws.ring_cuts[k]
+    nk = ws.ring_len[k]
+    ox, oy, oz = 0.0, 0.0, 0.0
+    for q in range(nk):
+        ca = ids[q]
+        cb = ids[q + 1 if q < nk - 1 else 0]
+        ax = cut_pos[ca, 0] - vx
+        ay = cut_pos[ca, 1] - vy
+        az = cut_pos[ca, 2] - vz
+        bx = cut_pos[cb, 0] - vx
+        by = cut_pos[cb, 1] - vy
+        bz = cut_pos[cb, 2] - vz
+        ox += ay * bz - az * by
+        oy += az * bx - ax * bz
+        oz += ax * by - ay * bx
+    return nx * ox + ny * oy + nz * oz < 0.0
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _start_point(ws, K):
+    """SPEC start point p~ on the largest ring K: the maximum of h; ties go to the largest sum
+    of distances to the other ring points, then to the lowest index in the canonical order.
+
+    Returns its index in ``ws.ring_cuts[K]``.
+    """
+    cut_pos = ws.cut_pos
+    cut_h = ws.cut_h
+    ids = ws.ring_cuts[K]
+    nK = ws.ring_len[K]
+    cand = ws.start_candidates
+    dist_sum = ws.dist_sum
+    hmax = cut_h[ids[0]]
     for q in range(1, nK):
-        if cut_h[ring_ids[K, q]] > hmax:
-            hmax = cut_h[ring_ids[K, q]]
+        if cut_h[ids[q]] > hmax:
+            hmax = cut_h[ids[q]]
     ncand = 0
     for q in range(nK):
-        if cut_h[ring_ids[K, q]] == hmax:
+        if cut_h[ids[q]] == hmax:
             cand[ncand] = q
             ncand += 1
     ibest = cand[0]
@@ -525,16 +576,17 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                 q = cand[i]
                 tot = 0.0
                 for u in range(nK):
-                    dx = cut_pos[ring_ids[K, u], 0] - cut_pos[ring_ids[K, q], 0]
-                    dy = cut_pos[ring_ids[K, u], 1] - cut_pos[ring_ids[K, q], 1]
-                    dz = cut_pos[ring_ids[K, u], 2] - cut_pos[ring_ids[K, q], 2]
+                    dx = cut_pos[ids[u], 0] - cut_pos[ids[q], 0]
+                    dy = cut_pos[ids[u], 1] - cut_pos[ids[q], 1]
+                    dz = cut_pos[ids[u], 2] - cut_pos[ids[q], 2]
                     tot += np.sqrt(dx * dx + dy * dy + dz * dz)
-                tots[q] = tot
+                dist_sum[q] = tot
         else:
+            ring_xyz = ws.ring_xyz
             for u in range(nK):
                 for d in range(3):
-                    ring_xyz[d, u] = cut_pos[ring_ids[K, u], d]
-                tots[u] = 0.0
+                    ring_xyz[d, u] = cut_pos[ids[u], d]
+                dist_sum[u] = 0.0
             xs = ring_xyz[0]
             ys = ring_xyz[1]
             zs = ring_xyz[2]
@@ -546,80 +598,172 @@ def _vertex(v, mesh, radii, P, hole_tol, tags, ws, out_val, out_tr, out_start, o
                     dx = xs[q] - x
                     dy = ys[q] - y
                     dz = zs[q] - z
-                    tots[q] += np.sqrt(dx * dx + dy * dy + dz * dz)
+                    dist_sum[q] += np.sqrt(dx * dx + dy * dy + dz * dz)
         # Candidates in increasing q: the strict > keeps the lowest index on exact ties.
         best_sum = -1.0
         for i in range(ncand):
-            if tots[cand[i]] > best_sum:
-                best_sum = tots[cand[i]]
+            if dist_sum[cand[i]] > best_sum:
+                best_sum = dist_sum[cand[i]]
                 ibest = cand[i]
-    cs = ring_ids[K, ibest]
-    sx, sy, sz = cut_pos[cs, 0], cut_pos[cs, 1], cut_pos[cs, 2]
+    return ibest
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _sample_ring(k, ws, hv, P, oriented):
+    """SPEC sampling and code of ring k: P samples at arc length j L / P from the ring's start
+    point; bit j is h(v) < h(sample j). Returns (value, circular transitions).
+
+    Samples are walked in the canonical direction; the counter-clockwise order is the
+    relabelling j -> P - j, applied to ``ws.sample_h`` / ``ws.sample_pos`` with ``oriented``.
+    """
+    cut_pos = ws.cut_pos
+    cut_h = ws.cut_h
+    ids = ws.ring_cuts[k]
+    ring_seg = ws.ring_seg[k]
+    nk = ws.ring_len[k]
+    reverse = ws.ring_reversed[k]
+    i0 = ws.ring_start[k]
+    total = 0.0
+    for q in range(i0, nk):
+        total += ring_seg[q]
+    for q in range(i0):
+        total += ring_seg[q]
+    seg = 0
+    a = i0
+    b = a + 1 if a < nk - 1 else 0
+    seglen = ring_seg[a]
+    acc = 0.0
+    ones = 0
+    trans = 0
+    bit0 = False
+    prevbit = False
+    for j in range(P):
+        target = j * total / P
+        while acc + seglen < target and seg < nk - 1:
+            acc += seglen
+            seg += 1
+            a = b
+            b = a + 1 if a < nk - 1 else 0
+            seglen = ring_seg[a]
+        if seglen > 0.0:
+            u = min(max((target - acc) / seglen, 0.0), 1.0)
+        else:
+            u = 0.0
+        if u == 0.0:
+            hs = cut_h[ids[a]]
+        else:
+            hs = cut_h[ids[a]] + u * (cut_h[ids[b]] - cut_h[ids[a]])
+        if oriented:
+            jj = P - j if reverse and j > 0 else j
+            ws.sample_h[k, jj] = hs
+            ia = ids[a]
+            ib = ids[b]
+            for d in range(3):
+                ws.sample_pos[k, jj, d] = cut_pos[ia, d] + u * (cut_pos[ib, d] - cut_pos[ia, d])
+        bit = hv < hs
+        if bit:
+            ones += 1
+        if j == 0:
+            bit0 = bit
+        elif bit != prevbit:
+            trans += 1
+        prevbit = bit
+    if prevbit != bit0:
+        trans += 1
+    return ones, trans
+
+
+@njit(cache=True, error_model="numpy")
+def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start, oriented):
+    """edgeLBP of vertex v: fills out_val/out_tr (nr,) and out_start (3,); returns the reason.
+
+    The SPEC stages in order, each its own function: region growth, cuts and chords, loops and
+    the ring, canonical order (and orientation), the start point, sampling. Every call, retries
+    included, takes fresh stamps from ``marks.clock``. With ``oriented`` the rings'
+    counter-clockwise direction and the sample positions are also found (for pictures):
+    values and transitions do not depend on them.
+    """
+    face_tag = marks.face_tag
+    clock = marks.clock
+    nr = radii.shape[0]
+    if mesh.vf_ptr[v + 1] == mesh.vf_ptr[v]:
+        return UNREFERENCED
+    nx, ny, nz = mesh.normals[v, 0], mesh.normals[v, 1], mesh.normals[v, 2]
+    if nx == 0.0 and ny == 0.0 and nz == 0.0:
+        return DEGENERATE
+    vx, vy, vz = mesh.V[v, 0], mesh.V[v, 1], mesh.V[v, 2]
+    if clock[0] > _CLOCK_MAX - nr - 1:
+        face_tag[:] = -1
+        marks.edge_mark[:, 0] = _NONE
+        clock[0] = 0
+    stamp = clock[0] + 1  # faces; ring k's edges use stamp + k
+    clock[0] = stamp + nr
+
+    nf = _seed_region(v, mesh, vx, vy, vz, stamp, face_tag, ws)
+    if nf < 0:
+        return nf
+    head = 0
+    nblocked = 0
+    ncrossing = 0
+    crossing_from = 0
+    nslot = 0
+    for k in range(nr):
+        r2 = radii[k] * radii[k]
+        res, nf, head, nblocked = _grow_region(
+            mesh, vx, vy, vz, r2, stamp, face_tag, ws, nf, head, nblocked
+        )
+        if res != ADMISSIBLE:
+            return res
+        res, ncut, ncrossing, nslot = _cut_ring(
+            mesh,
+            vx,
+            vy,
+            vz,
+            r2,
+            stamp + k,
+            marks.edge_mark,
+            ws,
+            nf,
+            ncrossing,
+            crossing_from,
+            nslot,
+        )
+        if res != ADMISSIBLE:
+            return res
+        crossing_from = nf
+        res, npoints, best_row = _choose_loop(ws, ncut, hole_tol)
+        if res != ADMISSIBLE:
+            return res
+        _order_ring(k, ws, npoints, best_row)
+        ws.ring_reversed[k] = oriented and _ring_is_clockwise(k, ws, vx, vy, vz, nx, ny, nz)
+
+    K = nr - 1
+    ibest = _start_point(ws, K)
+    cs = ws.ring_cuts[K, ibest]
+    sx, sy, sz = ws.cut_pos[cs, 0], ws.cut_pos[cs, 1], ws.cut_pos[cs, 2]
     out_start[0] = sx
     out_start[1] = sy
     out_start[2] = sz
-    ring_start[K] = ibest
+    ws.ring_start[K] = ibest
+    hv = mesh.h[v]
     for k in range(nr):
-        nk = ring_n[k]
         if k != K:
-            ring_start[k] = _closest_to_start(
-                cut_pos, cut_h, ring_ids[k], nk, sx, sy, sz, vx, vy, vz, nx, ny, nz
+            ws.ring_start[k] = _closest_to_start(
+                ws.cut_pos,
+                ws.cut_h,
+                ws.ring_cuts[k],
+                ws.ring_len[k],
+                sx,
+                sy,
+                sz,
+                vx,
+                vy,
+                vz,
+                nx,
+                ny,
+                nz,
             )
-        i0 = ring_start[k]
-        # Samples at arc length j L / P, walked in the canonical direction; the oriented
-        # (counter-clockwise) order is a relabelling j -> P - j, applied below.
-        total = 0.0
-        for q in range(i0, nk):
-            total += ring_seg[k, q]
-        for q in range(i0):
-            total += ring_seg[k, q]
-        seg = 0
-        a = i0
-        b = a + 1 if a < nk - 1 else 0
-        seglen = ring_seg[k, a]
-        acc = 0.0
-        hv = h[v]
-        ones = 0
-        trans = 0
-        bit0 = False
-        prevbit = False
-        for j in range(P):
-            target = j * total / P
-            while acc + seglen < target and seg < nk - 1:
-                acc += seglen
-                seg += 1
-                a = b
-                b = a + 1 if a < nk - 1 else 0
-                seglen = ring_seg[k, a]
-            if seglen > 0.0:
-                u = min(max((target - acc) / seglen, 0.0), 1.0)
-            else:
-                u = 0.0
-            if u == 0.0:
-                hs = cut_h[ring_ids[k, a]]
-            else:
-                hs = cut_h[ring_ids[k, a]] + u * (cut_h[ring_ids[k, b]] - cut_h[ring_ids[k, a]])
-            jj = j
-            if ring_rev[k] and j > 0:
-                jj = P - j
-            if oriented:
-                samp_h[k, jj] = hs
-                ia = ring_ids[k, a]
-                ib = ring_ids[k, b]
-                for d in range(3):
-                    samp_pos[k, jj, d] = cut_pos[ia, d] + u * (cut_pos[ib, d] - cut_pos[ia, d])
-            bit = hv < hs
-            if bit:
-                ones += 1
-            if j == 0:
-                bit0 = bit
-            elif bit != prevbit:
-                trans += 1
-            prevbit = bit
-        if prevbit != bit0:
-            trans += 1
-        out_val[k] = ones
-        out_tr[k] = trans
+        out_val[k], out_tr[k] = _sample_ring(k, ws, hv, P, oriented)
     return ADMISSIBLE
 
 
@@ -696,10 +840,10 @@ def edge_lbp_all(
     edge_mark = np.full((nthreads, edges.shape[0], 2), _NONE, np.uint32)
     clocks = np.zeros((nthreads, 1), np.int64)
     nblocks = (n + block - 1) // block
-    mesh = (V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h)
+    mesh = Mesh(V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h)
     for blk in prange(nblocks):
         tid = numba.get_thread_id()
-        tags = (face_tag[tid], edge_mark[tid], clocks[tid])
+        marks = Marks(face_tag[tid], edge_mark[tid], clocks[tid])
         cap = 512
         ws = _alloc_workspace(cap, nr, P)
         val = np.empty(nr, np.int64)
@@ -709,7 +853,7 @@ def edge_lbp_all(
         hi = min(n, lo + block)
         v = lo
         while v < hi:
-            res = _vertex(v, mesh, radii, P, hole_tol, tags, ws, val, tr, st, False)
+            res = _vertex(v, mesh, radii, P, hole_tol, marks, ws, val, tr, st, False)
             if res == _OVERFLOW:
                 cap *= 2
                 ws = _alloc_workspace(cap, nr, P)
@@ -736,37 +880,39 @@ def edge_lbp_one(
     their h (nr, P) in counter-clockwise order.
     """
     nr = radii.shape[0]
-    tags = (
+    marks = Marks(
         np.full(F.shape[0], -1, np.int32),
         np.full((edges.shape[0], 2), _NONE, np.uint32),
         np.zeros(1, np.int64),
     )
-    mesh = (V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h)
+    mesh = Mesh(V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h)
     val = np.full(nr, -1, np.int64)
     tr = np.full(nr, -1, np.int64)
     st = np.full(3, np.nan)
     cap = 512
     while True:
         ws = _alloc_workspace(cap, nr, P)
-        res = _vertex(v, mesh, radii, P, hole_tol, tags, ws, val, tr, st, True)
+        res = _vertex(v, mesh, radii, P, hole_tol, marks, ws, val, tr, st, True)
         if res != _OVERFLOW:
             break
         cap *= 2
-    cut_pos = ws[4]
-    ring_ids, _, ring_n, ring_rev, ring_start, samp_pos, samp_h = ws[13:20]
+    cut_pos = ws.cut_pos
+    ring_cuts = ws.ring_cuts
+    ring_len = ws.ring_len
     kmax = 1
     if res == ADMISSIBLE:
         for k in range(nr):
-            kmax = max(kmax, ring_n[k])
+            kmax = max(kmax, ring_len[k])
     pts = np.full((nr, kmax, 3), np.nan)
     counts = np.zeros(nr, np.int64)
     if res == ADMISSIBLE:
         for k in range(nr):
-            nk = ring_n[k]
+            nk = ring_len[k]
             counts[k] = nk
+            i0 = ws.ring_start[k]
             for q in range(nk):
-                src = (ring_start[k] - q) % nk if ring_rev[k] else (ring_start[k] + q) % nk
+                src = (i0 - q) % nk if ws.ring_reversed[k] else (i0 + q) % nk
                 for d in range(3):
-                    pts[k, q, d] = cut_pos[ring_ids[k, src], d]
-        return res, val, tr, st, pts, counts, samp_pos.copy(), samp_h.copy()
+                    pts[k, q, d] = cut_pos[ring_cuts[k, src], d]
+        return res, val, tr, st, pts, counts, ws.sample_pos.copy(), ws.sample_h.copy()
     return res, val, tr, st, pts, counts, np.full((nr, P, 3), np.nan), np.full((nr, P), np.nan)
