@@ -83,6 +83,17 @@ def _compare(ref: dict, new: dict) -> int:
             f"{int(code.sum())} code only)"
         )
         v, f, h, radius, tol = cases[name]
+        if start.any():
+            # A start point moves where the largest ring has coincident points (the sums are
+            # over distinct points now) or where the sums tie within 1e-9 (lowest index now).
+            coincident = 0
+            for i in np.flatnonzero(start):
+                ring = ring_geometry(v, f, h, int(i), radius, 5, 15, tol).polylines[-1]
+                coincident += len(np.unique(ring, axis=0)) < len(ring)
+            print(
+                f"  start points moved: {coincident} on rings with coincident points, "
+                f"{int(start.sum()) - coincident} on rings of distinct points (near-tied sums)"
+            )
         for i in changed[:8]:
             what = "reason" if reason[i] else ("start" if start[i] else "code")
             line = f"  vertex {i}: {what}: reason {a['reason'][i]} -> {b['reason'][i]}"

@@ -471,6 +471,8 @@ def _choose_loop(ws, ncut, hole_tol):
             prev = cur
             cur = nxt
             px, py, pz = cx, cy, cz
+        if length == 0.0:
+            continue  # the star of a vertex on the sphere whose neighbours are inside: no loop
         if length > best_len:
             second = best_len
             best_len = length
@@ -547,8 +549,15 @@ def _ring_is_clockwise(k, ws, vx, vy, vz, nx, ny, nz):
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _start_point(ws, K):
     """SPEC start point p~ on the largest ring K: the maximum of h; ties go to the largest sum
-    of distances to the other ring points, then to the lowest index in the canonical order.
+    of distances to the other distinct ring points, then to the lowest index in the canonical
+    order.
 
+    Ring points that coincide (a mesh vertex on the sphere is the cut point of each of its
+    edges that cross it; the copies are chained by zero-length segments) count once in the
+    sums, so the tie-break sees the ring's geometry, not how many edges meet there. Sums whose
+    relative difference is below 1e-9 are tied: black-and-white fields on symmetric meshes tie
+    on the sums themselves, and rounding (which depends on the summation order) must not choose;
+    the lowest canonical index among the candidates within 1e-9 of the largest sum wins.
     Returns its index in ``ws.ring_cuts[K]``.
     """
     cut_pos = ws.cut_pos
@@ -571,11 +580,14 @@ def _start_point(ws, K):
         # Flat colour makes every point a candidate and this O(nK^2) sum the dominant cost on
         # black-and-white data. Both branches add the distances to q in the order u = 0, 1, ...
         # (and (-d)^2 = d^2 exactly), so they give the same bits; the second runs in SIMD lanes.
+        ring_seg = ws.ring_seg[K]
         if 4 * ncand < nK:
             for i in range(ncand):
                 q = cand[i]
                 tot = 0.0
                 for u in range(nK):
+                    if ring_seg[u - 1 if u > 0 else nK - 1] == 0.0:
+                        continue  # a copy of point u - 1
                     dx = cut_pos[ids[u], 0] - cut_pos[ids[q], 0]
                     dy = cut_pos[ids[u], 1] - cut_pos[ids[q], 1]
                     dz = cut_pos[ids[u], 2] - cut_pos[ids[q], 2]
@@ -591,6 +603,8 @@ def _start_point(ws, K):
             ys = ring_xyz[1]
             zs = ring_xyz[2]
             for u in range(nK):
+                if ring_seg[u - 1 if u > 0 else nK - 1] == 0.0:
+                    continue  # a copy of point u - 1
                 x = xs[u]
                 y = ys[u]
                 z = zs[u]
@@ -599,12 +613,15 @@ def _start_point(ws, K):
                     dy = ys[q] - y
                     dz = zs[q] - z
                     dist_sum[q] += np.sqrt(dx * dx + dy * dy + dz * dz)
-        # Candidates in increasing q: the strict > keeps the lowest index on exact ties.
-        best_sum = -1.0
+        best_sum = 0.0
         for i in range(ncand):
-            if dist_sum[cand[i]] > best_sum:
-                best_sum = dist_sum[cand[i]]
+            best_sum = max(best_sum, dist_sum[cand[i]])
+        # Candidates in increasing q: the first within the tolerance is the lowest index.
+        tied = best_sum * (1.0 - 1e-9)
+        for i in range(ncand):
+            if dist_sum[cand[i]] >= tied:
                 ibest = cand[i]
+                break
     return ibest
 
 
@@ -649,8 +666,11 @@ def _sample_ring(k, ws, hv, P, oriented):
             u = min(max((target - acc) / seglen, 0.0), 1.0)
         else:
             u = 0.0
+        # A sample on a ring point takes that point's h (and position) exactly.
         if u == 0.0:
             hs = cut_h[ids[a]]
+        elif u == 1.0:
+            hs = cut_h[ids[b]]
         else:
             hs = cut_h[ids[a]] + u * (cut_h[ids[b]] - cut_h[ids[a]])
         if oriented:
@@ -659,7 +679,10 @@ def _sample_ring(k, ws, hv, P, oriented):
             ia = ids[a]
             ib = ids[b]
             for d in range(3):
-                ws.sample_pos[k, jj, d] = cut_pos[ia, d] + u * (cut_pos[ib, d] - cut_pos[ia, d])
+                if u == 1.0:
+                    ws.sample_pos[k, jj, d] = cut_pos[ib, d]
+                else:
+                    ws.sample_pos[k, jj, d] = cut_pos[ia, d] + u * (cut_pos[ib, d] - cut_pos[ia, d])
         bit = hv < hs
         if bit:
             ones += 1
@@ -841,8 +864,13 @@ def edge_lbp_all(
     clocks = np.zeros((nthreads, 1), np.int64)
     nblocks = (n + block - 1) // block
     mesh = Mesh(V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h)
+    wrong_thread = np.zeros(nblocks, np.bool_)
     for blk in prange(nblocks):
         tid = numba.get_thread_id()
+        if tid >= nthreads:
+            # The per-thread marks would be out of bounds (nthreads is not the thread count).
+            wrong_thread[blk] = True
+            continue
         marks = Marks(face_tag[tid], edge_mark[tid], clocks[tid])
         cap = 512
         ws = _alloc_workspace(cap, nr, P)
@@ -866,6 +894,8 @@ def edge_lbp_all(
                 for d in range(3):
                     start[v, d] = st[d]
             v += 1
+    if wrong_thread.any():
+        raise ValueError("edge_lbp_all: nthreads must be numba.get_num_threads()")
     return values, trans, reason, start
 
 
