@@ -156,7 +156,7 @@ def _unsigned(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.int32).view(np.uint32)
 
 
-def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, kernel):
+def _prepare_mesh(vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, kernel):
     radius, rings, samples, hole_tolerance = check_ring_parameters(
         radius, rings, samples, hole_tolerance
     )
@@ -186,6 +186,14 @@ def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance, reorder
         hole_tolerance,
     )
     return topo, mesh, args
+
+
+def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance):
+    """The kernel's arguments in the input numbering (for tests calling kernel stages)."""
+    topo, _, args = _prepare_mesh(
+        vertices, faces, h, radius, rings, samples, hole_tolerance, False, _kernels.edge_lbp_one
+    )
+    return topo, args
 
 
 def edge_lbp(
@@ -251,7 +259,7 @@ def edge_lbp(
     .. [1] E. Moscoso Thompson and S. Biasotti, "Edge-based LBP description of surfaces with
        colorimetric patterns", Eurographics Workshop on 3D Object Retrieval, 2018.
     """
-    topo, mesh, args = _prepare(
+    topo, mesh, args = _prepare_mesh(
         vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, _kernels.edge_lbp_all
     )
     nthreads = numba.get_num_threads()
@@ -294,7 +302,7 @@ def ring_geometry(
     Parameters are those of :func:`edge_lbp`, plus ``vertex``, the index of the vertex.
     Where the vertex is not admissible, ``polylines`` is empty and the arrays are NaN.
     """
-    topo, mesh, args = _prepare(
+    topo, mesh, args = _prepare_mesh(
         vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, _kernels.edge_lbp_one
     )
     if isinstance(vertex, bool) or int(vertex) != vertex or not 0 <= vertex < topo.n_vertices:

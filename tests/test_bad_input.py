@@ -138,7 +138,8 @@ def test_bad_input_fails_cleanly(case, tmp_path):
         args += ["--radius", "3%"]
     proc = edgelbp(*args)
     assert proc.returncode == 2
-    lines = proc.stderr.splitlines()
+    # On a cold Numba cache the first run also says, once, that it compiles the kernels.
+    lines = [x for x in proc.stderr.splitlines() if "compiling the kernels once" not in x]
     assert len(lines) == 1, proc.stderr
     assert lines[0].startswith("edgelbp: error: ") and message in lines[0]
     assert "Traceback" not in proc.stderr and proc.stdout == ""
