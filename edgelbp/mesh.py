@@ -150,8 +150,9 @@ def clean_faces(faces: np.ndarray) -> np.ndarray:
     f = np.ascontiguousarray(faces, dtype=np.int64)
     if f.shape[0] == 0:
         return f.reshape(0, 3)
-    n = int(f.max()) + 1
-    return f[_topo.clean_mask(f, n)]
+    if f.min() < 0:  # the kernel indexes by vertex: no negative index may reach it
+        raise MeshError("face indices must be >= 0 (0-based vertex indices expected)")
+    return f[_topo.clean_mask(f, int(f.max()) + 1)]
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
