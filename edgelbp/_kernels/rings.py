@@ -218,6 +218,18 @@ def _seed_region(v, mesh, vx, vy, vz, stamp, face_tag, ws):
     return nf
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _why_not_crossed(g, nf, cap):
+    # The region must cross an edge into face g (-1: a boundary edge, < -1: non-manifold).
+    if g == -1:
+        return BOUNDARY
+    if g < -1:
+        return NON_MANIFOLD
+    if nf == cap:
+        return _OVERFLOW
+    return ADMISSIBLE
+
+
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _grow_region(mesh, vx, vy, vz, r2, stamp, face_tag, ws, nf, head, nblocked):
     """SPEC region growth to radius r: add every face across an edge that meets the open ball.
@@ -242,12 +254,9 @@ def _grow_region(mesh, vx, vy, vz, r2, stamp, face_tag, ws, nf, head, nblocked):
         if g >= 0 and face_tag[np.uint32(g)] == stamp:
             continue
         if blocked_gap2[i] < r2:
-            if g == -1:
-                return BOUNDARY, nf, head, keep
-            if g < -1:
-                return NON_MANIFOLD, nf, head, keep
-            if nf == cap:
-                return _OVERFLOW, nf, head, keep
+            why = _why_not_crossed(g, nf, cap)
+            if why != ADMISSIBLE:
+                return why, nf, head, keep
             nf = _add_face(V, F, np.uint32(g), vx, vy, vz, stamp, face_tag, faces, face_d2, nf)
         else:
             blocked_face[keep] = g
@@ -274,12 +283,9 @@ def _grow_region(mesh, vx, vy, vz, r2, stamp, face_tag, ws, nf, head, nblocked):
                 else:
                     gap = _edge_gap2(V, edges[e, 0], edges[e, 1], dq, dp, vx, vy, vz)
             if gap < r2:
-                if g == -1:
-                    return BOUNDARY, nf, head, nblocked
-                if g < -1:
-                    return NON_MANIFOLD, nf, head, nblocked
-                if nf == cap:
-                    return _OVERFLOW, nf, head, nblocked
+                why = _why_not_crossed(g, nf, cap)
+                if why != ADMISSIBLE:
+                    return why, nf, head, nblocked
                 nf = _add_face(V, F, np.uint32(g), vx, vy, vz, stamp, face_tag, faces, face_d2, nf)
             else:
                 # Blocked at this radius: kept with its gap for the larger ones.
