@@ -10,9 +10,32 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._kernels import topology as _topo
+from ._kernels.cache import announce_compile
 from .errors import MeshError
 
-__all__ = ["Topology", "topology", "validate_mesh", "vertex_normals", "mean_edge_length"]
+__all__ = [
+    "Renumbering",
+    "Topology",
+    "locality_order",
+    "mean_edge_length",
+    "renumber",
+    "topology",
+    "validate_mesh",
+    "vertex_normals",
+]
+
+
+# What topology() compiles on first use (renumber: what edge_lbp adds).
+TOPOLOGY_KERNELS = (
+    _topo.clean_mask,
+    _topo.unique_edges,
+    _topo.csr,
+    _topo.face_neighbors,
+    _topo.vertex_normals,
+    _topo.morton_codes,
+    _topo.renumber,
+)
 
 
 def validate_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
@@ -122,46 +145,31 @@ class Topology:
         return self.edges.shape[0]
 
 
-def _csr(keys: np.ndarray, values: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    order = np.argsort(keys, kind="stable")
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(keys, minlength=n), out=ptr[1:])
-    return ptr, np.ascontiguousarray(values[order], dtype=np.int32)
-
-
 def clean_faces(faces: np.ndarray) -> np.ndarray:
     """Drop faces that repeat a vertex index and later copies of duplicate faces (order kept)."""
-    f = np.asarray(faces, dtype=np.int64)
-    ok = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
-    f = f[ok]
+    f = np.ascontiguousarray(faces, dtype=np.int64)
     if f.shape[0] == 0:
         return f.reshape(0, 3)
-    _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
-    return f[np.sort(first)]
+    if f.min() < 0:  # the kernel indexes by vertex: no negative index may reach it
+        raise MeshError("face indices must be >= 0 (0-based vertex indices expected)")
+    return f[_topo.clean_mask(f, int(f.max()) + 1)]
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted vertex normals (unit length; zero where the normal is undefined).
 
     The weight of a face is its area because the face normal is taken from the unnormalised
-    cross product. Sums use ``np.bincount``, so the result does not depend on threads.
+    cross product. Each vertex sums its faces in face order (one serial pass), so the result
+    does not depend on threads.
     """
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    n = v.shape[0]
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    idx = f.ravel()
-    out = np.empty((n, 3))
-    for c in range(3):
-        out[:, c] = np.bincount(idx, weights=np.repeat(fn[:, c], 3), minlength=n)
-    length = np.linalg.norm(out, axis=1)
-    # Below this the direction is rounding noise (opposite faces cancelling), not a normal.
-    scale = np.repeat(np.linalg.norm(fn, axis=1), 3)
-    ref = np.bincount(idx, weights=scale, minlength=n)
-    good = length > 1e-12 * np.maximum(ref, np.finfo(float).tiny)
-    out[good] /= length[good, None]
-    out[~good] = 0.0
-    return out
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
+    if f.size and (f.min() < 0 or f.max() >= v.shape[0]):
+        raise MeshError(
+            f"face indices must lie in [0, {v.shape[0] - 1}]: the faces refer to vertices "
+            "that do not exist (0-based indices expected)"
+        )
+    return _topo.vertex_normals(v, f)
 
 
 def topology(vertices, faces) -> Topology:
@@ -183,60 +191,148 @@ def topology(vertices, faces) -> Topology:
     ------
     MeshError
         As :func:`validate_mesh`, or when no face is left after dropping degenerate ones.
+
+    Notes
+    -----
+    Numba kernels (``edgelbp._kernels.topology``), linear time: every grouping is a stable
+    counting sort, so the arrays are those of stable sorts and ``np.unique``.
     """
     v, f = validate_mesh(vertices, faces)
-    f = clean_faces(f)
-    n, m = v.shape[0], f.shape[0]
+    announce_compile(*TOPOLOGY_KERNELS)
+    n = v.shape[0]
+    f = f[_topo.clean_mask(f, n)]
+    m = f.shape[0]
     if m == 0:
         raise MeshError(
             "every face repeats a vertex index, so the mesh has no surface: check the face list"
         )
-    half = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    lo = half.min(axis=1)
-    hi = half.max(axis=1)
-    uniq, inverse = np.unique(lo * n + hi, return_inverse=True)
-    edges = np.stack([uniq // n, uniq % n], axis=1).astype(np.int32)
+    edges, half_edge = _topo.unique_edges(f, n)
     n_edges = edges.shape[0]
-    face_edges = inverse.reshape(m, 3).astype(np.int32)
-
     face_of_half = np.repeat(np.arange(m, dtype=np.int32), 3)
-    ef_ptr, ef_idx = _csr(inverse.ravel(), face_of_half, n_edges)
+    ef_ptr, ef_idx = _topo.csr(half_edge, face_of_half, n_edges)
     count = np.diff(ef_ptr)
-    first = ef_idx[ef_ptr[:-1]]
-    second = ef_idx[np.minimum(ef_ptr[:-1] + 1, len(ef_idx) - 1)]
-    he_edge = inverse.ravel()
-    other = np.where(first[he_edge] == face_of_half, second[he_edge], first[he_edge])
-    face_neighbors = np.where(
-        count[he_edge] == 2, other, np.where(count[he_edge] == 1, -1, -2)
-    ).astype(np.int32)
-    vf_ptr, vf_idx = _csr(f.ravel(), face_of_half, n)
-    ve_ptr, ve_idx = _csr(
+    vf_ptr, vf_idx = _topo.csr(f.ravel(), face_of_half, n)
+    ve_ptr, ve_idx = _topo.csr(
         edges.ravel().astype(np.int64), np.repeat(np.arange(n_edges, dtype=np.int32), 2), n
     )
-    referenced = np.diff(vf_ptr) > 0
     return Topology(
         vertices=v,
-        faces=np.ascontiguousarray(f, dtype=np.int32),
+        faces=f.astype(np.int32),
         edges=edges,
-        face_edges=face_edges,
+        face_edges=half_edge.astype(np.int32).reshape(m, 3),
         edge_face_ptr=ef_ptr,
         edge_face_idx=ef_idx,
-        face_neighbors=face_neighbors.reshape(m, 3),
+        face_neighbors=_topo.face_neighbors(half_edge, ef_ptr, ef_idx).reshape(m, 3),
         vertex_face_ptr=vf_ptr,
         vertex_face_idx=vf_idx,
         vertex_edge_ptr=ve_ptr,
         vertex_edge_idx=ve_idx,
         boundary_edges=count == 1,
         nonmanifold_edges=count > 2,
-        normals=vertex_normals(v, f),
-        referenced=referenced,
+        normals=_topo.vertex_normals(v, f),
+        referenced=np.diff(vf_ptr) > 0,
     )
 
 
 def mean_edge_length(vertices, faces) -> float:
     """Mean length of the unique edges of a triangle mesh."""
     v, f = validate_mesh(vertices, faces)
-    f = clean_faces(f)
-    half = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    e = np.unique(np.sort(half, axis=1), axis=0)
+    e, _ = _topo.unique_edges(clean_faces(f), v.shape[0])
     return float(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1).mean())
+
+
+def locality_order(vertices: np.ndarray) -> np.ndarray:
+    """A vertex order along a space-filling (Morton, Z-order) curve, ties by index.
+
+    Vertices close in space come close in this order, whatever the input order: the ring
+    kernel, which reads a vertex's neighbourhood, then finds it in nearby memory.
+
+    Parameters
+    ----------
+    vertices : ndarray of float64, shape (n, 3)
+
+    Returns
+    -------
+    order : ndarray of int64, shape (n,)
+        ``vertices[order]`` is the mesh's vertex array in curve order.
+    """
+    return np.argsort(_topo.morton_codes(np.ascontiguousarray(vertices)), kind="stable")
+
+
+@dataclass(frozen=True)
+class Renumbering:
+    """A mesh with its vertices in another order, in the arrays the ring kernel reads.
+
+    Vertex ``i`` is the input's ``order[i]`` (``rank`` is the inverse: input vertex ``v`` is
+    ``rank[v]``). Faces keep their corners' order and edges their orientation; ``edge_key[k]``
+    is the input id of edge ``k``. Fields are as in :class:`Topology`.
+    """
+
+    order: np.ndarray
+    rank: np.ndarray
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_edges: np.ndarray
+    edges: np.ndarray
+    edge_key: np.ndarray
+    face_neighbors: np.ndarray
+    vertex_face_ptr: np.ndarray
+    vertex_face_idx: np.ndarray
+
+    @classmethod
+    def identity(cls, topo: Topology) -> Renumbering:
+        """The mesh as it is (its own arrays, edge keys 0..n_edges - 1)."""
+        index = np.arange(topo.n_vertices)
+        return cls(
+            order=index,
+            rank=index,
+            vertices=topo.vertices,
+            faces=topo.faces,
+            face_edges=topo.face_edges,
+            edges=topo.edges,
+            edge_key=np.arange(topo.n_edges, dtype=np.uint32),
+            face_neighbors=topo.face_neighbors,
+            vertex_face_ptr=topo.vertex_face_ptr,
+            vertex_face_idx=topo.vertex_face_idx,
+        )
+
+    def to_new(self, a: np.ndarray) -> np.ndarray:
+        """A per-vertex array of the input, in the new vertex order."""
+        return np.ascontiguousarray(a[self.order])
+
+    def to_input(self, a: np.ndarray) -> np.ndarray:
+        """A per-vertex array in the new order, back in the input's order."""
+        return a[self.rank]
+
+
+def renumber(topo: Topology, order: np.ndarray | None = None) -> Renumbering:
+    """Renumber a mesh's vertices (by :func:`locality_order` by default), faces and edges.
+
+    Parameters
+    ----------
+    topo : Topology
+    order : ndarray of int, shape (n,), optional
+        A permutation of the vertices: new vertex i is ``order[i]``.
+
+    Returns
+    -------
+    Renumbering
+    """
+    order = locality_order(topo.vertices) if order is None else np.asarray(order, np.int64)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.shape[0])
+    faces, face_edges, edges, edge_key, neighbors, vf_ptr, vf_idx = _topo.renumber(
+        order, topo.faces, topo.face_edges, topo.edges, topo.face_neighbors
+    )
+    return Renumbering(
+        order=order,
+        rank=rank,
+        vertices=np.ascontiguousarray(topo.vertices[order]),
+        faces=faces,
+        face_edges=face_edges,
+        edges=edges,
+        edge_key=edge_key,
+        face_neighbors=neighbors,
+        vertex_face_ptr=vf_ptr,
+        vertex_face_idx=vf_idx,
+    )

@@ -9,16 +9,19 @@ equidistant points, and each sample whose h is strictly greater than h(v) sets o
 
 from __future__ import annotations
 
+import contextlib
 import enum
-import math
+import threading
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
 from ._kernels import rings as _kernels
-from .errors import MeshError, ParameterError, SignalError
-from .mesh import Topology, topology
+from ._kernels.cache import announce_compile
+from ._parameters import check_ring_parameters
+from .errors import MeshError, SignalError
+from .mesh import TOPOLOGY_KERNELS, Renumbering, Topology, renumber, topology
 
 __all__ = ["Reason", "EdgeLBPResult", "RingGeometry", "edge_lbp", "ring_geometry", "ring_radii"]
 
@@ -102,6 +105,20 @@ class RingGeometry:
         )
 
 
+_LOCK = threading.Lock()
+
+
+def _launch_lock():
+    # Numba's workqueue layer aborts the process when two Python threads launch parallel
+    # kernels at once; omp and tbb do not. Which layer loads is known after the first launch,
+    # so calls are serialised until then and, under workqueue, always.
+    try:
+        layer = numba.threading_layer()
+    except ValueError:  # no parallel kernel has run yet
+        layer = None
+    return _LOCK if layer in (None, "workqueue") else contextlib.nullcontext()
+
+
 def _block_size(n: int, nthreads: int) -> int:
     # Blocks are handed to threads dynamically (load balance); each allocates its workspace
     # once, so blocks are kept large enough for that to vanish in the per-vertex work.
@@ -111,36 +128,6 @@ def _block_size(n: int, nthreads: int) -> int:
 def ring_radii(radius: float, rings: int) -> np.ndarray:
     """Uniform radii r_k = k * radius / rings, k = 1..rings (the paper's choice)."""
     return radius * np.arange(1, rings + 1, dtype=np.float64) / rings
-
-
-def _check_parameters(radius, rings, samples, hole_tolerance) -> tuple[float, int, int, float]:
-    try:
-        radius = float(radius)
-    except (TypeError, ValueError):
-        raise ParameterError(
-            f"radius must be a number, got {radius!r}: pass the largest ring's radius "
-            "in model units"
-        ) from None
-    if not math.isfinite(radius) or radius <= 0:
-        raise ParameterError(
-            f"radius must be a positive finite length, got {radius}: pass the radius of the "
-            "largest ring in model units (a few mean edge lengths is a good start)"
-        )
-    if isinstance(rings, bool) or int(rings) != rings or rings < 1:
-        raise ParameterError(f"rings must be an integer >= 1, got {rings!r} (the paper uses 5)")
-    if isinstance(samples, bool) or int(samples) != samples or samples < 3:
-        raise ParameterError(
-            f"samples must be an integer >= 3, got {samples!r} (the paper uses 15)"
-        )
-    if samples > 32767:
-        raise ParameterError(f"samples must be at most 32767, got {samples}")
-    hole_tolerance = float(hole_tolerance)
-    if not 0.0 <= hole_tolerance <= 1.0:
-        raise ParameterError(
-            f"hole_tolerance must lie in [0, 1], got {hole_tolerance}: 0 rejects any second "
-            "loop (strictest), 0.5 is the default"
-        )
-    return radius, int(rings), int(samples), hole_tolerance
 
 
 def _check_signal(h, n: int) -> np.ndarray:
@@ -169,25 +156,42 @@ def _unsigned(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.int32).view(np.uint32)
 
 
-def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance):
-    radius, rings, samples, hole_tolerance = _check_parameters(
+def _prepare_mesh(vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, kernel):
+    radius, rings, samples, hole_tolerance = check_ring_parameters(
         radius, rings, samples, hole_tolerance
     )
+    announce_compile(kernel, *TOPOLOGY_KERNELS)
     topo = vertices if isinstance(vertices, Topology) else topology(vertices, faces)
     h = _check_signal(h, topo.n_vertices)
+    # The kernel runs on the mesh renumbered along a space-filling curve, so that a vertex's
+    # neighbourhood lies in nearby memory whatever the input order (a shuffled 100K torus ran
+    # at half speed). Edges keep their input orientation and their input ids as keys and
+    # normals are computed in input order, so the codes are those of the input numbering bit
+    # for bit. reorder=False (tests, benchmarks) keeps the input numbering.
+    mesh = renumber(topo) if reorder else Renumbering.identity(topo)
     args = (
-        topo.vertices,
-        _unsigned(topo.faces),
-        _unsigned(topo.face_edges),
-        topo.edges,
-        topo.face_neighbors,
-        topo.vertex_face_ptr,
-        _unsigned(topo.vertex_face_idx),
-        topo.normals,
-        h,
+        mesh.vertices,
+        _unsigned(mesh.faces),
+        _unsigned(mesh.face_edges),
+        _unsigned(mesh.edges),
+        # Cut points are ordered by edge id (the canonical traversal): the input's ids.
+        mesh.edge_key,
+        mesh.face_neighbors,
+        mesh.vertex_face_ptr,
+        _unsigned(mesh.vertex_face_idx),
+        mesh.to_new(topo.normals),
+        mesh.to_new(h),
         ring_radii(radius, rings),
         samples,
         hole_tolerance,
+    )
+    return topo, mesh, args
+
+
+def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance):
+    """The kernel's arguments in the input numbering (for tests calling kernel stages)."""
+    topo, _, args = _prepare_mesh(
+        vertices, faces, h, radius, rings, samples, hole_tolerance, False, _kernels.edge_lbp_one
     )
     return topo, args
 
@@ -200,6 +204,8 @@ def edge_lbp(
     rings: int = 5,
     samples: int = 15,
     hole_tolerance: float = 0.5,
+    *,
+    reorder: bool = True,
 ) -> EdgeLBPResult:
     """Per-vertex edgeLBP values of a triangle mesh.
 
@@ -223,6 +229,10 @@ def edge_lbp(
         A second boundary loop of a ring region at least this fraction of the longest loop
         makes the vertex multiply connected (not admissible); shorter loops are holes and are
         ignored. 0 rejects any second loop.
+    reorder : bool, default True
+        Run the kernel on the mesh renumbered along a space-filling curve (results mapped
+        back), so that speed does not depend on the input's vertex order. The codes are the
+        same bit for bit either way; False is for tests and benchmarks.
 
     Returns
     -------
@@ -249,25 +259,29 @@ def edge_lbp(
     .. [1] E. Moscoso Thompson and S. Biasotti, "Edge-based LBP description of surfaces with
        colorimetric patterns", Eurographics Workshop on 3D Object Retrieval, 2018.
     """
-    topo, args = _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance)
+    topo, mesh, args = _prepare_mesh(
+        vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, _kernels.edge_lbp_all
+    )
     nthreads = numba.get_num_threads()
     # Blocks go to threads one at a time (dynamic scheduling): neighbourhood sizes vary.
     previous = numba.set_parallel_chunksize(1)
     try:
-        values, transitions, reason, start = _kernels.edge_lbp_all(
-            *args, _block_size(topo.n_vertices, nthreads), nthreads
-        )
+        with _launch_lock():
+            values, transitions, reason, start = _kernels.edge_lbp_all(
+                *args, _block_size(topo.n_vertices, nthreads), nthreads
+            )
     finally:
         numba.set_parallel_chunksize(previous)
+    reason = mesh.to_input(reason)
     return EdgeLBPResult(
-        values=values,
-        transitions=transitions,
+        values=mesh.to_input(values),
+        transitions=mesh.to_input(transitions),
         admissible=reason == Reason.ADMISSIBLE,
         reason=reason,
-        start=start,
-        radii=args[9],
-        samples=args[10],
-        hole_tolerance=args[11],
+        start=mesh.to_input(start),
+        radii=args[10],
+        samples=args[11],
+        hole_tolerance=args[12],
     )
 
 
@@ -280,28 +294,34 @@ def ring_geometry(
     rings: int = 5,
     samples: int = 15,
     hole_tolerance: float = 0.5,
+    *,
+    reorder: bool = True,
 ) -> RingGeometry:
     """The rings, samples and bits of one vertex (the paper's ring figure).
 
     Parameters are those of :func:`edge_lbp`, plus ``vertex``, the index of the vertex.
     Where the vertex is not admissible, ``polylines`` is empty and the arrays are NaN.
     """
-    topo, args = _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance)
+    topo, mesh, args = _prepare_mesh(
+        vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, _kernels.edge_lbp_one
+    )
     if isinstance(vertex, bool) or int(vertex) != vertex or not 0 <= vertex < topo.n_vertices:
         raise MeshError(f"vertex must be an index in [0, {topo.n_vertices - 1}], got {vertex!r}")
     vertex = int(vertex)
-    res, val, tr, st, pts, counts, samp, samp_h = _kernels.edge_lbp_one(vertex, *args)
+    res, val, tr, st, pts, counts, samp, samp_h = _kernels.edge_lbp_one(
+        int(mesh.rank[vertex]), *args
+    )
     reason = Reason(int(res))
     ok = reason == Reason.ADMISSIBLE
     polylines = [pts[k, : counts[k]].copy() for k in range(len(counts))] if ok else []
-    hv = args[8][vertex]
+    hv = args[9][mesh.rank[vertex]]
     return RingGeometry(
         vertex=vertex,
         admissible=ok,
         reason=reason,
         normal=topo.normals[vertex].copy(),
         start=st,
-        radii=args[9],
+        radii=args[10],
         polylines=polylines,
         samples=samp,
         sample_h=samp_h,
