@@ -12,6 +12,27 @@ vertices).
 Indices are kept unsigned (uint32 arrays, ``np.uint32(...)`` where one is computed): Numba
 checks every signed index for a negative value to wrap around, and that check cost a fifth of
 the kernel's time.
+
+One function per SPEC stage, called per vertex by ``_vertex`` in this order: ``_seed_region`` /
+``_grow_region`` (region growth), ``_cut_ring`` (cut points and chords), ``_choose_loop``
+(chaining into loops, the ring, holes), ``_order_ring`` / ``_ring_is_clockwise`` (canonical
+order, orientation), ``_start_point`` (with ``_closest_to_start`` for the inner rings) and
+``_sample_ring`` (samples and code). They read the named tuples ``Mesh``, ``Marks`` and
+``Workspace``. The stages allocate nothing and are compiled without Numba's reference counting
+(``_nrt=False``): with it, every workspace field read is an atomic increment and decrement,
+which made the split kernel 12-20% slower than the single function it replaced (inlining the
+stages did not remove it).
+
+Compile target: the kernels are compiled for the host CPU (Numba's default); the package does
+not pin one. Numba's cache keys each entry on the CPU name and feature string, so a cache is
+never used on a different CPU (it recompiles there). Pinning ``haswell`` would fault (illegal
+instruction) on x86 CPUs without AVX2/FMA, and ``NUMBA_CPU_NAME`` is process-wide, so it
+would also retarget the user's own Numba code. On one Skylake-SP (AVX-512) host
+``NUMBA_CPU_NAME=haswell`` made one thread 1.37x faster; users there can set it themselves.
+On an AMD EPYC (Zen 1, host target znver1) the brick 256 x 256 grid mesh against
+scikit-image's five-ring LBP measured 30.3x / 25.5x (znver1), 25.0x / 25.5x (haswell) and
+26.0x / 34.0x (generic) in two rounds on a shared, loaded 2-vCPU VM: no target is clearly
+better there.
 """
 
 from __future__ import annotations
