@@ -151,12 +151,13 @@ def test_start_point_on_flat_h_is_farthest_from_the_others():
 
 
 def test_sampling_counts_the_samples_above_the_centre():
-    topo, mesh, ws, ids = _ring(mesh_x := grid_mesh(SIZE, SIZE)[0][:, 0].copy())
+    x = grid_mesh(SIZE, SIZE)[0][:, 0].copy()
+    topo, mesh, ws, ids = _ring(x)
     ws.ring_start[0] = k._start_point(ws, 0)
     ws.ring_reversed[0] = False
     ones, trans = k._sample_ring(0, ws, mesh.h[CENTRE], P, True)
     # h = x: samples right of the centre are above it; one arc above, one below.
-    above = ws.sample_pos[0, :, 0] > mesh_x[CENTRE]
+    above = ws.sample_pos[0, :, 0] > x[CENTRE]
     assert ones == above.sum()
     assert trans == 2
     assert np.allclose(ws.sample_h[0], ws.sample_pos[0, :, 0])
