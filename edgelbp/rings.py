@@ -248,8 +248,9 @@ def edge_lbp(
     -----
     Choices where the paper is open follow docs/method.md: a vertex at distance exactly r is outside
     the ball (and stays admissible); the start point is the maximum of h on the largest ring,
-    ties broken by the largest sum of distances to the other ring points, then by the lowest
-    index in a canonical traversal (from the cut point on the lowest-numbered edge); inner rings
+    ties broken by the largest sum of distances to the other distinct ring points (sums within
+    a relative 1e-9 are equal), then by the lowest index in a canonical traversal (from the cut
+    point on the lowest-numbered edge); zero-length loops are not loops; inner rings
     start at their point closest to it; samples are spaced L / P along the perimeter L. Values
     and transitions do not depend on the walking direction, so the kernel samples in the
     canonical direction and relabels samples into counter-clockwise order.
