@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import sys
 
-# Measured by scripts/bench_kernel.py (cold compile of topology and ring kernels, fresh cache).
-COLD_COMPILE = "under a minute"
+# Measured by scripts/bench_kernel.py (cold compile of topology and ring kernels, fresh cache):
+# 43 s on an idle 2-vCPU AMD EPYC.
+COLD_COMPILE = "about 45 s on a 2-core machine"
 _announced = False
 
 
