@@ -518,52 +518,8 @@ def _locate_query(args: argparse.Namespace, radius: float | None) -> Any:
     return compute_codes(sample, **parameters).descriptor
 
 
-def save_located_ply(path: Path, mesh: Any, result: Any, comments: Sequence[str]) -> Path:
-    """Write ``mesh`` with ``result`` (a LocateResult) as a binary PLY, atomically.
-
-    Vertex properties: ``x y z``, the mesh's colours if any, ``quality`` (the distance, -1
-    where it is undefined, so that MeshLab's colour ramps work), ``edgelbp_distance`` (NaN
-    where undefined) and ``edgelbp_region`` (uchar 1 in the region).
-    """
-    import numpy as np
-    import plyfile
-
-    from ._files import atomic_writer
-
-    n = mesh.n_vertices
-    dtype = [("x", "f8"), ("y", "f8"), ("z", "f8")]
-    if mesh.colors is not None:
-        dtype += [(c, "u1") for c in ("red", "green", "blue", "alpha")]
-    dtype += [("quality", "f4"), ("edgelbp_distance", "f4"), ("edgelbp_region", "u1")]
-    vertex = np.empty(n, dtype=dtype)
-    vertex["x"], vertex["y"], vertex["z"] = mesh.vertices.T
-    if mesh.colors is not None:
-        rgba = np.clip(np.rint(np.asarray(mesh.colors, float) * 255.0), 0, 255)
-        if rgba.shape[1] == 3:
-            rgba = np.column_stack([rgba, np.full(n, 255.0)])
-        for j, channel in enumerate(("red", "green", "blue", "alpha")):
-            vertex[channel] = rgba[:, j]
-    vertex["quality"] = np.nan_to_num(result.distance, nan=-1.0)
-    vertex["edgelbp_distance"] = result.distance
-    vertex["edgelbp_region"] = result.region
-    face = np.empty(mesh.n_faces, dtype=[("vertex_indices", "i4", (3,))])
-    face["vertex_indices"] = mesh.faces
-    data = plyfile.PlyData(
-        [
-            plyfile.PlyElement.describe(vertex, "vertex"),
-            plyfile.PlyElement.describe(face, "face", len_types={"vertex_indices": "u1"}),
-        ],
-        text=False,
-        byte_order="<",
-        comments=[" ".join(str(c).split()) for c in comments],
-    )
-    with atomic_writer(path, "wb") as fh:
-        data.write(fh)
-    return path
-
-
 def _locate_run(args: argparse.Namespace) -> int:
-    from .io import check_output_path, load_mesh, package_version
+    from .io import check_output_path, load_mesh, package_version, save_located_ply
     from .locate import locate
     from .radius import DEFAULT_RADIUS, parse_radius
 
