@@ -13,6 +13,7 @@ import contextlib
 import enum
 import threading
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -156,6 +157,24 @@ def _unsigned(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.int32).view(np.uint32)
 
 
+class _KernelArgs(NamedTuple):
+    """The ring kernels' arguments, in their order (``edge_lbp_all(*args, ...)``)."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_edges: np.ndarray
+    edges: np.ndarray
+    edge_key: np.ndarray
+    face_neighbors: np.ndarray
+    vertex_face_ptr: np.ndarray
+    vertex_face_idx: np.ndarray
+    normals: np.ndarray
+    h: np.ndarray
+    radii: np.ndarray
+    samples: int
+    hole_tolerance: float
+
+
 def _prepare_mesh(vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, kernel):
     radius, rings, samples, hole_tolerance = check_ring_parameters(
         radius, rings, samples, hole_tolerance
@@ -169,7 +188,7 @@ def _prepare_mesh(vertices, faces, h, radius, rings, samples, hole_tolerance, re
     # normals are computed in input order, so the codes are those of the input numbering bit
     # for bit. reorder=False (tests, benchmarks) keeps the input numbering.
     mesh = renumber(topo) if reorder else Renumbering.identity(topo)
-    args = (
+    args = _KernelArgs(
         mesh.vertices,
         _unsigned(mesh.faces),
         _unsigned(mesh.face_edges),
@@ -280,9 +299,9 @@ def edge_lbp(
         admissible=reason == Reason.ADMISSIBLE,
         reason=reason,
         start=mesh.to_input(start),
-        radii=args[10],
-        samples=args[11],
-        hole_tolerance=args[12],
+        radii=args.radii,
+        samples=args.samples,
+        hole_tolerance=args.hole_tolerance,
     )
 
 
@@ -315,14 +334,14 @@ def ring_geometry(
     reason = Reason(int(res))
     ok = reason == Reason.ADMISSIBLE
     polylines = [pts[k, : counts[k]].copy() for k in range(len(counts))] if ok else []
-    hv = args[9][mesh.rank[vertex]]
+    hv = args.h[mesh.rank[vertex]]
     return RingGeometry(
         vertex=vertex,
         admissible=ok,
         reason=reason,
         normal=topo.normals[vertex].copy(),
         start=st,
-        radii=args[10],
+        radii=args.radii,
         polylines=polylines,
         samples=samp,
         sample_h=samp_h,
