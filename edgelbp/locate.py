@@ -42,7 +42,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._kernels import windows as _kernels
-from .descriptor import Descriptor, _check_radius
+from ._parameters import check_int
+from ._parameters import check_radius as _check_radius
+from .descriptor import Descriptor
 from .distances import _check_metric, distance_matrix
 from .errors import ParameterError
 from .mesh import Topology, topology
@@ -367,12 +369,9 @@ def locate(
     metric = _check_metric(metric)
     if min_vertices is None:
         min_vertices = 4 * (samples + 1)
-    if (
-        isinstance(min_vertices, bool)
-        or not isinstance(min_vertices, numbers.Integral)
-        or min_vertices < 1
-    ):
-        raise ParameterError(f"min_vertices must be an integer >= 1, got {min_vertices!r}")
+    min_vertices = check_int(
+        "min_vertices", min_vertices, 1, "a few hundred admissible vertices make a steady histogram"
+    )
     if isinstance(threshold, str):
         if threshold != "otsu":
             raise ParameterError(f"threshold must be 'otsu' or a distance, got {threshold!r}")
@@ -400,7 +399,7 @@ def locate(
     counts, window_count = pool_windows(
         topo, None, codes.values, codes.admissible, samples + 1, window, progress=progress
     )
-    distance = window_distance(counts, window_count, query, metric, int(min_vertices))
+    distance = window_distance(counts, window_count, query, metric, min_vertices)
     region, t = threshold_region(distance, threshold)
     return LocateResult(
         distance=distance,
@@ -414,7 +413,7 @@ def locate(
         samples=samples,
         signal=query.signal if h is None else "custom",
         metric=metric,
-        min_vertices=int(min_vertices),
+        min_vertices=min_vertices,
         threshold_rule="otsu" if isinstance(threshold, str) else "fixed",
         query=query.name,
     )
