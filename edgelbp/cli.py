@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import importlib
 import os
 import re
@@ -505,14 +504,13 @@ def _locate_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _locate_query(args: argparse.Namespace, radius: float | None) -> Any:
     """The query descriptor: loaded from .npz, or described on the sample mesh at ``radius``."""
-    from .descriptor import Descriptor
     from .io import compute_codes, load_mesh
 
     path = Path(args.query)
     if not path.is_file():
         raise ParameterError(f"query {path} does not exist: pass a sample mesh or a .npz")
     if path.suffix.lower() == ".npz":
-        return Descriptor.load(path)
+        return _descriptor_file(path)
     sample = load_mesh(path)
     parameters = _parameters(args) | {"radius": radius}
     return compute_codes(sample, **parameters).descriptor
@@ -894,56 +892,6 @@ COMMANDS: dict[str, Command] = {
 }
 
 
-def _evaluate_command(command: Command) -> Command:
-    """``evaluate`` as :mod:`edgelbp.retrieval` defines it, plus what every command here does:
-    ``--force`` to replace an existing report, and a ``metrics.json`` that names its inputs."""
-
-    def add_arguments(parser: argparse.ArgumentParser) -> None:
-        command.add_arguments(parser)
-        _add_force(parser)
-
-    def run(args: argparse.Namespace) -> int:
-        out = Path(args.output)
-        if out.exists() and not out.is_dir():
-            raise ParameterError(f"the output {out} is a file: give a folder for the report")
-        existing = [f for f in ("metrics.md", "metrics.json") if (out / f).exists()]
-        if existing and not args.force:
-            raise ParameterError(
-                f"{out} holds a report already ({', '.join(existing)}): pass --force to "
-                "replace it, or choose another folder"
-            )
-        code = command.run(args)
-        _stamp_metrics(out / "metrics.json", args)
-        return code
-
-    return dataclasses.replace(command, add_arguments=add_arguments, run=run)
-
-
-def _stamp_metrics(path: Path, args: argparse.Namespace) -> None:
-    """Add the metric, the collection's parameters and the input files to ``metrics.json``."""
-    import json
-
-    from ._files import atomic_write_text
-    from .io import file_sha256, load_descriptor_collection
-
-    try:
-        parameters: dict[str, Any] | None = load_descriptor_collection(args.descriptors).parameters
-    except EdgeLBPError:  # an experiment's multi-method archive, without edgelbp metadata
-        parameters = None
-    payload = json.loads(path.read_text(encoding="utf-8"))
-    payload.update(
-        metric=args.metric or "each method's own (bhattacharyya)",
-        parameters=parameters,
-        input={
-            "descriptors": str(args.descriptors),
-            "descriptors_sha256": file_sha256(args.descriptors),
-            "labels": str(args.labels),
-            "labels_sha256": file_sha256(args.labels),
-        },
-    )
-    atomic_write_text(path, json.dumps(payload, indent=2) + "\n")
-
-
 def _external_command(name: str) -> Command:
     module_name, _ = EXTERNAL_COMMANDS[name]
     try:
@@ -956,8 +904,7 @@ def _external_command(name: str) -> Command:
             f"the '{name}' command is not available in this installation ({module_name} does "
             "not provide it yet)"
         )
-    command = factory()
-    return _evaluate_command(command) if name == "evaluate" else command
+    return factory()
 
 
 def _add_subparser(sub: Any, command: Command) -> None:

@@ -532,12 +532,47 @@ def _cli_arguments(parser) -> None:
         choices=("bhattacharyya", "euclidean", "emd"),
         help="distance for every method (default: each method's own, Bhattacharyya)",
     )
+    parser.add_argument("--force", "-f", action="store_true", help="replace an existing report")
+
+
+def _report_provenance(args) -> dict:
+    """What ``metrics.json`` records of the run: the metric, the collection's parameters (for
+    an ``edgelbp describe`` archive) and the input files with their SHA-256."""
+    from .errors import EdgeLBPError
+    from .io import file_sha256, load_descriptor_collection
+
+    try:
+        parameters = load_descriptor_collection(args.descriptors).parameters
+    except EdgeLBPError:  # an experiment's multi-method archive, without edgelbp metadata
+        parameters = None
+    files = {"descriptors": args.descriptors, "labels": args.labels}
+    inputs: dict[str, str | None] = {}
+    for key, path in files.items():
+        # A missing file is reported by evaluate_collection, before anything is written.
+        inputs[key] = str(path)
+        inputs[f"{key}_sha256"] = file_sha256(path) if Path(path).is_file() else None
+    return {
+        "metric": args.metric or "each method's own (bhattacharyya)",
+        "parameters": parameters,
+        "input": inputs,
+    }
 
 
 def _cli_run(args) -> int:
     from .report import MEASURES
 
-    results = evaluate_collection(args.descriptors, args.labels, args.output, args.metric)
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"the output {out} is a file: give a folder for the report")
+    existing = [f for f in ("metrics.md", "metrics.json") if (out / f).exists()]
+    if existing and not args.force:
+        raise ParameterError(
+            f"{out} holds a report already ({', '.join(existing)}): pass --force to "
+            "replace it, or choose another folder"
+        )
+    results = evaluate_collection(
+        args.descriptors, args.labels, args.output, args.metric, extra=_report_provenance(args)
+    )
     width = max(len(k) for k in results)
     print(f"{'method':<{width}}  " + "  ".join(f"{m:>6}" for m in MEASURES))
     for name, res in results.items():
