@@ -14,8 +14,8 @@
 - :func:`save_descriptor_collection` writes the descriptors of a collection as one ``.npz``
   (``names`` and ``edgelbp``, the layout :func:`edgelbp.retrieval.load_collection` reads, with
   the parameters, input files and their SHA-256 and the package version in its ``metadata``
-  member), a
-  JSON copy of that metadata and a CSV whose first line names the version and parameters.
+  member), a JSON copy of that metadata and a CSV whose first line names the version and
+  parameters.
 
 Every file is written atomically (:mod:`edgelbp._files`); no function overwrites an input, and
 an existing output only with ``force=True``.
