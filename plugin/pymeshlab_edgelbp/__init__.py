@@ -14,6 +14,8 @@ Importing this package (or ``edgelbp.plugin``) adds the edgeLBP filters to
 
 :func:`print_filter_list` and :func:`print_filter_parameter_list` list the filters and their
 parameters as ``pymeshlab.print_filter_list`` and ``pymeshlab.print_filter_parameter_list`` do.
+``ms.apply_filter("compute_scalar_by_edgelbp_per_vertex", ...)`` works as for MeshLab's filters,
+and :func:`apply_filter_script` runs MeshLab filter scripts (``.mlx``) that name edgeLBP filters.
 """
 
 from __future__ import annotations
@@ -22,6 +24,14 @@ import inspect
 
 import pymeshlab
 
+from .filter_script import (
+    ScriptError,
+    Step,
+    apply_filter_script,
+    load_filter_script,
+    meshset_apply_filter,
+    save_filter_script,
+)
 from .filters import (
     FILTERS,
     FilterError,
@@ -41,13 +51,25 @@ __all__ = [
     "print_filter_list",
     "print_filter_parameter_list",
     "register",
+    "ScriptError",
+    "Step",
+    "apply_filter_script",
+    "load_filter_script",
+    "save_filter_script",
 ]
 
 
 def register(cls: type = pymeshlab.MeshSet) -> None:
-    """Bind every edgeLBP filter as a method of ``cls`` (done on import; idempotent)."""
+    """Bind every edgeLBP filter as a method of ``cls`` (done on import; idempotent).
+
+    ``cls.apply_filter`` is wrapped so that it dispatches the edgeLBP names to the plugin and
+    every other name to PyMeshLab's own (kept as ``cls.apply_filter.__wrapped__``).
+    """
     for name, function in FILTERS.items():
         setattr(cls, name, function)
+    original = getattr(cls.apply_filter, "__wrapped__", cls.apply_filter)
+    meshset_apply_filter.__wrapped__ = original
+    cls.apply_filter = meshset_apply_filter
 
 
 def filter_list() -> list[str]:
