@@ -153,6 +153,18 @@ def _scratch() -> pymeshlab.MeshSet:
 _SCRATCH: dict[str, pymeshlab.MeshSet] = {}
 
 
+#: What PyMeshLab raises (its exception classes are not subclasses of one another; a value
+#: pybind11 cannot convert is a RuntimeError).
+_PYMESHLAB_ERRORS = (
+    pymeshlab.PyMeshLabException,
+    pymeshlab.InvalidEnumException,
+    pymeshlab.InvalidPercentageException,
+    pymeshlab.MissingComponentException,
+    pymeshlab.MissingCompactnessException,
+    RuntimeError,
+)
+
+
 def _pymeshlab_message(exc: BaseException) -> str:
     return " ".join(str(exc).replace("Failed to apply filter:", "").split())
 
@@ -326,7 +338,7 @@ def _step(element: _Element, source: str) -> Step:
     else:
         try:
             kinds = _meshlab_kinds(name)
-        except pymeshlab.PyMeshLabException as exc:
+        except _PYMESHLAB_ERRORS as exc:
             raise ScriptError(
                 f"{where}: filter {label!r}: PyMeshLab cannot list its parameters: "
                 f"{_pymeshlab_message(exc)}"
@@ -360,7 +372,7 @@ def _step(element: _Element, source: str) -> Step:
     if name not in FILTERS:
         try:  # PyMeshLab's own check of the values (enum ranges, percentages), without running
             _scratch().filter_parameter_values(name, **params)
-        except (pymeshlab.PyMeshLabException, RuntimeError) as exc:
+        except _PYMESHLAB_ERRORS as exc:
             raise ScriptError(
                 f"{where}: filter {label!r}: PyMeshLab refuses the parameters: "
                 f"{_pymeshlab_message(exc)}"
@@ -482,7 +494,7 @@ def apply_filter_script(
     for step in steps:
         try:
             results.append(apply_filter(ms, step.name, step.params) or {})
-        except (pymeshlab.PyMeshLabException, RuntimeError) as exc:
+        except _PYMESHLAB_ERRORS as exc:
             raise ScriptError(
                 f"{source}:{step.line}: filter {step.name!r} failed: {_pymeshlab_message(exc)}"
             ) from None
@@ -491,6 +503,11 @@ def apply_filter_script(
 
 # ---------------------------------------------------------------------------------------------
 # Writing
+
+
+def _single(value: Any) -> str:
+    """A PureValue's or PercentageValue's number (a float32), in the fewest digits that read back."""
+    return str(np.float32(value.value()))
 
 
 def _coords(names: typing.Sequence[str], values: Any, text: typing.Callable) -> dict[str, str]:
@@ -514,10 +531,10 @@ def _param_xml(name: str, value: Any, kind: str) -> str:
                 "a MeshLab percentage is written as a length in scripts: pass "
                 "pymeshlab.PureValue(length)"
             )
-        attrs.update(type="RichPercentage", value=repr(value.value()), min="0", max="100")
+        attrs.update(type="RichPercentage", value=_single(value), min="0", max="100")
     elif kind in ("percentage", "length") and isinstance(value, pymeshlab.PureValue):
         attrs.update(type="RichAbsPerc" if kind == "percentage" else "RichFloat")
-        attrs.update(value=repr(value.value()))
+        attrs.update(value=_single(value))
     elif kind == "length":
         attrs.update(type="RichFloat", value=repr(float(value)))
     elif kind == "color":
