@@ -299,7 +299,10 @@ def test_save_filter_script_round_trip(tmp_path, by_hand):
             {"iterations": 2, "targetlen": pymeshlab.PureValue(TARGET_LENGTH)},
         ),
         ("compute_scalar_by_edgelbp_per_vertex", {"signal": CODES_SIGNAL, **CODES}),
-        ("compute_color_from_scalar_per_vertex", {"minval": -1.0, "maxval": 8.0, "colormap": 1}),
+        (
+            "compute_color_from_scalar_per_vertex",
+            {"minval": -1, "maxval": 8, "colormap": "Viridis"},
+        ),
     ]
     path = tmp_path / "pipeline.mlx"
     path.write_text("an older script")
@@ -311,7 +314,7 @@ def test_save_filter_script_round_trip(tmp_path, by_hand):
     assert isinstance(read[1].params["radius"], pymeshlab.PercentageValue)
     assert read[0].params["targetlen"].value() == np.float32(TARGET_LENGTH)  # PyMeshLab's float
     assert f'value="{TARGET_LENGTH}"' in path.read_text()
-    assert read[2].params == steps[2][1]
+    assert read[2].params == {"minval": -1.0, "maxval": 8.0, "colormap": 1}  # Viridis' index
     ms = _bone()
     plugin.apply_filter_script(ms, path)
     _assert_same(ms, by_hand[0])
@@ -348,6 +351,10 @@ def test_save_filter_script_types_round_trip(tmp_path):
         plugin.save_filter_script(
             [("meshing_isotropic_explicit_remeshing", {"targetlen": pymeshlab.PercentageValue(1)})],
             path,
+        )
+    with pytest.raises(plugin.ScriptError, match="Enum 'Viridian' not found"):
+        plugin.save_filter_script(
+            [("compute_color_from_scalar_per_vertex", {"colormap": "Viridian"})], path
         )
     with pytest.raises(plugin.ScriptError, match="unknown parameter 'rings'"):
         plugin.save_filter_script([("compute_color_by_edgelbp_per_vertex", {"rings": 3})], path)

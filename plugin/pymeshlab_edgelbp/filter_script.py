@@ -506,7 +506,7 @@ def apply_filter_script(
 
 
 def _single(value: Any) -> str:
-    """A PureValue's or PercentageValue's number (a float32), in the fewest digits that read back."""
+    """The number of a PureValue or PercentageValue (a float32), in the fewest digits."""
     return str(np.float32(value.value()))
 
 
@@ -589,8 +589,11 @@ def save_filter_script(
                     f"{where}: unknown parameter {pname!r} (its parameters: {', '.join(kinds)})"
                 )
             try:
+                if kinds[pname] == "int" and isinstance(value, str) and name not in FILTERS:
+                    # an enum by name, as apply_filter takes it: MeshLab's scripts hold the index
+                    value = _scratch().filter_parameter_values(name, **{pname: value})[pname]
                 lines.append(_param_xml(pname, value, kinds[pname]))
-            except (ValueError, TypeError) as exc:
+            except (*_PYMESHLAB_ERRORS, ValueError, TypeError) as exc:
                 raise ScriptError(f"{where}: parameter {pname!r}: {exc}") from None
         lines.append(" </filter>")
     lines.append("</FilterScript>")
