@@ -56,7 +56,6 @@ from .filters import FILTERS, FilterError
 __all__ = [
     "ScriptError",
     "Step",
-    "apply_filter",
     "apply_filter_script",
     "meshset_apply_filter",
     "load_filter_script",
@@ -166,7 +165,9 @@ _PYMESHLAB_ERRORS = (
 
 
 def _pymeshlab_message(exc: BaseException) -> str:
-    return " ".join(str(exc).replace("Failed to apply filter:", "").split())
+    """PyMeshLab's message on one line, without its "Failed to apply filter: NAME" header."""
+    text = re.sub(r"^Failed to apply filter: \S+\s+", "", str(exc).strip())
+    return " ".join(text.removeprefix("Details:").split())
 
 
 @cache
@@ -429,13 +430,6 @@ def _pymeshlab_apply_filter() -> Any:
     return getattr(method, "__wrapped__", method)
 
 
-def apply_filter(ms: pymeshlab.MeshSet, name: str, params: dict[str, Any]) -> dict[str, Any]:
-    """Run one filter by python name: an edgeLBP filter through the plugin, else PyMeshLab's."""
-    if name in FILTERS:
-        return meshset_apply_filter(ms, name, **params)
-    return _pymeshlab_apply_filter()(ms, name, **params)
-
-
 def meshset_apply_filter(self: pymeshlab.MeshSet, filter_name: str, **kwargs: Any) -> dict:
     """``MeshSet.apply_filter`` that knows the edgeLBP filters beside MeshLab's.
 
@@ -491,12 +485,13 @@ def apply_filter_script(
     else:
         source, steps = "filter script", list(path)
     results = []
-    for step in steps:
+    for number, step in enumerate(steps, start=1):
         try:
-            results.append(apply_filter(ms, step.name, step.params) or {})
+            results.append(meshset_apply_filter(ms, step.name, **step.params) or {})
         except _PYMESHLAB_ERRORS as exc:
+            where = f"{source}:{step.line}" if step.line else f"{source}: step {number}"
             raise ScriptError(
-                f"{source}:{step.line}: filter {step.name!r} failed: {_pymeshlab_message(exc)}"
+                f"{where}: filter {step.name!r} failed: {_pymeshlab_message(exc)}"
             ) from None
     return results
 
