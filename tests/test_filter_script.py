@@ -361,3 +361,19 @@ def test_save_filter_script_types_round_trip(tmp_path):
     with pytest.raises(plugin.ScriptError, match="does not exist"):
         plugin.save_filter_script(steps, tmp_path / "no" / "such.mlx")
     assert len(plugin.load_filter_script(path)) == 5  # the good file is still there, whole
+
+
+def test_pymeshlab_sample_script_runs_as_pymeshlab_runs_it():
+    # the script PyMeshLab ships: a cube made from nothing, subdivided twice
+    script = SAMPLES / "sample_filter_script.mlx"
+    assert [s.name for s in plugin.load_filter_script(script)] == [
+        "create_cube",
+        "meshing_surface_subdivision_catmull_clark",
+        "meshing_surface_subdivision_butterfly",
+    ]
+    ours, theirs = pymeshlab.MeshSet(), pymeshlab.MeshSet()
+    plugin.apply_filter_script(ours, script)
+    theirs.load_filter_script(str(script))
+    theirs.apply_filter_script()
+    assert ours.current_mesh().vertex_number() > 8 * 4  # it ran: subdivided
+    _assert_same(ours, theirs)
