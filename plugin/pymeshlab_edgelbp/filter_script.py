@@ -137,19 +137,14 @@ _KIND_TYPES = {
 _TYPE_KIND = {"bool": "bool", "int": "int", "float": "float", "str": "str"}
 
 
+@cache
 def _scratch() -> pymeshlab.MeshSet:
-    """A MeshSet with PyMeshLab's unit cube (with quality and colours) to ask parameters of."""
-    ms = _SCRATCH.get("ms")
-    if ms is None:
-        ms = pymeshlab.MeshSet()
-        ms.load_new_mesh(str(Path(pymeshlab.__file__).parent / "tests/sample_meshes/cube.obj"))
-        ms.compute_scalar_by_aspect_ratio_per_face()  # face quality, which some filters need
-        ms.compute_scalar_by_function_per_vertex(q="x")
-        _SCRATCH["ms"] = ms
+    """A MeshSet holding PyMeshLab's unit cube, to ask parameters of (never the user's)."""
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(Path(pymeshlab.__file__).parent / "tests/sample_meshes/cube.obj"))
+    ms.compute_scalar_by_aspect_ratio_per_face()  # face quality, which 3 filters ask for
+    ms.compute_scalar_by_function_per_vertex(q="x")
     return ms
-
-
-_SCRATCH: dict[str, pymeshlab.MeshSet] = {}
 
 
 #: What PyMeshLab raises (its exception classes are not subclasses of one another; a value
