@@ -3,6 +3,15 @@
 D(k, m) = #{admissible v : LBP_k(v) = m} / n_adm, an (N_r, P + 1) matrix whose rows each sum
 to 1 (SPEC.md, "Descriptor and distances"). :func:`describe` goes from a mesh to a
 :class:`Descriptor`; :func:`histogram_matrix` is the counting step on its own.
+
+Two extensions (issue 17), both off by default so that a default descriptor is the paper's:
+
+- several channels (``signal='lab'``: L*, a*, b*) and several radii (``radius=[r1, r2]``) stack
+  more ring histograms: ``Descriptor.matrix`` stays the 2-D (rows, bins) stack, rows ordered
+  channel, then radius, then ring; ``Descriptor.histograms`` is the same numbers as a
+  (channels, radii, rings, bins) view;
+- ``codes='riu2'`` bins a ring's value as ``'sum'`` does when its pattern is uniform (at most 2
+  circular transitions) and every other pattern in one extra bin P + 1 (Ojala et al. 2002).
 """
 
 from __future__ import annotations
@@ -10,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import zipfile
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -25,15 +35,40 @@ from ._parameters import check_ring_parameters
 from .errors import EdgeLBPError, NoAdmissibleVertexError, ParameterError
 from .signals import compute_signal
 
-__all__ = ["MAPPINGS", "Descriptor", "describe", "histogram_matrix"]
+__all__ = ["MAPPINGS", "Descriptor", "describe", "histogram_matrix", "n_bins"]
 
-MAPPINGS = ("sum",)
+#: How a ring's bits become a histogram bin: 'sum' (the paper's count of ones, P + 1 bins) or
+#: 'riu2' (the count when the pattern is uniform, else bin P + 1: P + 2 bins).
+MAPPINGS = ("sum", "riu2")
 _FORMAT = "edgelbp.Descriptor"
+# Version 1: one channel, one radius, 'sum' codes. Version 2 adds the optional header keys
+# 'channels' and 'radii' and the 'riu2' mapping; a descriptor that uses none of them is still
+# written as version 1 (the same bytes as before), and both versions are read.
 _FORMAT_VERSION = 1
+_FORMAT_VERSIONS = (1, 2)
+# Uniform patterns have at most this many circular 0/1 transitions (the "u2" of riu2).
+_UNIFORM_TRANSITIONS = 2
 _ROW_SUM_TOLERANCE = 1e-6
 
 
-def histogram_matrix(values: ArrayLike, admissible: ArrayLike, samples: int) -> np.ndarray:
+def n_bins(samples: int, codes: str = "sum") -> int:
+    """Histogram bins per ring: P + 1 for 'sum' codes, P + 2 for 'riu2' (the non-uniform bin)."""
+    return samples + (2 if codes == "riu2" else 1)
+
+
+def _check_codes(codes: Any) -> str:
+    if not isinstance(codes, str) or codes not in MAPPINGS:
+        raise ParameterError(f"unknown codes {codes!r}: use one of {', '.join(MAPPINGS)}")
+    return codes
+
+
+def histogram_matrix(
+    values: ArrayLike,
+    admissible: ArrayLike,
+    samples: int,
+    codes: str = "sum",
+    transitions: ArrayLike | None = None,
+) -> np.ndarray:
     """Per-ring normalised histograms of the edgeLBP values of the admissible vertices.
 
     Parameters
@@ -44,20 +79,28 @@ def histogram_matrix(values: ArrayLike, admissible: ArrayLike, samples: int) -> 
     admissible : array_like of bool, shape (n,)
     samples : int
         P, the number of samples per ring; values range over 0..P.
+    codes : {'sum', 'riu2'}
+        'sum' (default): bin m counts the rings whose value is m. 'riu2': the same for rings
+        whose pattern is uniform (at most 2 circular transitions), and bin P + 1 counts every
+        non-uniform ring.
+    transitions : array_like of int, shape (n, rings), optional
+        ``EdgeLBPResult.transitions``; needed for 'riu2' only.
 
     Returns
     -------
-    numpy.ndarray, shape (rings, samples + 1), float64
-        ``D[k, m]`` = fraction of admissible vertices whose ring-k value is m; rows sum to 1.
+    numpy.ndarray, shape (rings, n_bins(samples, codes)), float64
+        ``D[k, m]`` = fraction of admissible vertices whose ring-k code is m; rows sum to 1.
 
     Raises
     ------
     NoAdmissibleVertexError
         When no vertex is admissible.
     ParameterError
-        On mismatched shapes or admissible values outside 0..samples.
+        On mismatched shapes or admissible values outside 0..samples, unknown codes, or
+        'riu2' without transitions.
     """
     samples = _check_int("samples", samples, 3, "use the P the values were computed with")
+    codes = _check_codes(codes)
     vals = np.asarray(values)
     adm = np.asarray(admissible)
     if vals.ndim != 2 or vals.shape[1] < 1:
@@ -87,10 +130,58 @@ def histogram_matrix(values: ArrayLike, admissible: ArrayLike, samples: int) -> 
             f"admissible values must lie in 0..{samples}, found range [{chosen.min()}, "
             f"{chosen.max()}]: pass the samples the values were computed with"
         )
-    # One bincount over all rings: ring k's bins are shifted by k * (samples + 1).
-    offsets = np.arange(rings, dtype=np.int64) * (samples + 1)
-    counts = np.bincount((chosen + offsets).ravel(), minlength=rings * (samples + 1))
-    return counts.reshape(rings, samples + 1) / n_adm
+    if codes == "riu2":
+        if transitions is None:
+            raise ParameterError(
+                "codes='riu2' needs the transitions of each ring: pass "
+                "transitions=EdgeLBPResult.transitions"
+            )
+        trans = np.asarray(transitions)
+        if trans.shape != vals.shape or not np.issubdtype(trans.dtype, np.integer):
+            raise ParameterError(
+                f"transitions must be an integer array of the values' shape {vals.shape}, got "
+                f"shape {trans.shape} and dtype {trans.dtype}: pass EdgeLBPResult.transitions"
+            )
+        uniform = trans[adm] <= _UNIFORM_TRANSITIONS
+        chosen = np.where(uniform, chosen, samples + 1)
+    bins = n_bins(samples, codes)
+    # One bincount over all rings: ring k's bins are shifted by k * bins.
+    offsets = np.arange(rings, dtype=np.int64) * bins
+    counts = np.bincount((chosen + offsets).ravel(), minlength=rings * bins)
+    return counts.reshape(rings, bins) / n_adm
+
+
+def row_labels(channels: tuple[str, ...], n_radii: int, rings: int) -> list[str]:
+    """Row names of a descriptor matrix (see :attr:`Descriptor.row_labels`)."""
+    chans = [f"{c}_" for c in channels] if channels else [""]
+    scales = [f"r{s + 1}_" for s in range(n_radii)] if n_radii > 1 else [""]
+    return [f"{c}{s}ring{k + 1}" for c in chans for s in scales for k in range(rings)]
+
+
+def _check_channels(channels: Any) -> tuple[str, ...]:
+    if isinstance(channels, str) or not isinstance(channels, tuple | list):
+        raise ParameterError(
+            f"channels must be a tuple of channel names, got {channels!r}: e.g. ('L', 'a', 'b')"
+        )
+    names = tuple(channels)
+    if any(not isinstance(c, str) or not c.isidentifier() for c in names) or len(
+        set(names)
+    ) != len(names):
+        raise ParameterError(
+            f"channels must be distinct names made of letters, digits and '_', got {names!r}"
+        )
+    return names if len(names) > 1 else ()
+
+
+def _check_radii(radii: Any) -> tuple[float, ...]:
+    if isinstance(radii, str) or not isinstance(radii, tuple | list):
+        raise ParameterError(f"radii must be a tuple of lengths, got {radii!r}")
+    out = tuple(_check_radius(r) for r in radii)
+    if any(b <= a for a, b in zip(out, out[1:], strict=False)):
+        raise ParameterError(
+            f"radii must be distinct and increasing, got {list(out)}: e.g. radius=[0.03, 0.06]"
+        )
+    return out if len(out) > 1 else ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,14 +190,19 @@ class Descriptor:
 
     Attributes
     ----------
-    matrix : numpy.ndarray, shape (rings, samples + 1), float64, read-only
-        D(k, m); every row sums to 1.
+    matrix : numpy.ndarray, shape (rows, bins), float64, read-only
+        D(k, m); every row sums to 1. For one channel and one radius (the paper's descriptor)
+        rows = rings and bins = samples + 1. In general rows = n_channels * n_radii * rings,
+        ordered channel, then radius (smallest first), then ring, and bins =
+        :func:`n_bins` (samples, mapping). :attr:`histograms` is the same array with those axes.
     n_admissible : int
-        Number of admissible vertices the histograms count (1..n_vertices).
+        Number of admissible vertices the histograms count (1..n_vertices). With several radii
+        each radius's rows count the vertices admissible at that radius, and this is the
+        smallest of those counts.
     n_vertices : int
         Number of vertices of the mesh.
     radius : float
-        R_max, radius of the largest ring (model units).
+        R_max, radius of the largest ring (model units); with several radii, the largest.
     rings : int
         N_r >= 1.
     samples : int
@@ -117,13 +213,22 @@ class Descriptor:
     hole_tolerance : float
         The fraction in [0, 1] used to decide when several loops still make one ring.
     mapping : str
-        How a ring's bits become a value; 'sum' (the paper's alpha = 1) is the only one.
+        How a ring's bits become a bin (the ``codes`` of :func:`describe`): 'sum' (the paper's
+        alpha = 1) or 'riu2' (:data:`MAPPINGS`).
     name : str
         Free label, e.g. the mesh file's stem.
+    channels : tuple of str
+        Names of the channels, e.g. ('L', 'a', 'b') for ``signal='lab'``; () for one channel
+        (the signal itself).
+    radii : tuple of float
+        The radii R_max of a multi-scale descriptor, increasing, ending with ``radius``; () for
+        one radius.
 
     Notes
     -----
     Two descriptors are equal when all fields are equal and the matrices are identical.
+    ``channels`` and ``radii`` are left out of :attr:`parameters` (and of the saved file) when
+    empty, so that a one-channel, one-radius descriptor is saved exactly as before.
     """
 
     matrix: np.ndarray = field(repr=False)
@@ -136,6 +241,8 @@ class Descriptor:
     hole_tolerance: float
     mapping: str = "sum"
     name: str = ""
+    channels: tuple[str, ...] = ()
+    radii: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         def put(attr: str, value: Any) -> None:
@@ -167,6 +274,14 @@ class Descriptor:
             raise ParameterError(
                 f"unknown mapping {self.mapping!r}: use one of {', '.join(MAPPINGS)}"
             )
+        put("channels", _check_channels(self.channels))
+        radii = _check_radii(self.radii)
+        if radii and radii[-1] != self.radius:
+            raise ParameterError(
+                f"radius ({self.radius!r}) must be the largest of the radii {list(radii)}: "
+                "pass radius=max(radii)"
+            )
+        put("radii", radii)
         try:
             matrix = np.array(self.matrix, dtype=np.float64)  # a private copy
         except (TypeError, ValueError) as exc:
@@ -174,10 +289,14 @@ class Descriptor:
                 f"matrix must be a numeric (rings, samples + 1) array ({exc}): pass the output "
                 "of histogram_matrix"
             ) from None
-        if matrix.shape != (rings, samples + 1):
+        shape = (self.n_channels * self.n_radii * rings, n_bins(samples, self.mapping))
+        if matrix.shape != shape:
+            what = "(rings, samples + 1)" if shape[0] == rings and self.mapping == "sum" else (
+                "(channels x radii x rings, bins)"
+            )
             raise ParameterError(
-                f"matrix must have shape (rings, samples + 1) = ({rings}, {samples + 1}), got "
-                f"{matrix.shape}: pass the matrix computed with these rings and samples"
+                f"matrix must have shape {what} = {shape}, got {matrix.shape}: pass the matrix "
+                "computed with these rings, samples, codes, channels and radii"
             )
         if not np.isfinite(matrix).all() or (matrix < 0).any():
             raise ParameterError(
@@ -207,8 +326,40 @@ class Descriptor:
 
     @property
     def parameters(self) -> dict[str, Any]:
-        """Every field except the matrix, as plain Python values."""
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "matrix"}
+        """Every field except the matrix, as plain Python values (``channels`` and ``radii`` as
+        lists, and only when not empty)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "matrix"}
+        for key in ("channels", "radii"):
+            out[key] = list(out[key])
+            if not out[key]:
+                del out[key]
+        return out
+
+    @property
+    def n_channels(self) -> int:
+        """Number of channels (1 unless e.g. ``signal='lab'``)."""
+        return max(1, len(self.channels))
+
+    @property
+    def n_radii(self) -> int:
+        """Number of radii (1 unless the descriptor is multi-scale)."""
+        return max(1, len(self.radii))
+
+    @property
+    def histograms(self) -> np.ndarray:
+        """:attr:`matrix` as a read-only (channels, radii, rings, bins) view."""
+        return self.matrix.reshape(self.n_channels, self.n_radii, self.rings, -1)
+
+    @property
+    def row_labels(self) -> list[str]:
+        """A name per row of :attr:`matrix`: ``ring<k>``, prefixed by the channel (``L_``) when
+        there are several channels and by the radius number (``r2_``) when there are several
+        radii, e.g. ``L_r2_ring5``. The names of the PLY properties of the codes."""
+        return row_labels(self.channels, len(self.radii), self.rings)
+
+    @property
+    def _version(self) -> int:
+        return 1 if (self.mapping, self.channels, self.radii) == ("sum", (), ()) else 2
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-serialisable dict: the parameters plus ``matrix`` as nested lists."""
@@ -226,7 +377,8 @@ class Descriptor:
             When keys are missing or unknown, or values are invalid.
         """
         names = {f.name for f in fields(cls)}
-        required = {f.name for f in fields(cls) if f.name not in ("mapping", "name")}
+        optional = ("mapping", "name", "channels", "radii")
+        required = {f.name for f in fields(cls) if f.name not in optional}
         if not isinstance(data, dict):
             raise EdgeLBPError(f"a descriptor dict is needed, got {type(data).__name__}")
         missing = required - data.keys()
@@ -250,7 +402,7 @@ class Descriptor:
         pathlib.Path
             The path written.
         """
-        header = {"format": _FORMAT, "version": _FORMAT_VERSION, **self.parameters}
+        header = {"format": _FORMAT, "version": self._version, **self.parameters}
         return atomic_save_npz(
             path,
             {"matrix": self.matrix, "parameters": np.array(json.dumps(header, sort_keys=True))},
@@ -300,10 +452,11 @@ class Descriptor:
             raise EdgeLBPError(f"{path} has unreadable parameters ({exc}): {fix}") from exc
         if not isinstance(header, dict) or header.get("format") != _FORMAT:
             raise EdgeLBPError(f"{path} is an .npz archive but not an edgelbp descriptor: {fix}")
-        if header.get("version") != _FORMAT_VERSION:
+        if header.get("version") not in _FORMAT_VERSIONS:
             raise EdgeLBPError(
                 f"{path} is a descriptor of format version {header.get('version')!r}, this "
-                f"edgelbp reads version {_FORMAT_VERSION}: recompute the descriptor"
+                f"edgelbp reads versions {', '.join(map(str, _FORMAT_VERSIONS))}: recompute "
+                "the descriptor"
             )
         params = {k: v for k, v in header.items() if k not in ("format", "version")}
         try:
@@ -312,19 +465,72 @@ class Descriptor:
             raise EdgeLBPError(f"{path} holds an invalid descriptor: {exc}") from exc
 
 
+def as_radii(radius: Any) -> tuple[float, ...]:
+    """One radius or several, as an increasing tuple of positive floats (ParameterError)."""
+    if isinstance(radius, list | tuple | np.ndarray):
+        values = sorted(_check_radius(r) for r in radius)
+        if not values or len(set(values)) != len(values):
+            raise ParameterError(
+                f"radius must be a length or a list of distinct lengths, got {radius!r}: "
+                "e.g. radius=[0.03, 0.06]"
+            )
+        return tuple(values)
+    return (_check_radius(radius),)
+
+
+def ring_codes(
+    topo: Any,
+    channels_h: np.ndarray,
+    radii: tuple[float, ...],
+    rings: int,
+    samples: int,
+    hole_tolerance: float,
+) -> list[Any]:
+    """:func:`edgelbp.rings.edge_lbp` once per channel and radius, in the descriptor's row order.
+
+    ``topo`` is a :class:`edgelbp.mesh.Topology` (built once: the rings' geometry does not
+    depend on the channel), ``channels_h`` an (n, channels) array. Returns the
+    :class:`~edgelbp.rings.EdgeLBPResult` of (channel 0, radius 0), (channel 0, radius 1), ...
+    """
+    from .rings import edge_lbp  # imported here: the descriptor module must not need the kernels
+
+    return [
+        edge_lbp(topo, None, channels_h[:, c], r, rings, samples, hole_tolerance)
+        for c in range(channels_h.shape[1])
+        for r in radii
+    ]
+
+
+def stacked_matrix(results: list[Any], samples: int, codes: str) -> tuple[np.ndarray, int]:
+    """The descriptor matrix of :func:`ring_codes`' results and its ``n_admissible``.
+
+    Each result's rows are normalised by the vertices admissible at its own radius (so that a
+    multi-scale descriptor is exactly the stack of its one-radius descriptors); the count
+    returned is the smallest of those.
+    """
+    matrix = np.concatenate(
+        [
+            histogram_matrix(r.values, r.admissible, samples, codes, r.transitions)
+            for r in results
+        ]
+    )
+    return matrix, min(r.n_admissible for r in results)
+
+
 def describe(
     vertices: ArrayLike,
     faces: ArrayLike,
     colors: ArrayLike | None = None,
     h: ArrayLike | None = None,
     *,
-    radius: float,
+    radius: float | Sequence[float],
     rings: int = 5,
     samples: int = 15,
     signal: str | ArrayLike = "lightness",
     hole_tolerance: float = 0.5,
     quality: ArrayLike | None = None,
     name: str = "",
+    codes: str = "sum",
 ) -> Descriptor:
     """Compute the edgeLBP descriptor of a triangle mesh.
 
@@ -339,14 +545,20 @@ def describe(
         A ready-made scalar on the vertices. When given it is used instead of ``signal``,
         and ``signal`` only names it in the descriptor: the default ``'lightness'`` is
         recorded as ``'custom'``, any other string as it is.
-    radius : float
-        R_max, radius of the largest ring, in model units (keyword only).
+    radius : float or sequence of float
+        R_max, radius of the largest ring, in model units (keyword only). Several radii give a
+        multi-scale descriptor: the rings of each radius are computed separately and their
+        histograms stacked (smallest radius first); at each radius a vertex is counted when it
+        is admissible at that radius, so the descriptor equals the stack of the one-radius
+        descriptors.
     rings : int
         N_r >= 1; ring k has radius k * radius / rings.
     samples : int
         P >= 3 samples per ring.
     signal : str or array_like
         See :func:`edgelbp.signals.compute_signal`; an array is recorded as ``'custom'``.
+        ``'lab'`` (needs ``colors``) computes codes on CIE L*, a* and b* separately: a
+        three-channel descriptor (channels 'L', 'a', 'b').
     hole_tolerance : float
         In [0, 1]: a vertex whose ring has a second loop at least this fraction as long as the
         longest is not admissible (SPEC.md, "Several loops").
@@ -354,6 +566,10 @@ def describe(
         Per-vertex quality, for ``signal='quality'``.
     name : str
         Label stored in the descriptor.
+    codes : {'sum', 'riu2'}
+        'sum' (the paper's count of ones, P + 1 bins) or 'riu2' (the count when the ring's
+        pattern is uniform, at most 2 circular transitions, else bin P + 1: P + 2 bins).
+        Stored as :attr:`Descriptor.mapping`.
 
     Returns
     -------
@@ -370,12 +586,14 @@ def describe(
     NoAdmissibleVertexError
         When no vertex is admissible (the message gives the reasons).
     """
-    from .mesh import mean_edge_length, validate_mesh
-    from .rings import edge_lbp  # imported here: the descriptor module must not need the kernels
+    from .mesh import mean_edge_length, topology, validate_mesh
+    from .signals import CHANNEL_SIGNALS, compute_channels
 
-    radius, rings, samples, hole_tolerance = check_ring_parameters(
-        radius, rings, samples, hole_tolerance
+    radii = as_radii(radius)
+    _, rings, samples, hole_tolerance = check_ring_parameters(
+        radii[-1], rings, samples, hole_tolerance
     )
+    codes = _check_codes(codes)
     if not isinstance(name, str):
         raise ParameterError(f"name must be a string, got {name!r}: pass a label such as 'cow'")
     v, f = validate_mesh(vertices, faces)
@@ -385,18 +603,18 @@ def describe(
             raise ParameterError(
                 "both h and an array signal were given: pass the scalar once, as h=..."
             )
-        values = compute_signal(h, v, f)
+        values = compute_signal(h, v, f)[:, None]
         label = "custom" if signal == "lightness" else signal
     else:
-        values = compute_signal(signal, v, f, colors=colors, quality=quality)
+        values = compute_channels(signal, v, f, colors=colors, quality=quality)
         label = signal if isinstance(signal, str) else "custom"
+    channels = CHANNEL_SIGNALS.get(label, ()) if h is None else ()
 
-    result = edge_lbp(
-        v, f, values, radius, rings=rings, samples=samples, hole_tolerance=hole_tolerance
-    )
-    admissible = np.asarray(result.admissible, dtype=bool)
-    n_adm = int(admissible.sum())
-    if n_adm == 0:
+    results = ring_codes(topology(v, f), values, radii, rings, samples, hole_tolerance)
+    # Admissibility depends on the radius, not on the channel: the first channel's results say.
+    for radius, result in zip(radii, results, strict=False):
+        if result.n_admissible:
+            continue
         reasons = ", ".join(f"{k} {c}" for k, c in result.reason_counts().items())
         raise NoAdmissibleVertexError(
             f"no vertex of the {len(v)}-vertex mesh is admissible at radius {radius:g} "
@@ -405,16 +623,18 @@ def describe(
             f"e.g. a few mean edge lengths (the mean edge length is "
             f"{mean_edge_length(v, f):.4g})"
         )
-    matrix = histogram_matrix(result.values, admissible, samples)
+    matrix, n_adm = stacked_matrix(results, samples, codes)
     return Descriptor(
         matrix=matrix,
         n_admissible=n_adm,
         n_vertices=len(v),
-        radius=radius,
+        radius=radii[-1],
         rings=rings,
         samples=samples,
         signal=label,
         hole_tolerance=hole_tolerance,
-        mapping="sum",
+        mapping=codes,
         name=name,
+        channels=channels,
+        radii=radii,
     )

@@ -6,7 +6,17 @@
 - ``'emd'``: per ring, the 1-D earth mover's distance over the bins 0..P with ground distance
   |m - m'|, which is sum_m |CDF_A(m) - CDF_B(m)|; summed over the rings.
 
-Descriptors are comparable only with the same (rings, samples, mapping).
+Descriptors are comparable only with the same rings, samples, mapping (codes), channels and
+radii (their number and their ratios to the largest: '2%,4%' on meshes of different sizes gives
+comparable descriptors); a mismatch names the parameter.
+
+Several channels and radii. Every row of ``Descriptor.matrix`` (one ring of one channel at one
+radius) is one ring histogram, and the distances treat all rows alike, unweighted: Bhattacharyya
+takes D / rows as one distribution (the mean over rows of the Bhattacharyya coefficients, so each
+channel weighs as much as each other; for one channel and one radius, rows = N_r, the paper's
+formula), Euclidean the Frobenius norm over all rows, EMD the sum over all rows. The Hellinger
+embedding sqrt(D / rows) therefore still holds, so collections stay searchable with an ordinary
+nearest-neighbour index. docs/results/isoluminant.md compares this with per-channel weights.
 """
 
 from __future__ import annotations
@@ -32,8 +42,10 @@ _REFINE_BELOW = 1e-4
 # Elements per temporary array in the chunked computations (~16 MB of float64).
 _CHUNK_ELEMENTS = 1 << 21
 
-# (rings, samples, mapping); mapping None for raw arrays, which match any mapping.
-_Key = tuple[int, int, str | None]
+# (rows, bins, parameters): parameters (rings, samples, mapping, channels, radius ratios) of a
+# Descriptor, None for raw arrays, which match any descriptor of their shape.
+_Key = tuple[int, int, tuple | None]
+_KEY_NAMES = ("rings", "samples", "mapping (codes)", "channels", "radii (relative to the largest)")
 
 
 def _check_metric(metric: str) -> str:
@@ -43,13 +55,34 @@ def _check_metric(metric: str) -> str:
     return name
 
 
+def _key(d: Descriptor) -> _Key:
+    ratios = tuple(round(r / d.radius, 6) for r in d.radii)
+    return (*d.matrix.shape, (d.rings, d.samples, d.mapping, d.channels, ratios))
+
+
 def _describe_key(key: _Key) -> str:
-    mapping = "any" if key[2] is None else repr(key[2])
-    return f"rings={key[0]}, samples={key[1]}, mapping={mapping}"
+    if key[2] is None:  # a raw matrix: its rows are read as rings
+        return f"rings={key[0]}, samples={key[1] - 1}, mapping=any"
+    rings, samples, mapping, channels, ratios = key[2]
+    text = f"rings={rings}, samples={samples}, mapping={mapping!r}"
+    if channels:
+        text += f", channels={list(channels)}"
+    if ratios:
+        text += f", radii={list(ratios)} x R_max"
+    return text
+
+
+def _mismatch(a: _Key, b: _Key) -> str | None:
+    """None when compatible, else the name of the first parameter that differs."""
+    if a[2] is not None and b[2] is not None:
+        for name, x, y in zip(_KEY_NAMES, a[2], b[2], strict=True):
+            if x != y:
+                return name
+    return None if a[:2] == b[:2] else "matrix shape"
 
 
 def _compatible(a: _Key, b: _Key) -> bool:
-    return a[:2] == b[:2] and (a[2] is None or b[2] is None or a[2] == b[2])
+    return _mismatch(a, b) is None
 
 
 def _check_raw(matrices: np.ndarray, what: str) -> None:
@@ -74,7 +107,7 @@ def _check_raw(matrices: np.ndarray, what: str) -> None:
 
 def _one(item: DescriptorLike, what: str) -> tuple[np.ndarray, _Key]:
     if isinstance(item, Descriptor):
-        return item.matrix, (item.rings, item.samples, item.mapping)
+        return item.matrix, _key(item)
     m = np.asarray(item)
     if m.ndim != 2 or not (
         np.issubdtype(m.dtype, np.floating) or np.issubdtype(m.dtype, np.integer)
@@ -85,7 +118,7 @@ def _one(item: DescriptorLike, what: str) -> tuple[np.ndarray, _Key]:
         )
     m = m.astype(np.float64)
     _check_raw(m, what)
-    return m, (m.shape[0], m.shape[1] - 1, None)
+    return m, (*m.shape, None)
 
 
 def _stack(items: Iterable[DescriptorLike] | np.ndarray, what: str) -> tuple[np.ndarray, _Key]:
@@ -101,7 +134,7 @@ def _stack(items: Iterable[DescriptorLike] | np.ndarray, what: str) -> tuple[np.
             raise ParameterError(f"{what} must be numeric, got dtype {items.dtype}")
         stack = items.astype(np.float64)
         _check_raw(stack, what)
-        return stack, (stack.shape[1], stack.shape[2] - 1, None)
+        return stack, (*stack.shape[1:], None)
     matrices, key = [], None
     for i, item in enumerate(items):
         m, k = _one(item, f"{what}[{i}]")
@@ -109,8 +142,9 @@ def _stack(items: Iterable[DescriptorLike] | np.ndarray, what: str) -> tuple[np.
             key = k
         elif not _compatible(key, k):
             raise IncompatibleDescriptorsError(
-                f"{what}[{i}] has {_describe_key(k)} but {what}[0] has {_describe_key(key)}: "
-                "compute all descriptors with the same rings, samples and mapping"
+                f"{what}[{i}] has {_describe_key(k)} but {what}[0] has {_describe_key(key)} "
+                f"(they differ in {_mismatch(key, k)}): compute all descriptors with the same "
+                "rings, samples, codes, channels and radii"
             )
         elif key[2] is None:
             key = k
@@ -123,19 +157,20 @@ def _stack(items: Iterable[DescriptorLike] | np.ndarray, what: str) -> tuple[np.
 def _check_pair(key_a: _Key, key_b: _Key, name_a: str, name_b: str) -> None:
     if not _compatible(key_a, key_b):
         raise IncompatibleDescriptorsError(
-            f"{name_a} has {_describe_key(key_a)} but {name_b} has {_describe_key(key_b)}: "
-            "descriptors are comparable only when computed with the same rings, samples and "
-            "mapping; recompute one of them"
+            f"{name_a} has {_describe_key(key_a)} but {name_b} has {_describe_key(key_b)} "
+            f"(they differ in {_mismatch(key_a, key_b)}): descriptors are comparable only "
+            "when computed with the same rings, samples, codes, channels and radii; recompute "
+            "one of them"
         )
 
 
 def _embedding(stack: np.ndarray, metric: str) -> np.ndarray:
     """Flat per-descriptor vectors in which the metric is Euclidean (or L1 for EMD)."""
-    n, rings = stack.shape[0], stack.shape[1]
+    n, rows = stack.shape[0], stack.shape[1]
     if metric == "bhattacharyya":
-        # Hellinger: d = |sqrt(D_A / N_r) - sqrt(D_B / N_r)| / sqrt(2); the 1/sqrt(2) is folded
-        # into the embedding.
-        return np.sqrt(stack / (2.0 * rings)).reshape(n, -1)
+        # Hellinger: d = |sqrt(D_A / rows) - sqrt(D_B / rows)| / sqrt(2) (rows = N_r for one
+        # channel and one radius); the 1/sqrt(2) is folded into the embedding.
+        return np.sqrt(stack / (2.0 * rows)).reshape(n, -1)
     if metric == "euclidean":
         return stack.reshape(n, -1)
     return np.cumsum(stack, axis=2).reshape(n, -1)  # emd: L1 between per-ring CDFs
@@ -155,8 +190,9 @@ def distance(a: DescriptorLike, b: DescriptorLike, metric: str = "bhattacharyya"
     -------
     float
         Non-negative; exactly 0 for identical descriptors. Bhattacharyya lies in [0, 1]; it is
-        computed as |sqrt(D_A / N_r) - sqrt(D_B / N_r)| / sqrt(2), which equals
-        sqrt(1 - sum sqrt(D_A D_B) / N_r) when the rows sum to 1 and keeps its accuracy for
+        computed as |sqrt(D_A / rows) - sqrt(D_B / rows)| / sqrt(2) (rows = N_r for one
+        channel and one radius), which equals
+        sqrt(1 - sum sqrt(D_A D_B) / rows) when the rows sum to 1 and keeps its accuracy for
         nearly identical descriptors.
 
     Raises
@@ -164,7 +200,7 @@ def distance(a: DescriptorLike, b: DescriptorLike, metric: str = "bhattacharyya"
     ParameterError
         Unknown metric, or a malformed matrix.
     IncompatibleDescriptorsError
-        Different (rings, samples, mapping).
+        Different rings, samples, mapping, channels or radii (the message names which).
     """
     metric = _check_metric(metric)
     ma, key_a = _one(a, "a")
@@ -244,12 +280,12 @@ def distance_matrix(
     ParameterError
         Unknown metric; malformed input.
     IncompatibleDescriptorsError
-        Descriptors with different (rings, samples, mapping).
+        Descriptors with different rings, samples, mapping, channels or radii.
 
     Notes
     -----
     Bhattacharyya and Euclidean use the Gram-matrix form |x|^2 + |y|^2 - 2 x.y (for
-    Bhattacharyya in the embedding x = sqrt(D / (2 N_r))), with near-zero entries recomputed
+    Bhattacharyya in the embedding x = sqrt(D / (2 rows))), with near-zero entries recomputed
     from the differences; EMD broadcasts the L1 distance between the per-ring CDFs in chunks of
     a few MB. A 1,000 x 1,000 matrix with rings=5, samples=15 takes well under a second.
     """

@@ -1,7 +1,9 @@
 """The scalar h on the vertices that edgeLBP encodes.
 
 Colour signals (the conference paper): ``lightness``, the CIELab L* of the sRGB colour, and
-``gray``, 0.21 R + 0.72 G + 0.07 B. Geometric signals for relief patterns (the journal paper):
+``gray``, 0.21 R + 0.72 G + 0.07 B. ``lab`` (:data:`CHANNEL_SIGNALS`) is the three-channel
+CIELab colour, L*, a* and b*, for patterns that differ in hue rather than lightness: it has no
+place in :func:`compute_signal` (one value per vertex) and comes from :func:`compute_channels`. Geometric signals for relief patterns (the journal paper):
 ``mean_curvature`` and ``shape_index``. ``quality`` is the mesh's own per-vertex scalar, and any
 finite array of length n is accepted as it is.
 
@@ -25,8 +27,11 @@ from .errors import MeshError, SignalError
 from .mesh import clean_faces, validate_mesh, vertex_normals
 
 __all__ = [
+    "CHANNEL_SIGNALS",
     "SIGNALS",
+    "compute_channels",
     "compute_signal",
+    "lab",
     "gaussian_curvature",
     "gray",
     "lightness",
@@ -36,11 +41,18 @@ __all__ = [
 
 SIGNALS = ("lightness", "gray", "quality", "mean_curvature", "shape_index")
 _COLOUR_SIGNALS = ("lightness", "gray")
+#: Signals with several channels, and the names of their channels.
+CHANNEL_SIGNALS = {"lab": ("L", "a", "b")}
 
 # Y row of the sRGB (linear) -> XYZ matrix for the D65 white, normalised so that white has Y = 1
 # (the values scikit-image uses). L* needs only Y: X and Z enter a* and b*.
 _SRGB_TO_Y = np.array([0.212671, 0.715160, 0.072169])
 _GRAY_WEIGHTS = np.array([0.21, 0.72, 0.07])
+# X and Z rows of the same matrix, each divided by the D65 white's X or Z (scikit-image's
+# values), so that X/Xn and Z/Zn enter f as Y does.
+_SRGB_TO_XZ = np.array(
+    [[0.412453, 0.357580, 0.180423], [0.019334, 0.119193, 0.950227]]
+) / np.array([[0.95047], [1.08883]])
 _LAB_EPSILON = (6.0 / 29.0) ** 3
 _LAB_KAPPA = (29.0 / 3.0) ** 3
 
@@ -123,11 +135,51 @@ def lightness(colors: ArrayLike) -> np.ndarray:
     ----------
     .. [1] IEC 61966-2-1:1999; CIE 15:2004 (CIELab).
     """
+    return _lab(colors, lightness_only=True)[:, 0]
+
+
+def _lab_f(t: np.ndarray) -> np.ndarray:
+    # The CIE f: cube root above epsilon, linear below (continuous, with f(eps) = 6/29).
+    return np.where(t > _LAB_EPSILON, np.cbrt(t), (_LAB_KAPPA * t + 16.0) / 116.0)
+
+
+def _lab(colors: ArrayLike, lightness_only: bool) -> np.ndarray:
     rgb = _unit_rgb(colors)
     linear = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
     y = linear @ _SRGB_TO_Y
     lstar = np.where(y > _LAB_EPSILON, 116.0 * np.cbrt(y) - 16.0, _LAB_KAPPA * y)
-    return np.clip(lstar, 0.0, 100.0)
+    lstar = np.clip(lstar, 0.0, 100.0)
+    if lightness_only:
+        return lstar[:, None]
+    fx, fz = _lab_f(linear @ _SRGB_TO_XZ.T).T
+    fy = _lab_f(y)
+    return np.column_stack([lstar, 500.0 * (fx - fy), 200.0 * (fy - fz)])
+
+
+def lab(colors: ArrayLike) -> np.ndarray:
+    """CIE L*a*b* of sRGB vertex colours (D65 white), the channels of ``signal='lab'``.
+
+    The same path as :func:`lightness` (sRGB linearisation, the sRGB primaries, the CIE f), with
+    X and Z beside Y; column 0 is exactly :func:`lightness`.
+
+    Parameters
+    ----------
+    colors : array_like, shape (n, 3) or (n, 4)
+        Gamma-encoded sRGB colours, floats in [0, 1] or uint8; alpha is ignored.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3), float64
+        L* in [0, 100], a* (green - red) and b* (blue - yellow), each about -128..128 for sRGB
+        colours; 0, 0 for greys. Matches ``skimage.color.rgb2lab`` to about 1e-12 (to 2e-4
+        near black, where scikit-image rounds the CIE constants 0.008856 and 7.787).
+
+    Raises
+    ------
+    SignalError
+        As :func:`lightness`.
+    """
+    return _lab(colors, lightness_only=False)
 
 
 def gray(colors: ArrayLike) -> np.ndarray:
@@ -415,6 +467,12 @@ def compute_signal(
     n = len(v)
     if not isinstance(signal, str):
         return _per_vertex(signal, n, "the signal array")
+    if signal in CHANNEL_SIGNALS:
+        raise SignalError(
+            f"signal {signal!r} has {len(CHANNEL_SIGNALS[signal])} channels, not one value per "
+            "vertex: use it with edgelbp.describe or compute_channels, or take 'lightness' "
+            "(its L*) here"
+        )
     if signal not in SIGNALS:
         raise SignalError(
             f"unknown signal {signal!r}: use one of {', '.join(SIGNALS)}, or pass an array "
@@ -444,3 +502,28 @@ def compute_signal(
         return _per_vertex(quality, n, "the vertex quality")
     h = mean_curvature(v, faces) if signal == "mean_curvature" else shape_index(v, faces)
     return h
+
+
+def compute_channels(
+    signal: str | ArrayLike,
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    colors: ArrayLike | None = None,
+    quality: ArrayLike | None = None,
+) -> np.ndarray:
+    """The signal's channels on the vertices: (n, 3) for ``'lab'``, else (n, 1).
+
+    Parameters and errors as :func:`compute_signal`, which gives every one-channel signal;
+    ``'lab'`` needs ``colors`` (CIE L*, a*, b*, :func:`lab`).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, channels), float64
+    """
+    if not (isinstance(signal, str) and signal in CHANNEL_SIGNALS):
+        return compute_signal(signal, vertices, faces, colors=colors, quality=quality)[:, None]
+    n = len(np.asarray(vertices))
+    if colors is None or len(np.asarray(colors)) != n:
+        # compute_signal's own message for a colour signal without (enough) colours.
+        compute_signal("lightness", vertices, faces, colors=colors)
+    return lab(colors)

@@ -112,7 +112,7 @@ def test_descriptor_copies_its_matrix():
         ({"samples": 2.5}, "samples must be an integer >= 3"),
         ({"n_admissible": 101}, r"cannot exceed n_vertices \(100\)"),
         ({"hole_tolerance": 1.5}, r"hole_tolerance must be a fraction in \[0, 1\]"),
-        ({"mapping": "riu2"}, "unknown mapping 'riu2'"),
+        ({"mapping": "ordered"}, "unknown mapping 'ordered'"),
     ],
 )
 def test_descriptor_validation(overrides, match):
