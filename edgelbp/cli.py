@@ -106,11 +106,18 @@ _RADIUS_HELP = (
 )
 
 
-def _add_parameters(parser: argparse.ArgumentParser, radius_help: str = _RADIUS_HELP) -> None:
+def _add_parameters(
+    parser: argparse.ArgumentParser, radius_help: str = _RADIUS_HELP, descriptor: bool = False
+) -> None:
+    """The ring parameters; with ``descriptor`` (codes, describe) also --codes, --signal lab
+    and several radii."""
+    from .descriptor import MAPPINGS
     from .radius import DEFAULT_RADIUS
-    from .signals import SIGNALS
+    from .signals import CHANNEL_SIGNALS, SIGNALS
 
     group = parser.add_argument_group("edgeLBP parameters")
+    if descriptor:
+        radius_help += "; several radii, comma-separated (2%%,4%%), give a multi-scale descriptor"
     group.add_argument("--radius", "-r", default=str(DEFAULT_RADIUS), help=radius_help)
     group.add_argument("--rings", type=int, default=5, help="number of rings (default 5)")
     group.add_argument(
@@ -119,9 +126,18 @@ def _add_parameters(parser: argparse.ArgumentParser, radius_help: str = _RADIUS_
     group.add_argument(
         "--signal",
         default="lightness",
-        choices=SIGNALS,
-        help="the scalar the pattern lives in (default lightness: CIELab L* of the colours)",
+        choices=SIGNALS + tuple(CHANNEL_SIGNALS) if descriptor else SIGNALS,
+        help="the scalar the pattern lives in (default lightness: CIELab L* of the colours"
+        + ("; lab: L*, a* and b*, three channels)" if descriptor else ")"),
     )
+    if descriptor:
+        group.add_argument(
+            "--codes",
+            default="sum",
+            choices=MAPPINGS,
+            help="sum: the paper's count of ones (default); riu2: the count for uniform "
+            "patterns (at most 2 transitions), one extra bin for the others",
+        )
     group.add_argument(
         "--hole-tolerance",
         type=float,
@@ -132,13 +148,16 @@ def _add_parameters(parser: argparse.ArgumentParser, radius_help: str = _RADIUS_
 
 
 def _parameters(args: argparse.Namespace) -> dict[str, Any]:
-    return {
+    out = {
         "radius": args.radius,
         "rings": args.rings,
         "samples": args.samples,
         "signal": args.signal,
         "hole_tolerance": args.hole_tolerance,
     }
+    if getattr(args, "codes", "sum") != "sum":  # only codes and describe have --codes
+        out["codes"] = args.codes
+    return out
 
 
 def _check_parameters(args: argparse.Namespace) -> None:
@@ -146,7 +165,8 @@ def _check_parameters(args: argparse.Namespace) -> None:
     from .radius import parse_radius
 
     if args.radius is not None:
-        parse_radius(args.radius)
+        for radius in str(args.radius).split(","):
+            parse_radius(radius)
     if args.rings < 1:
         raise ParameterError(f"--rings must be at least 1, got {args.rings}")
     if args.samples < 3:
@@ -167,7 +187,7 @@ def _codes_arguments(parser: argparse.ArgumentParser) -> None:
         "mesh", help="input mesh (PLY, OBJ, OFF, STL, ... anything PyMeshLab reads)"
     )
     parser.add_argument("-o", "--output", required=True, help="output .ply")
-    _add_parameters(parser)
+    _add_parameters(parser, descriptor=True)
     parser.add_argument(
         "--ring", type=int, default=None, help="which ring goes into the quality (default: largest)"
     )
@@ -196,7 +216,9 @@ def _codes_run(args: argparse.Namespace) -> int:
         for warning in codes.warnings:
             _say(warning)
         bar.update()
-        ring = args.ring or args.rings
+        # --ring counts the rings of the first channel at the largest radius.
+        first = (codes.descriptor.n_radii - 1) * args.rings
+        ring = first + (args.ring or args.rings)
         save_codes_ply(
             out,
             mesh,
@@ -205,6 +227,7 @@ def _codes_run(args: argparse.Namespace) -> int:
             color_by=args.color_by,
             comments=[_provenance(codes, mesh)],
             force=args.force,
+            labels=codes.descriptor.row_labels,
         )
         bar.update()
     d = codes.descriptor
@@ -212,7 +235,7 @@ def _codes_run(args: argparse.Namespace) -> int:
     print(
         f"wrote {out}: {d.n_admissible:,} of {d.n_vertices:,} vertices admissible, radius "
         f"{codes.radius:.6g}{given}, {d.rings} rings x {d.samples} samples of {d.signal}; "
-        f"quality = ring {ring}"
+        f"quality = {d.row_labels[ring - 1].replace('ring', 'ring ').replace('_', ' ')}"
     )
     return 0
 
@@ -223,6 +246,7 @@ def _provenance(codes: Any, mesh: Any) -> str:
     return (
         f"source {source} radius {codes.radius!r} ({codes.radius_given}) rings {d.rings} "
         f"samples {d.samples} signal {d.signal} hole_tolerance {d.hole_tolerance}"
+        + (f" codes {d.mapping}" if d.mapping != "sum" else "")
     )
 
 
@@ -232,7 +256,7 @@ def _provenance(codes: Any, mesh: Any) -> str:
 def _describe_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("meshes", nargs="+", help="input meshes")
     parser.add_argument("-o", "--output", required=True, help="output .npz (+ .json, .csv)")
-    _add_parameters(parser)
+    _add_parameters(parser, descriptor=True)
     parser.add_argument(
         "--jobs", "-j", type=int, default=1, help="worker processes (default 1; 0: one per core)"
     )

@@ -56,7 +56,7 @@ def n_bins(samples: int, codes: str = "sum") -> int:
     return samples + (2 if codes == "riu2" else 1)
 
 
-def _check_codes(codes: Any) -> str:
+def check_codes(codes: Any) -> str:
     if not isinstance(codes, str) or codes not in MAPPINGS:
         raise ParameterError(f"unknown codes {codes!r}: use one of {', '.join(MAPPINGS)}")
     return codes
@@ -100,7 +100,7 @@ def histogram_matrix(
         'riu2' without transitions.
     """
     samples = _check_int("samples", samples, 3, "use the P the values were computed with")
-    codes = _check_codes(codes)
+    codes = check_codes(codes)
     vals = np.asarray(values)
     adm = np.asarray(admissible)
     if vals.ndim != 2 or vals.shape[1] < 1:
@@ -164,9 +164,8 @@ def _check_channels(channels: Any) -> tuple[str, ...]:
             f"channels must be a tuple of channel names, got {channels!r}: e.g. ('L', 'a', 'b')"
         )
     names = tuple(channels)
-    if any(not isinstance(c, str) or not c.isidentifier() for c in names) or len(
-        set(names)
-    ) != len(names):
+    named = all(isinstance(c, str) and c.isidentifier() for c in names)
+    if not named or len(set(names)) != len(names):
         raise ParameterError(
             f"channels must be distinct names made of letters, digits and '_', got {names!r}"
         )
@@ -291,9 +290,8 @@ class Descriptor:
             ) from None
         shape = (self.n_channels * self.n_radii * rings, n_bins(samples, self.mapping))
         if matrix.shape != shape:
-            what = "(rings, samples + 1)" if shape[0] == rings and self.mapping == "sum" else (
-                "(channels x radii x rings, bins)"
-            )
+            paper = shape[0] == rings and self.mapping == "sum"
+            what = "(rings, samples + 1)" if paper else "(channels x radii x rings, bins)"
             raise ParameterError(
                 f"matrix must have shape {what} = {shape}, got {matrix.shape}: pass the matrix "
                 "computed with these rings, samples, codes, channels and radii"
@@ -509,12 +507,36 @@ def stacked_matrix(results: list[Any], samples: int, codes: str) -> tuple[np.nda
     returned is the smallest of those.
     """
     matrix = np.concatenate(
-        [
-            histogram_matrix(r.values, r.admissible, samples, codes, r.transitions)
-            for r in results
-        ]
+        [histogram_matrix(r.values, r.admissible, samples, codes, r.transitions) for r in results]
     )
     return matrix, min(r.n_admissible for r in results)
+
+
+def stack_results(results: list[Any]) -> Any:
+    """:func:`ring_codes`' results as one :class:`~edgelbp.rings.EdgeLBPResult` (for export).
+
+    ``values`` and ``transitions`` get one column per row of the descriptor (in its row order,
+    see :attr:`Descriptor.row_labels`) and ``radii`` the ring radius of each column. A vertex is
+    admissible when it is at every radius; ``reason`` is the reason at the largest radius at
+    which it is not (that is, the last result in which it is not admissible), ``start`` the
+    start points at the largest radius. One result is returned as it is.
+    """
+    if len(results) == 1:
+        return results[0]
+    last = results[-1]
+    reason = np.array(last.reason)
+    for r in reversed(results):
+        reason = np.where(reason == 0, r.reason, reason).astype(last.reason.dtype)
+    return type(last)(
+        values=np.hstack([r.values for r in results]),
+        transitions=np.hstack([r.transitions for r in results]),
+        admissible=reason == 0,
+        reason=reason,
+        start=last.start,
+        radii=np.concatenate([r.radii for r in results]),
+        samples=last.samples,
+        hole_tolerance=last.hole_tolerance,
+    )
 
 
 def describe(
@@ -593,7 +615,7 @@ def describe(
     _, rings, samples, hole_tolerance = check_ring_parameters(
         radii[-1], rings, samples, hole_tolerance
     )
-    codes = _check_codes(codes)
+    codes = check_codes(codes)
     if not isinstance(name, str):
         raise ParameterError(f"name must be a string, got {name!r}: pass a label such as 'cow'")
     v, f = validate_mesh(vertices, faces)

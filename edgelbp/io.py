@@ -405,12 +405,13 @@ class MeshCodes:
     Attributes
     ----------
     result : edgelbp.rings.EdgeLBPResult
-        Per-vertex values, admissibility and reasons.
+        Per-vertex values, admissibility and reasons; with several channels or radii, one
+        column per row of the descriptor (:func:`edgelbp.descriptor.stack_results`).
     descriptor : Descriptor
     radius : float
-        The absolute radius used (model units).
+        The absolute radius used (model units); with several radii, the largest.
     radius_given : str
-        The radius as the user gave it ('2%' or '0.05').
+        The radius as the user gave it ('2%' or '0.05'; '2%,4%' for several).
     warnings : tuple of str
         One line per topological problem that made vertices not admissible.
     """
@@ -454,17 +455,19 @@ def compute_codes(
     samples: int = 15,
     signal: str = "lightness",
     hole_tolerance: float = 0.5,
+    codes: str = "sum",
 ) -> MeshCodes:
     """Per-vertex edgeLBP codes and the descriptor of a loaded mesh, in one pass.
 
     Parameters
     ----------
     mesh : MeshData
-    radius : str, float, Radius, PureValue or PercentageValue
+    radius : str, float, Radius, PureValue or PercentageValue, or a list of them
         Radius of the largest ring: a length, or a percentage of the bounding-box diagonal
-        ('2%'), see :func:`edgelbp.radius.parse_radius`.
-    rings, samples, signal, hole_tolerance
-        As in :func:`edgelbp.descriptor.describe`.
+        ('2%'), see :func:`edgelbp.radius.parse_radius`. Several radii (a list, or a string
+        such as '2%,4%') give a multi-scale descriptor.
+    rings, samples, signal, hole_tolerance, codes
+        As in :func:`edgelbp.descriptor.describe` (``signal='lab'``: three channels).
 
     Returns
     -------
@@ -478,30 +481,33 @@ def compute_codes(
     NoAdmissibleVertexError
         No vertex is admissible (the message gives the reasons and a smaller radius to try).
     """
-    from .descriptor import histogram_matrix
+    from .descriptor import as_radii, check_codes, ring_codes, stack_results, stacked_matrix
     from .mesh import mean_edge_length, topology
     from .radius import parse_radius
-    from .rings import edge_lbp
-    from .signals import compute_signal
+    from .signals import CHANNEL_SIGNALS, compute_channels
 
     label = mesh.name or (mesh.path.name if mesh.path else "the mesh")
-    spec = parse_radius(radius)
-    _check_signal_source(label, signal, mesh)
+    if isinstance(radius, str) and "," in radius:
+        radius = radius.split(",")
+    specs = [parse_radius(r) for r in (radius if isinstance(radius, list | tuple) else [radius])]
+    spec = ",".join(str(s) for s in specs)
+    _check_signal_source(label, "lightness" if signal in CHANNEL_SIGNALS else signal, mesh)
     try:
-        absolute = spec.resolve(mesh.vertices)
-        h = compute_signal(
+        radii = as_radii([s.resolve(mesh.vertices) for s in specs])
+        absolute = radii[-1]
+        channels_h = compute_channels(
             signal, mesh.vertices, mesh.faces, colors=mesh.colors, quality=mesh.quality
         )
         topo = topology(mesh.vertices, mesh.faces)
-        result = edge_lbp(
-            topo, None, h, absolute, rings=rings, samples=samples, hole_tolerance=hole_tolerance
-        )
+        results = ring_codes(topo, channels_h, radii, rings, samples, hole_tolerance)
+        codes = check_codes(codes)
+        result = stack_results(results)
+        n_adm = min(r.n_admissible for r in results)
     except EdgeLBPError as exc:
         notes = "".join(f" ({note})" for note in mesh.notes)
         raise type(exc)(f"{label}: {exc}{notes}") from None
     counts = result.reason_counts()
     n = mesh.n_vertices
-    n_adm = result.n_admissible
     if n_adm == 0:
         from .errors import NoAdmissibleVertexError
 
@@ -512,7 +518,9 @@ def compute_codes(
             f"the mesh or the mesh has no interior; use a smaller radius, e.g. a few mean edge "
             f"lengths ({3 * edge:.4g} is 3 mean edges)"
         )
-    _warn_if_uninformative(label, signal, h, n_adm, n, str(spec))
+    # The most varied channel: an isoluminant pattern has a flat L* but is not uninformative.
+    h = channels_h[:, int(np.argmax(np.ptp(channels_h, axis=0)))]
+    _warn_if_uninformative(label, signal, h, n_adm, n, spec)
     warnings = []
     nonmanifold = int(topo.nonmanifold_edges.sum())
     components = _component_count(n, topo.faces)
@@ -531,8 +539,9 @@ def compute_codes(
         else:
             consequence = f"all {n:,} vertices are admissible and described together"
         warnings.append(f"{label} has {' and '.join(parts)}: {consequence}")
+    matrix, n_adm = stacked_matrix(results, samples, codes)
     descriptor = Descriptor(
-        matrix=histogram_matrix(result.values, result.admissible, samples),
+        matrix=matrix,
         n_admissible=n_adm,
         n_vertices=n,
         radius=absolute,
@@ -540,9 +549,12 @@ def compute_codes(
         samples=samples,
         signal=signal,
         hole_tolerance=hole_tolerance,
+        mapping=codes,
         name=mesh.name,
+        channels=CHANNEL_SIGNALS.get(signal, ()),
+        radii=radii,
     )
-    return MeshCodes(result, descriptor, absolute, str(spec), tuple(warnings))
+    return MeshCodes(result, descriptor, absolute, spec, tuple(warnings))
 
 
 # --- output paths --------------------------------------------------------------------------
@@ -665,6 +677,7 @@ def save_codes_ply(
     color_by: str = "mesh",
     comments: Sequence[str] = (),
     force: bool = False,
+    labels: Sequence[str] | None = None,
 ) -> Path:
     """Write a mesh with its per-vertex edgeLBP codes as a binary PLY.
 
@@ -674,7 +687,10 @@ def save_codes_ply(
     admissible), ``edgelbp_admissible`` (uchar 0/1) and ``edgelbp_reason`` (uchar, a
     :class:`edgelbp.rings.Reason`). Faces: ``vertex_indices`` (list uchar int). MeshLab reads
     the quality (``save_vertex_quality`` round trip); Open3D's tensor API reads every property
-    (``open3d.t.io.read_point_cloud``).
+    (``open3d.t.io.read_point_cloud``). Codes of several channels or radii (the columns of
+    :attr:`edgelbp.io.MeshCodes.result`) get one property per channel and ring, named by
+    ``labels`` (:attr:`edgelbp.Descriptor.row_labels`): ``edgelbp_L_ring1`` ..
+    ``edgelbp_b_ring5``, ``edgelbp_r2_ring1`` for the second radius.
 
     Parameters
     ----------
@@ -685,7 +701,8 @@ def save_codes_ply(
     result : edgelbp.rings.EdgeLBPResult
         Output of :func:`edgelbp.rings.edge_lbp` on ``mesh``.
     ring : int, optional
-        Which ring (1..N) goes into ``quality``; default the largest.
+        Which column of the codes (1..N) goes into ``quality``; default the last (the largest
+        ring; with several channels, of the last channel).
     color_by : {'mesh', 'codes', 'none'}
         Vertex colours: the mesh's own, the code of ``ring`` on a violet-to-yellow ramp
         (viridis-like; grey where not admissible), or none.
@@ -693,6 +710,9 @@ def save_codes_ply(
         Extra header comments (parameters, provenance).
     force : bool
         Replace an existing file.
+    labels : sequence of str, optional
+        A name per column of the codes (default ``ring1`` .. ``ring<N>``); the properties are
+        ``edgelbp_<label>``.
 
     Returns
     -------
@@ -701,8 +721,8 @@ def save_codes_ply(
     Raises
     ------
     ParameterError
-        Bad ``ring`` or ``color_by``, a result of another mesh, or an output path that cannot be
-        used (see :func:`check_output_path`).
+        Bad ``ring``, ``color_by`` or ``labels``, a result of another mesh, or an output path
+        that cannot be used (see :func:`check_output_path`).
     """
     import plyfile
 
@@ -715,6 +735,16 @@ def save_codes_ply(
             "result computed on this mesh"
         )
     rings = values.shape[1]
+    names = [f"ring{k}" for k in range(1, rings + 1)] if labels is None else list(labels)
+    if (
+        len(names) != rings
+        or len(set(names)) != rings
+        or not all(isinstance(x, str) and x.isidentifier() for x in names)
+    ):
+        raise ParameterError(
+            f"labels must be {rings} distinct names, one per column of the codes, got {labels!r}:"
+            " pass Descriptor.row_labels"
+        )
     ring = rings if ring is None else ring
     if isinstance(ring, bool) or not isinstance(ring, (int, np.integer)) or not 1 <= ring <= rings:
         raise ParameterError(f"ring must be an integer in 1..{rings}, got {ring!r}")
@@ -731,7 +761,7 @@ def save_codes_ply(
     if colors is not None:
         dtype += [("red", "u1"), ("green", "u1"), ("blue", "u1"), ("alpha", "u1")]
     dtype += [("quality", "f4")]
-    dtype += [(f"edgelbp_ring{k}", "i4") for k in range(1, rings + 1)]
+    dtype += [(f"edgelbp_{name}", "i4") for name in names]
     dtype += [("edgelbp_admissible", "u1"), ("edgelbp_reason", "u1")]
     vertex = np.empty(n, dtype=dtype)
     vertex["x"], vertex["y"], vertex["z"] = mesh.vertices.T
@@ -742,13 +772,13 @@ def save_codes_ply(
         for j, channel in enumerate(("red", "green", "blue", "alpha")):
             vertex[channel] = rgba[:, j].astype(np.uint8)
     vertex["quality"] = values[:, ring - 1].astype(np.float32)
-    for k in range(rings):
-        vertex[f"edgelbp_ring{k + 1}"] = values[:, k]
+    for k, name in enumerate(names):
+        vertex[f"edgelbp_{name}"] = values[:, k]
     vertex["edgelbp_admissible"] = np.asarray(result.admissible, dtype=np.uint8)
     vertex["edgelbp_reason"] = np.asarray(result.reason, dtype=np.uint8)
     face = np.empty(mesh.n_faces, dtype=[("vertex_indices", "i4", (3,))])
     face["vertex_indices"] = mesh.faces
-    header = [f"edgelbp {package_version()}", f"quality = edgelbp_ring{ring}"]
+    header = [f"edgelbp {package_version()}", f"quality = edgelbp_{names[ring - 1]}"]
     header += [" ".join(str(c).split()) for c in comments]
     data = plyfile.PlyData(
         [
@@ -771,7 +801,8 @@ class CodesFile:
     Attributes
     ----------
     values : ndarray of int64, shape (n, rings)
-        ``values[v, k - 1]`` is the code of ring k, -1 where not admissible.
+        ``values[v, k - 1]`` is the code of ring k, -1 where not admissible; with several
+        channels or radii, one column per ``labels`` entry.
     admissible : ndarray of bool, shape (n,)
     reason : ndarray of uint8, shape (n,)
         A :class:`edgelbp.rings.Reason` per vertex.
@@ -782,6 +813,9 @@ class CodesFile:
         ``edgelbp_radius`` properties of :func:`edgelbp.plugin.save`).
     comments : tuple of str
     path : pathlib.Path
+    labels : tuple of str
+        The name of each column (``ring1`` ..., or ``L_ring1`` ... for several channels), the
+        PLY properties without their ``edgelbp_`` prefix.
     """
 
     values: np.ndarray
@@ -791,13 +825,17 @@ class CodesFile:
     parameters: dict[str, Any]
     comments: tuple[str, ...]
     path: Path
+    labels: tuple[str, ...] = ()
 
     @property
     def rings(self) -> int:
+        """Number of columns of :attr:`values` (the rings, for one channel and one radius)."""
         return int(self.values.shape[1])
 
 
 _COMMENT_PARAMETERS = re.compile(r"radius (\S+) .*?rings (\d+) samples (\d+)")
+# Codes of several channels or radii: edgelbp_L_ring1, edgelbp_r2_ring1, edgelbp_L_r2_ring1.
+_CODE_COLUMN = re.compile(r"edgelbp_((?:[A-Za-z]\w*_)?(?:r\d+_)?ring\d+)")
 
 
 def save_located_ply(
@@ -882,6 +920,10 @@ def load_codes(path: str | os.PathLike[str], ms: Any = None) -> CodesFile:
     rings = 0
     while f"edgelbp_ring{rings + 1}" in names:
         rings += 1
+    columns = [f"ring{k}" for k in range(1, rings + 1)]
+    if rings == 0:  # several channels or radii, in the file's order
+        columns = [m.group(1) for m in map(_CODE_COLUMN.fullmatch, names) if m]
+        rings = len(columns)
     if rings == 0:
         raise MeshError(
             f"{p} has no edgelbp_ring<k> properties: write it with `edgelbp codes` or "
@@ -902,10 +944,9 @@ def load_codes(path: str | os.PathLike[str], ms: Any = None) -> CodesFile:
         if column in names and len(vertex):
             value = float(vertex[column][0])
             parameters[key] = value if key == "radius" else int(value)
-    rings = min(rings, parameters.get("rings", rings))  # later rings: of an earlier, larger run
-    values = np.column_stack(
-        [np.rint(vertex[f"edgelbp_ring{k}"]).astype(np.int64) for k in range(1, rings + 1)]
-    )
+    if columns[0] == "ring1":  # later rings: of an earlier, larger run
+        columns = columns[: min(rings, parameters.get("rings", rings))]
+    values = np.column_stack([np.rint(vertex[f"edgelbp_{c}"]).astype(np.int64) for c in columns])
     admissible = (
         np.asarray(vertex["edgelbp_admissible"]) > 0.5
         if "edgelbp_admissible" in names
@@ -917,7 +958,7 @@ def load_codes(path: str | os.PathLike[str], ms: Any = None) -> CodesFile:
         else np.where(admissible, 0, 1).astype(np.uint8)
     )
     quality = np.asarray(vertex["quality"], dtype=np.float64) if "quality" in names else None
-    codes = CodesFile(values, admissible, reason, quality, parameters, comments, p)
+    codes = CodesFile(values, admissible, reason, quality, parameters, comments, p, tuple(columns))
     if ms is not None:
         _attach_codes(ms, codes)
     return codes
@@ -939,7 +980,8 @@ def _attach_codes(ms: Any, codes: CodesFile) -> None:
             f"{p}: PyMeshLab read {mesh.vertex_number()} vertices but the file has {n} codes: "
             "the file is damaged; write it again"
         )
-    columns = {f"edgelbp_ring{k + 1}": codes.values[:, k] for k in range(codes.rings)}
+    labels = codes.labels or tuple(f"ring{k + 1}" for k in range(codes.rings))
+    columns = {f"edgelbp_{c}": codes.values[:, k] for k, c in enumerate(labels)}
     columns["edgelbp_admissible"] = codes.admissible
     columns["edgelbp_reason"] = codes.reason
     for key, value in codes.parameters.items():

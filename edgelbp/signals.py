@@ -3,7 +3,8 @@
 Colour signals (the conference paper): ``lightness``, the CIELab L* of the sRGB colour, and
 ``gray``, 0.21 R + 0.72 G + 0.07 B. ``lab`` (:data:`CHANNEL_SIGNALS`) is the three-channel
 CIELab colour, L*, a* and b*, for patterns that differ in hue rather than lightness: it has no
-place in :func:`compute_signal` (one value per vertex) and comes from :func:`compute_channels`. Geometric signals for relief patterns (the journal paper):
+place in :func:`compute_signal` (one value per vertex) and comes from :func:`compute_channels`.
+Geometric signals for relief patterns (the journal paper):
 ``mean_curvature`` and ``shape_index``. ``quality`` is the mesh's own per-vertex scalar, and any
 finite array of length n is accepted as it is.
 
@@ -50,9 +51,9 @@ _SRGB_TO_Y = np.array([0.212671, 0.715160, 0.072169])
 _GRAY_WEIGHTS = np.array([0.21, 0.72, 0.07])
 # X and Z rows of the same matrix, each divided by the D65 white's X or Z (scikit-image's
 # values), so that X/Xn and Z/Zn enter f as Y does.
-_SRGB_TO_XZ = np.array(
-    [[0.412453, 0.357580, 0.180423], [0.019334, 0.119193, 0.950227]]
-) / np.array([[0.95047], [1.08883]])
+_SRGB_TO_XZ = np.array([[0.412453, 0.357580, 0.180423], [0.019334, 0.119193, 0.950227]]) / np.array(
+    [[0.95047], [1.08883]]
+)
 _LAB_EPSILON = (6.0 / 29.0) ** 3
 _LAB_KAPPA = (29.0 / 3.0) ** 3
 

@@ -13,10 +13,13 @@ from typing import Literal
 import numpy as np
 
 __all__ = [
+    "ISOLUMINANT_PATTERNS",
     "cylinder",
     "disc",
     "grid_mesh",
     "icosphere",
+    "isoluminant_colours",
+    "lab_to_srgb",
     "subdivide_midpoint",
     "surface_of_revolution",
     "torus",
@@ -453,3 +456,101 @@ def disc(radius: float, n_rings: int) -> tuple[np.ndarray, np.ndarray]:
     cw = (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) < 0
     faces_arr[cw] = faces_arr[cw][:, ::-1]
     return vertices, faces_arr
+
+
+# --- isoluminant colour patterns ----------------------------------------------------------------
+
+#: Solid (3-D) two-colour patterns of :func:`isoluminant_colours`: each maps positions in units
+#: of the period to a boolean ink.
+ISOLUMINANT_PATTERNS = ("stripes", "checks", "dots", "shells", "waves")
+
+# sRGB (linear) -> XYZ for the D65 white (the matrix of edgelbp.signals), and the white.
+_SRGB_TO_XYZ = np.array(
+    [[0.412453, 0.357580, 0.180423], [0.212671, 0.715160, 0.072169], [0.019334, 0.119193, 0.950227]]
+)
+_D65 = np.array([0.95047, 1.0, 1.08883])
+
+
+def lab_to_srgb(lab: np.ndarray) -> np.ndarray:
+    """Gamma-encoded sRGB (floats, not clipped) of CIE L*a*b* colours (D65), shape (n, 3).
+
+    The inverse of :func:`edgelbp.signals.lab` for colours inside the sRGB gamut (every channel
+    in [0, 1]); outside it some channel leaves [0, 1], which is how a caller detects it.
+    """
+    lab = np.asarray(lab, dtype=np.float64)
+    fy = (lab[:, 0] + 16.0) / 116.0
+    f = np.column_stack([fy + lab[:, 1] / 500.0, fy, fy - lab[:, 2] / 200.0])
+    delta = 6.0 / 29.0
+    xyz = np.where(f > delta, f**3, 3.0 * delta**2 * (f - 4.0 / 29.0)) * _D65
+    linear = xyz @ np.linalg.inv(_SRGB_TO_XYZ).T
+    mag = np.abs(linear)
+    encoded = np.where(mag <= 0.0031308, 12.92 * mag, 1.055 * mag ** (1.0 / 2.4) - 0.055)
+    return np.sign(linear) * encoded
+
+
+def _ink(pattern: str, q: np.ndarray) -> np.ndarray:
+    """Boolean ink of ``pattern`` at positions ``q`` (in units of the period)."""
+    frac = q - np.floor(q)
+    if pattern == "stripes":
+        return frac[:, 0] < 0.5
+    if pattern == "checks":
+        return np.floor(q).sum(axis=1).astype(np.int64) % 2 == 0
+    if pattern == "dots":
+        return np.linalg.norm(frac - 0.5, axis=1) < 0.3
+    if pattern == "shells":
+        return np.linalg.norm(q, axis=1) % 1.0 < 0.5
+    if pattern == "waves":
+        return np.sin(2 * np.pi * q[:, 0] + 1.5 * np.sin(2 * np.pi * q[:, 1])) > 0
+    raise ValueError(
+        f"unknown isoluminant pattern {pattern!r}: use one of {', '.join(ISOLUMINANT_PATTERNS)}"
+    )
+
+
+def isoluminant_colours(
+    points: np.ndarray,
+    pattern: str,
+    *,
+    period: float,
+    rng: np.random.Generator,
+    lightness: float = 60.0,
+    chroma: tuple[float, float] = (15.0, 30.0),
+    noise: float = 1.0,
+) -> np.ndarray:
+    """Vertex colours of a two-colour pattern whose colours differ in hue and chroma, not in L*.
+
+    The pattern (one of :data:`ISOLUMINANT_PATTERNS`) is solid: a function of the 3-D position,
+    in a random rotation and offset, so that it needs no parametrisation of the surface. Its two
+    colours have L* = ``lightness``, chromas drawn in ``chroma`` and hues half a turn apart from a
+    random start, so that only the spatial arrangement of the hues tells the classes apart.
+    Every vertex then gets independent Gaussian noise of standard deviation ``noise`` on L*, a*
+    and b*: without it L* would be constant up to rounding, and the rounding of two colours'
+    L* is a perfectly regular pattern of its own.
+
+    Parameters
+    ----------
+    points : ndarray, shape (n, 3)
+    pattern : str
+    period : float
+        Period of the pattern, in model units.
+    rng : numpy.random.Generator
+        Rotation, offset, hues, chromas and noise.
+    lightness : float
+        The constant L*.
+    chroma : (float, float)
+        Range of the two colours' chromas.
+    noise : float
+        Standard deviation of the per-vertex noise on each of L*, a*, b*.
+
+    Returns
+    -------
+    ndarray, shape (n, 3), float64
+        sRGB in [0, 1] (no channel clipped for the default lightness and chroma).
+    """
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    local = np.asarray(points, dtype=np.float64) @ q / period + rng.uniform(0, 1, size=3)
+    ink = _ink(pattern, local)
+    hue = rng.uniform(0, 2 * np.pi) + np.where(ink, 0.0, np.pi)
+    c = np.where(ink, *rng.uniform(*chroma, size=2))
+    lab = np.column_stack([np.full(len(local), lightness), c * np.cos(hue), c * np.sin(hue)])
+    lab += rng.normal(0.0, noise, size=lab.shape)
+    return np.clip(lab_to_srgb(lab), 0.0, 1.0)

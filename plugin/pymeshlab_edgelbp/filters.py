@@ -20,6 +20,7 @@ from edgelbp.distances import distance_matrix
 from edgelbp.errors import EdgeLBPError
 from edgelbp.io import NOT_ADMISSIBLE, MeshData, compute_codes
 from edgelbp.radius import DEFAULT_RADIUS as _DEFAULT
+from edgelbp.signals import CHANNEL_SIGNALS
 
 __all__ = [
     "FilterError",
@@ -32,8 +33,10 @@ __all__ = [
     "FILTERS",
 ]
 
-#: Names of the per-vertex custom scalar attributes the per-vertex filter writes.
+#: Names of the per-vertex custom scalar attributes the per-vertex filter writes; with
+#: ``signal='lab'`` each ring is written per channel, as ``edgelbp_L_ring<k>`` (a, b likewise).
 RING_ATTRIBUTE = "edgelbp_ring{}"
+_CODE_PREFIXES = ("", *(f"{c}_" for c in CHANNEL_SIGNALS["lab"]))
 ADMISSIBLE_ATTRIBUTE = "edgelbp_admissible"
 REASON_ATTRIBUTE = "edgelbp_reason"
 #: Per-vertex attributes holding the parameters of the last computation (one value each), so
@@ -172,6 +175,7 @@ def compute_scalar_by_edgelbp_per_vertex(
     signal: str = "lightness",
     ring: int = -1,
     holetolerance: float = 0.5,
+    codes: str = "sum",
 ) -> dict[str, Any]:
     """edgeLBP per vertex: the local binary pattern of colour or relief around each vertex.
 
@@ -203,13 +207,20 @@ def compute_scalar_by_edgelbp_per_vertex(
     signal : str = 'lightness'
         *Signal*: the per-vertex scalar the pattern lives in: 'lightness' (CIELab L* of the
         vertex colour), 'gray', 'quality' (the current vertex quality), 'mean_curvature' or
-        'shape_index' (relief patterns).
+        'shape_index' (relief patterns), or 'lab' (CIELab L*, a* and b*: three channels, for
+        patterns that differ in hue; the codes go into ``edgelbp_L_ring<k>``,
+        ``edgelbp_a_ring<k>`` and ``edgelbp_b_ring<k>``, and the quality gets L*'s).
     ring : int = -1
         *Ring in quality*: which ring's code (1..rings) goes into the vertex quality; -1 means
         the largest.
     holetolerance : float = 0.5
         *Hole tolerance*: a second loop of a ring at least this fraction as long as the ring
         makes the vertex multiply connected (not admissible); 0 rejects any second loop.
+    codes : str = 'sum'
+        *Codes*: how the descriptor bins a ring: 'sum' (the paper's count of the samples above
+        the vertex, samples + 1 bins) or 'riu2' (that count for uniform rings, at most 2
+        transitions, and one bin for all others: samples + 2 bins). The per-vertex codes are
+        the counts either way.
 
     Returns
     -------
@@ -242,6 +253,7 @@ def compute_scalar_by_edgelbp_per_vertex(
             samples=samples,
             signal=signal,
             hole_tolerance=holetolerance,
+            codes=codes,
         )
         chosen = codes.descriptor.rings if ring == -1 else int(ring)
         if not 1 <= chosen <= codes.descriptor.rings:
@@ -252,7 +264,8 @@ def compute_scalar_by_edgelbp_per_vertex(
         raise _fail(name, exc) from None
     result = codes.result
     values = np.asarray(result.values)
-    columns = {RING_ATTRIBUTE.format(k + 1): values[:, k] for k in range(values.shape[1])}
+    labels = codes.descriptor.row_labels
+    columns = {f"edgelbp_{label}": values[:, k] for k, label in enumerate(labels)}
     columns[ADMISSIBLE_ATTRIBUTE] = result.admissible
     columns[REASON_ATTRIBUTE] = result.reason
     try:
@@ -260,12 +273,11 @@ def compute_scalar_by_edgelbp_per_vertex(
     except EdgeLBPError as exc:
         raise _fail(name, exc) from None
     mesh = self.current_mesh()  # the MeshSet has held (and dropped) a temporary mesh since
-    k = values.shape[1] + 1
-    while _has_attribute(mesh, RING_ATTRIBUTE.format(k)):  # rings of an earlier, larger run
-        self.compute_new_custom_scalar_attribute_per_vertex(
-            name=RING_ATTRIBUTE.format(k), expr=str(NOT_ADMISSIBLE)
-        )
-        k += 1
+    for stale in _code_attributes(mesh):  # rings or channels of an earlier run
+        if stale not in columns:
+            self.compute_new_custom_scalar_attribute_per_vertex(
+                name=stale, expr=str(NOT_ADMISSIBLE)
+            )
     _set_constants(
         self,
         {
@@ -274,7 +286,7 @@ def compute_scalar_by_edgelbp_per_vertex(
             PARAMETER_ATTRIBUTES["radius"]: codes.radius,
         },
     )
-    self.compute_scalar_by_function_per_vertex(q=RING_ATTRIBUTE.format(chosen))
+    self.compute_scalar_by_function_per_vertex(q=f"edgelbp_{labels[chosen - 1]}")
     return {
         "descriptor": np.array(codes.descriptor.matrix),
         "n_admissible": codes.descriptor.n_admissible,
@@ -287,6 +299,7 @@ def compute_scalar_by_edgelbp_per_vertex(
         "signal": codes.descriptor.signal,
         "ring": chosen,
         "holetolerance": codes.descriptor.hole_tolerance,
+        "codes": codes.descriptor.mapping,
     }
 
 
@@ -298,6 +311,8 @@ def get_edgelbp_distance_matrix(
     signal: str = "lightness",
     metric: str = "bhattacharyya",
     holetolerance: float = 0.5,
+    codes: str = "sum",
+    scales: int = 1,
 ) -> dict[str, Any]:
     """edgeLBP distances: compare the patterns of every visible mesh of the MeshSet.
 
@@ -315,11 +330,18 @@ def get_edgelbp_distance_matrix(
     samples : int = 15
         *Samples*: points per ring.
     signal : str = 'lightness'
-        *Signal*: 'lightness', 'gray', 'quality', 'mean_curvature' or 'shape_index'.
+        *Signal*: 'lightness', 'gray', 'quality', 'mean_curvature', 'shape_index' or 'lab'
+        (L*, a*, b*: three channels, compared channel by channel, each weighing the same).
     metric : str = 'bhattacharyya'
         *Distance*: 'bhattacharyya' (the paper's), 'euclidean' or 'emd'.
     holetolerance : float = 0.5
         *Hole tolerance*: see *compute_scalar_by_edgelbp_per_vertex*.
+    codes : str = 'sum'
+        *Codes*: 'sum' (the paper's) or 'riu2' (uniform patterns, one bin for the others); see
+        *compute_scalar_by_edgelbp_per_vertex*.
+    scales : int = 1
+        *Scales*: number of radii of a multi-scale descriptor, radius x s / scales for
+        s = 1..scales (2: the radius and half of it), their histograms stacked.
 
     Returns
     -------
@@ -330,6 +352,10 @@ def get_edgelbp_distance_matrix(
         absolute radii), and the parameters ``rings``, ``samples``, ``signal``, ``metric``.
     """
     name = "get_edgelbp_distance_matrix"
+    try:
+        radii = _scaled_radii(radius, scales)
+    except EdgeLBPError as exc:
+        raise _fail(name, exc) from None
     ids: list[int] = []
     names: list[str] = []
     found = []
@@ -338,17 +364,19 @@ def get_edgelbp_distance_matrix(
             if not mesh.is_visible():
                 continue
             label = mesh.label()
-            codes = compute_codes(
-                _mesh_data(mesh, label),
-                radius=radius,
-                rings=rings,
-                samples=samples,
-                signal=signal,
-                hole_tolerance=holetolerance,
+            found.append(
+                compute_codes(
+                    _mesh_data(mesh, label),
+                    radius=radii,
+                    rings=rings,
+                    samples=samples,
+                    signal=signal,
+                    hole_tolerance=holetolerance,
+                    codes=codes,
+                )
             )
             ids.append(mesh.id())
             names.append(label)
-            found.append(codes)
         if not found:
             raise EdgeLBPError(
                 "the MeshSet has no visible mesh: load meshes (or make them visible) first"
@@ -368,7 +396,19 @@ def get_edgelbp_distance_matrix(
         "samples": descriptors[0].samples,
         "signal": descriptors[0].signal,
         "metric": metric,
+        "codes": descriptors[0].mapping,
+        "scales": len(radii),
     }
+
+
+def _scaled_radii(radius: Any, scales: Any) -> list[Any]:
+    """``scales`` radii radius x s / scales, s = 1..scales, each relative when ``radius`` is."""
+    from edgelbp.radius import Radius, parse_radius
+
+    if isinstance(scales, bool) or not isinstance(scales, (int, np.integer)) or scales < 1:
+        raise EdgeLBPError(f"scales must be an integer >= 1, got {scales!r}: 1 is one radius")
+    spec = parse_radius(radius)
+    return [Radius(spec.value * s / scales, spec.relative) for s in range(1, int(scales) + 1)]
 
 
 def compute_color_by_edgelbp_per_vertex(
@@ -433,15 +473,21 @@ def compute_color_by_edgelbp_per_vertex(
     return {"ring": k, "samples": computed_p, "colored": int((values >= 0).sum())}
 
 
+def _code_attributes(mesh: Any) -> list[str]:
+    """The ``edgelbp_ring<k>`` attributes of ``mesh``, then each channel's (``edgelbp_L_ring1``)."""
+    names = []
+    for prefix in _CODE_PREFIXES:
+        k = 1
+        while _has_attribute(mesh, f"edgelbp_{prefix}ring{k}"):
+            names.append(f"edgelbp_{prefix}ring{k}")
+            k += 1
+    return names
+
+
 def edgelbp_attribute_names(mesh: Any) -> list[str]:
     """Names of the edgeLBP per-vertex attributes ``mesh`` holds, rings first."""
-    names = []
-    k = 1
-    while _has_attribute(mesh, RING_ATTRIBUTE.format(k)):
-        names.append(RING_ATTRIBUTE.format(k))
-        k += 1
     extra = [ADMISSIBLE_ATTRIBUTE, REASON_ATTRIBUTE, *PARAMETER_ATTRIBUTES.values()]
-    return names + [n for n in extra if _has_attribute(mesh, n)]
+    return _code_attributes(mesh) + [n for n in extra if _has_attribute(mesh, n)]
 
 
 def save(ms: pymeshlab.MeshSet, path: str | os.PathLike[str], **kwargs: Any) -> Path:
