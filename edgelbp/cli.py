@@ -413,7 +413,7 @@ def _describe_run(args: argparse.Namespace) -> int:
         kept,
         files=files,
         hashes=hashes,
-        parameters={"radius": str(parse_radius(args.radius))},
+        parameters={"radius": ",".join(str(parse_radius(r)) for r in args.radius.split(","))},
         failed=failed,
         force=args.force,
     )
