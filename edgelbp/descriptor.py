@@ -4,7 +4,7 @@ D(k, m) = #{admissible v : LBP_k(v) = m} / n_adm, an (N_r, P + 1) matrix whose r
 to 1 (SPEC.md, "Descriptor and distances"). :func:`describe` goes from a mesh to a
 :class:`Descriptor`; :func:`histogram_matrix` is the counting step on its own.
 
-Two extensions (issue 17), both off by default so that a default descriptor is the paper's:
+Extensions (issue 17), all off by default so that a default descriptor is the paper's:
 
 - several channels (``signal='lab'``: L*, a*, b*) and several radii (``radius=[r1, r2]``) stack
   more ring histograms: ``Descriptor.matrix`` stays the 2-D (rows, bins) stack, rows ordered
@@ -44,7 +44,6 @@ _FORMAT = "edgelbp.Descriptor"
 # Version 1: one channel, one radius, 'sum' codes. Version 2 adds the optional header keys
 # 'channels' and 'radii' and the 'riu2' mapping; a descriptor that uses none of them is still
 # written as version 1 (the same bytes as before), and both versions are read.
-_FORMAT_VERSION = 1
 _FORMAT_VERSIONS = (1, 2)
 # Uniform patterns have at most this many circular 0/1 transitions (the "u2" of riu2).
 _UNIFORM_TRANSITIONS = 2
@@ -357,7 +356,8 @@ class Descriptor:
 
     @property
     def _version(self) -> int:
-        return 1 if (self.mapping, self.channels, self.radii) == ("sum", (), ()) else 2
+        paper = (self.mapping, self.channels, self.radii) == ("sum", (), ())
+        return _FORMAT_VERSIONS[0] if paper else _FORMAT_VERSIONS[1]
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-serialisable dict: the parameters plus ``matrix`` as nested lists."""

@@ -15,7 +15,7 @@ per-channel distances, and a* and b* alone.
 
 Usage::
 
-    python scripts/run_colour_experiment.py -o docs/results   # about a minute on 2 cores
+    python scripts/run_colour_experiment.py -o docs/results   # 80 models, 1-3 min on 2 cores
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ def scores(d: np.ndarray, classes: np.ndarray) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("-o", "--output", type=Path, required=True, help="folder for the tables")
-    parser.add_argument("--copies", type=int, default=2, help="models per pattern and shape")
+    parser.add_argument("--copies", type=int, default=4, help="models per pattern and shape")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
 
@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         "",
         "Two colours per model at L* = 60, hues half a turn apart, chroma 15-30, noise 1; "
         f"period {PERIOD}, R_max {RADIUS}, 5 rings, 15 samples, Bhattacharyya. "
-        f"Chance NN (a random other model of the class) is {chance_nn:.3f}.",
+        f"Chance NN (the share of the other models in the query's class) is {chance_nn:.3f}.",
         "",
         "| descriptor | NN | FT | mAP |",
         "|---|---|---|---|",

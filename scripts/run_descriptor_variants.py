@@ -34,14 +34,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _machine import machine  # noqa: E402
 from run_cpp_experiment import read_dataset  # noqa: E402
-from select_radius import split_shapes  # noqa: E402
+from select_radius import _scores, split_shapes  # noqa: E402
 
 from edgelbp._files import atomic_write_text  # noqa: E402
 from edgelbp.descriptor import ring_codes, stacked_matrix  # noqa: E402
-from edgelbp.distances import distance_matrix  # noqa: E402
 from edgelbp.io import load_mesh  # noqa: E402
 from edgelbp.mesh import topology  # noqa: E402
-from edgelbp.retrieval import evaluate  # noqa: E402
 from edgelbp.signals import lightness  # noqa: E402
 
 RINGS, SAMPLES = 5, 15
@@ -105,13 +103,10 @@ def main(argv: list[str] | None = None) -> int:
         "test": np.flatnonzero(np.isin(shapes, test)),
         "all": np.arange(len(names)),
     }
-    table: dict[str, dict] = {}
-    for key, stack in features.items():
-        d = distance_matrix(np.stack(stack))
-        table[key] = {}
-        for half, idx in halves.items():
-            m = evaluate(d[np.ix_(idx, idx)], classes[idx])
-            table[key][half] = {"nn": m.nn, "first_tier": m.first_tier, "map": m.map}
+    table = {
+        key: {half: _scores(np.stack(stack), classes, idx) for half, idx in halves.items()}
+        for key, stack in features.items()
+    }
     chosen = max(table, key=lambda k: (table[k]["pick"]["first_tier"], table[k]["pick"]["map"]))
     where = machine()
     lines = [

@@ -7,9 +7,6 @@ files the library, the CLI and the plugin write.
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +14,7 @@ import plyfile
 import pymeshlab
 import pytest
 from skimage.color import rgb2lab
+from test_cli import edgelbp as run_cli
 
 import edgelbp.plugin  # noqa: F401  (registers the filters)
 from edgelbp import describe
@@ -27,7 +25,6 @@ from edgelbp.io import compute_codes, load_codes, load_mesh, save_codes_ply
 from edgelbp.signals import compute_channels, compute_signal, lab, lightness
 from edgelbp.synthetic import icosphere, isoluminant_colours, lab_to_srgb
 
-REPO = Path(__file__).resolve().parent.parent
 AIRPLANE = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes" / "colored_airplane.ply"
 
 
@@ -224,20 +221,6 @@ def test_codes_ply_has_a_property_per_channel_and_ring(tmp_path, airplane, radiu
     load_codes(out, ms)
     got = ms.current_mesh().vertex_custom_scalar_attribute_array("edgelbp_b_r2_ring5")
     np.testing.assert_array_equal(got, codes.result.values[:, -1])
-
-
-def run_cli(*args: object) -> subprocess.CompletedProcess:
-    env = {
-        **os.environ,
-        "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
-    }
-    return subprocess.run(
-        [sys.executable, "-m", "edgelbp.cli", *map(str, args)],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=600,
-    )
 
 
 def test_cli_codes_and_describe_with_lab_riu2_and_two_radii(tmp_path, airplane):
