@@ -491,7 +491,8 @@ def compute_codes(
         radius = radius.split(",")
     specs = [parse_radius(r) for r in (radius if isinstance(radius, list | tuple) else [radius])]
     spec = ",".join(str(s) for s in specs)
-    _check_signal_source(label, "lightness" if signal in CHANNEL_SIGNALS else signal, mesh)
+    channels = CHANNEL_SIGNALS.get(signal, ()) if isinstance(signal, str) else ()
+    _check_signal_source(label, "lightness" if channels else signal, mesh)
     try:
         radii = as_radii([s.resolve(mesh.vertices) for s in specs])
         absolute = radii[-1]
@@ -551,7 +552,7 @@ def compute_codes(
         hole_tolerance=hole_tolerance,
         mapping=codes,
         name=mesh.name,
-        channels=CHANNEL_SIGNALS.get(signal, ()),
+        channels=channels,
         radii=radii,
     )
     return MeshCodes(result, descriptor, absolute, spec, tuple(warnings))
