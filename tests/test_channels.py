@@ -264,6 +264,8 @@ def test_plugin_filters_take_lab_codes_and_scales(airplane):
         got = mesh.vertex_custom_scalar_attribute_array(f"edgelbp_{label}")
         np.testing.assert_array_equal(got, ref.result.values[:, k])
     np.testing.assert_array_equal(mesh.vertex_scalar_array(), ref.result.values[:, 4])  # L ring 5
+    painted = ms.compute_color_by_edgelbp_per_vertex()  # shows L*'s codes
+    assert painted["colored"] == int((ref.result.values[:, 4] >= 0).sum()) > 0
     # A one-channel run afterwards marks the channel attributes stale (-1).
     ms.compute_scalar_by_edgelbp_per_vertex(radius=pymeshlab.PercentageValue(4.0))
     assert (ms.current_mesh().vertex_custom_scalar_attribute_array("edgelbp_a_ring1") == -1).all()
@@ -273,6 +275,7 @@ def test_plugin_filters_take_lab_codes_and_scales(airplane):
     )
     two = compute_codes(airplane, radius=["2%", "4%"], signal="lab", codes="riu2").descriptor
     np.testing.assert_array_equal(dm["descriptors"][1], two.matrix)
-    assert dm["scales"] == 2 and dm["distance_matrix"][0, 1] == 0.0
+    # Mesh 0 now carries the codes' colours, mesh 1 the airplane's own.
+    assert dm["scales"] == 2 and dm["distance_matrix"][0, 1] > 0.1
     with pytest.raises(pymeshlab.PyMeshLabException, match="scales must be an integer"):
         ms.get_edgelbp_distance_matrix(scales=0)

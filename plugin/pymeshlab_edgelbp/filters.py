@@ -424,6 +424,7 @@ def compute_color_by_edgelbp_per_vertex(
     the vertex colours, with the colormap of edgelbp's pictures (grey where a vertex is not
     admissible). The ring count and P of the last computation are read from the mesh (the
     ``edgelbp_rings`` and ``edgelbp_samples`` attributes the codes filter stores with them).
+    After a ``signal='lab'`` run the L* codes (``edgelbp_L_ring<k>``) are shown.
     The mesh's own colours are replaced, so run it on a copy if you need them.
 
     Parameters
@@ -465,7 +466,19 @@ def compute_color_by_edgelbp_per_vertex(
                 f"the codes were computed with samples={computed_p}, got samples={samples}: "
                 "leave samples=-1 (read from the mesh)"
             )
-        values = np.rint(mesh.vertex_custom_scalar_attribute_array(RING_ATTRIBUTE.format(k)))
+        # The one-channel codes, or L*'s after a lab run (the other set then holds only -1).
+        candidates = [f"edgelbp_{prefix}ring{k}" for prefix in _CODE_PREFIXES]
+        found = [
+            np.rint(mesh.vertex_custom_scalar_attribute_array(c))
+            for c in candidates
+            if _has_attribute(mesh, c)
+        ]
+        if not found:
+            raise EdgeLBPError(
+                f"the current mesh has no codes of ring {k}: run "
+                "compute_scalar_by_edgelbp_per_vertex() again"
+            )
+        values = next((v for v in found if (v >= 0).any()), found[0])
         rgb = code_colors(values.astype(np.int64), computed_p, colormap)
         _transfer(self, mesh, None, np.column_stack([rgb, np.ones(len(rgb))]))
     except (EdgeLBPError, ValueError) as exc:
