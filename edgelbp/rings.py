@@ -9,9 +9,9 @@ equidistant points, and each sample whose h is strictly greater than h(v) sets o
 
 from __future__ import annotations
 
-import contextlib
 import enum
 import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -106,23 +106,9 @@ class RingGeometry:
         )
 
 
-_LOCK = threading.Lock()
-
-
-def _launch_lock():
-    # Numba's workqueue layer aborts the process when two Python threads launch parallel
-    # kernels at once; omp and tbb do not. Which layer loads is known after the first launch,
-    # so calls are serialised until then and, under workqueue, always.
-    try:
-        layer = numba.threading_layer()
-    except ValueError:  # no parallel kernel has run yet
-        layer = None
-    return _LOCK if layer in (None, "workqueue") else contextlib.nullcontext()
-
-
 def _block_size(n: int, nthreads: int) -> int:
-    # Blocks are handed to threads dynamically (load balance); each allocates its workspace
-    # once, so blocks are kept large enough for that to vanish in the per-vertex work.
+    # Blocks are handed to threads dynamically (load balance); each call re-reads its
+    # arguments, so blocks are kept large enough for that to vanish in the per-vertex work.
     return max(256, -(-n // (16 * nthreads)))
 
 
@@ -158,7 +144,7 @@ def _unsigned(a: np.ndarray) -> np.ndarray:
 
 
 class _KernelArgs(NamedTuple):
-    """The ring kernels' arguments, in their order (``edge_lbp_all(*args, ...)``)."""
+    """The ring kernel's mesh (the first ten, ``Mesh(*args[:10])``) and parameters."""
 
     vertices: np.ndarray
     faces: np.ndarray
@@ -210,9 +196,68 @@ def _prepare_mesh(vertices, faces, h, radius, rings, samples, hole_tolerance, re
 def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance):
     """The kernel's arguments in the input numbering (for tests calling kernel stages)."""
     topo, _, args = _prepare_mesh(
-        vertices, faces, h, radius, rings, samples, hole_tolerance, False, _kernels.edge_lbp_one
+        vertices, faces, h, radius, rings, samples, hole_tolerance, False, _kernels.edge_lbp_block
     )
     return topo, args
+
+
+def _run_kernel(args: _KernelArgs, n_faces: int, lo: int, hi: int, oriented: bool = False):
+    """The ring kernel on vertices lo .. hi - 1, on numba.get_num_threads() Python threads.
+
+    Returns values, transitions (hi - lo, rings) int16, reason (hi - lo,) int8, start
+    (hi - lo, 3) and the last workspace used (for ``oriented``, the one vertex's rings).
+    """
+    mesh = _kernels.Mesh(*args[:10])
+    nr, n_edges = len(args.radii), len(args.edges)
+    values = np.full((hi - lo, nr), -1, np.int16)
+    transitions = np.full((hi - lo, nr), -1, np.int16)
+    reason = np.zeros(hi - lo, np.int8)
+    start = np.full((hi - lo, 3), np.nan)
+    nthreads = min(numba.get_num_threads(), -(-(hi - lo) // 256))
+    block = _block_size(hi - lo, nthreads)
+    blocks = iter(range(lo, hi, block))
+    take = threading.Lock()
+    last = []
+
+    def work():
+        # Each thread has its own marks and workspace and takes the next block when done:
+        # every vertex gets the same bits whichever thread computes it.
+        marks = _kernels._new_marks(n_faces, n_edges)
+        ws = _kernels._alloc_workspace(512, nr, args.samples)
+        while True:
+            with take:
+                b = next(blocks, None)
+            if b is None:
+                last.append(ws)
+                return
+            end = min(hi, b + block)
+            while b < end:
+                i, j = b - lo, end - lo
+                b = _kernels.edge_lbp_block(
+                    mesh,
+                    args.radii,
+                    args.samples,
+                    args.hole_tolerance,
+                    marks,
+                    ws,
+                    b,
+                    end,
+                    oriented,
+                    values[i:j],
+                    transitions[i:j],
+                    reason[i:j],
+                    start[i:j],
+                )
+                if b < end:  # vertex b's region outgrew the workspace
+                    ws = _kernels._alloc_workspace(2 * len(ws.region_faces), nr, args.samples)
+
+    if nthreads <= 1:
+        work()
+    else:
+        with ThreadPoolExecutor(nthreads) as pool:
+            for done in [pool.submit(work) for _ in range(nthreads)]:
+                done.result()
+    return values, transitions, reason, start, last[-1]
 
 
 def edge_lbp(
@@ -280,18 +325,9 @@ def edge_lbp(
        colorimetric patterns", Eurographics Workshop on 3D Object Retrieval, 2018.
     """
     topo, mesh, args = _prepare_mesh(
-        vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, _kernels.edge_lbp_all
+        vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, _kernels.edge_lbp_block
     )
-    nthreads = numba.get_num_threads()
-    # Blocks go to threads one at a time (dynamic scheduling): neighbourhood sizes vary.
-    previous = numba.set_parallel_chunksize(1)
-    try:
-        with _launch_lock():
-            values, transitions, reason, start = _kernels.edge_lbp_all(
-                *args, _block_size(topo.n_vertices, nthreads), nthreads
-            )
-    finally:
-        numba.set_parallel_chunksize(previous)
+    values, transitions, reason, start, _ = _run_kernel(args, len(topo.faces), 0, topo.n_vertices)
     reason = mesh.to_input(reason)
     return EdgeLBPResult(
         values=mesh.to_input(values),
@@ -323,29 +359,35 @@ def ring_geometry(
     Where the vertex is not admissible, ``polylines`` is empty and the arrays are NaN.
     """
     topo, mesh, args = _prepare_mesh(
-        vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, _kernels.edge_lbp_one
+        vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, _kernels.edge_lbp_block
     )
     if isinstance(vertex, bool) or int(vertex) != vertex or not 0 <= vertex < topo.n_vertices:
         raise MeshError(f"vertex must be an index in [0, {topo.n_vertices - 1}], got {vertex!r}")
     vertex = int(vertex)
-    res, val, tr, st, pts, counts, samp, samp_h = _kernels.edge_lbp_one(
-        int(mesh.rank[vertex]), *args
-    )
-    reason = Reason(int(res))
+    v = int(mesh.rank[vertex])
+    val, tr, res, st, ws = _run_kernel(args, len(topo.faces), v, v + 1, oriented=True)
+    reason = Reason(int(res[0]))
     ok = reason == Reason.ADMISSIBLE
-    polylines = [pts[k, : counts[k]].copy() for k in range(len(counts))] if ok else []
-    hv = args.h[mesh.rank[vertex]]
+    polylines = []
+    for k in range(len(args.radii)) if ok else ():
+        # Counter-clockwise from the ring's start point.
+        nk, q = ws.ring_len[k], np.arange(ws.ring_len[k])
+        src = (ws.ring_start[k] + (-q if ws.ring_reversed[k] else q)) % nk
+        polylines.append(ws.cut_pos[ws.ring_cuts[k, src]])
+    samp = ws.sample_pos.copy() if ok else np.full(ws.sample_pos.shape, np.nan)
+    samp_h = ws.sample_h.copy() if ok else np.full(ws.sample_h.shape, np.nan)
+    hv = args.h[v]
     return RingGeometry(
         vertex=vertex,
         admissible=ok,
         reason=reason,
         normal=topo.normals[vertex].copy(),
-        start=st,
+        start=st[0],
         radii=args.radii,
         polylines=polylines,
         samples=samp,
         sample_h=samp_h,
         bits=(hv < samp_h) if ok else np.zeros(samp_h.shape, bool),
-        values=val.astype(np.int16),
-        transitions=tr.astype(np.int16),
+        values=val[0],
+        transitions=tr[0],
     )

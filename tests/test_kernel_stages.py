@@ -13,6 +13,16 @@ SIZE = 21
 CENTRE = (SIZE // 2) * SIZE + SIZE // 2
 P = 15
 
+# The stages have no Python entry point; these are Python-callable copies of the same code.
+_seed_region = k.callable_stage(k._seed_region)
+_grow_region = k.callable_stage(k._grow_region)
+_cut_ring = k.callable_stage(k._cut_ring)
+_choose_loop = k.callable_stage(k._choose_loop)
+_order_ring = k.callable_stage(k._order_ring)
+_ring_is_clockwise = k.callable_stage(k._ring_is_clockwise)
+_start_point = k.callable_stage(k._start_point)
+_sample_ring = k.callable_stage(k._sample_ring)
+
 
 def _setup(h=None, radius=2.5, rings=1):
     v, f = grid_mesh(SIZE, SIZE)
@@ -31,17 +41,15 @@ def _setup(h=None, radius=2.5, rings=1):
 
 def _grow(mesh, marks, ws, r):
     x, y, z = mesh.V[CENTRE]
-    nf = k._seed_region(CENTRE, mesh, x, y, z, 1, marks.face_tag, ws)
-    reason, nf, head, nblocked = k._grow_region(
-        mesh, x, y, z, r * r, 1, marks.face_tag, ws, nf, 0, 0
-    )
+    nf = _seed_region(CENTRE, mesh, x, y, z, 1, marks.face_tag, ws)
+    reason, nf, head, nblocked = _grow_region(mesh, x, y, z, r * r, 1, marks.face_tag, ws, nf, 0, 0)
     return reason, nf
 
 
 def _cut(mesh, marks, ws, r):
     reason, nf = _grow(mesh, marks, ws, r)
     x, y, z = mesh.V[CENTRE]
-    return k._cut_ring(mesh, x, y, z, r * r, 1, marks.edge_mark, ws, nf, 0, 0, 0)
+    return _cut_ring(mesh, x, y, z, r * r, 1, marks.edge_mark, ws, nf, 0, 0, 0)
 
 
 def _point_segment_d2(p, a, b):
@@ -95,7 +103,7 @@ def test_chaining_gives_one_loop_close_to_the_circle():
     r = 3.7
     topo, mesh, marks, ws = _setup()
     reason, ncut, _, _ = _cut(mesh, marks, ws, r)
-    reason, npoints, best_row = k._choose_loop(ws, ncut, 0.0)
+    reason, npoints, best_row = _choose_loop(ws, ncut, 0.0)
     assert reason == k.ADMISSIBLE
     assert npoints == ncut
     length = ws.loop_seg[best_row, :npoints].sum()
@@ -108,8 +116,8 @@ def test_canonical_order_starts_at_the_smallest_key_and_turns_to_the_smaller_nei
     r = 2.5
     topo, mesh, marks, ws = _setup()
     _, ncut, _, _ = _cut(mesh, marks, ws, r)
-    _, npoints, best_row = k._choose_loop(ws, ncut, 0.5)
-    k._order_ring(0, ws, npoints, best_row)
+    _, npoints, best_row = _choose_loop(ws, ncut, 0.5)
+    _order_ring(0, ws, npoints, best_row)
     ids = ws.ring_cuts[0, : ws.ring_len[0]]
     keys = ws.cut_key[ids]
     assert ws.ring_len[0] == npoints
@@ -124,27 +132,27 @@ def test_canonical_order_starts_at_the_smallest_key_and_turns_to_the_smaller_nei
     # The grid's normal is +z; the canonical order's turn agrees with the signed area.
     x, y, _ = (pos - mesh.V[CENTRE]).T
     area = 0.5 * (x * np.roll(y, -1) - np.roll(x, -1) * y).sum()
-    assert k._ring_is_clockwise(0, ws, *mesh.V[CENTRE], 0.0, 0.0, 1.0) == (area < 0)
+    assert _ring_is_clockwise(0, ws, *mesh.V[CENTRE], 0.0, 0.0, 1.0) == (area < 0)
 
 
 def _ring(h, r=2.5):
     topo, mesh, marks, ws = _setup(h)
     _, ncut, _, _ = _cut(mesh, marks, ws, r)
-    _, npoints, best_row = k._choose_loop(ws, ncut, 0.5)
-    k._order_ring(0, ws, npoints, best_row)
+    _, npoints, best_row = _choose_loop(ws, ncut, 0.5)
+    _order_ring(0, ws, npoints, best_row)
     return topo, mesh, ws, ws.ring_cuts[0, :npoints]
 
 
 def test_start_point_is_the_maximum_of_h():
     v, _ = grid_mesh(SIZE, SIZE)
     topo, mesh, ws, ids = _ring(v[:, 0] + 0.1 * v[:, 1])
-    q = k._start_point(ws, 0)
+    q = _start_point(ws, 0)
     assert q == np.argmax(ws.cut_h[ids])
 
 
 def test_start_point_on_flat_h_is_farthest_from_the_others():
     topo, mesh, ws, ids = _ring(np.zeros(SIZE * SIZE))
-    q = k._start_point(ws, 0)
+    q = _start_point(ws, 0)
     pos = ws.cut_pos[ids]
     sums = np.linalg.norm(pos[:, None] - pos[None], axis=2).sum(axis=1)
     assert sums[q] >= sums.max() * (1 - 1e-12)
@@ -153,9 +161,9 @@ def test_start_point_on_flat_h_is_farthest_from_the_others():
 def test_sampling_counts_the_samples_above_the_centre():
     x = grid_mesh(SIZE, SIZE)[0][:, 0].copy()
     topo, mesh, ws, ids = _ring(x)
-    ws.ring_start[0] = k._start_point(ws, 0)
+    ws.ring_start[0] = _start_point(ws, 0)
     ws.ring_reversed[0] = False
-    ones, trans = k._sample_ring(0, ws, mesh.h[CENTRE], P, True)
+    ones, trans = _sample_ring(0, ws, mesh.h[CENTRE], P, True)
     # h = x: samples right of the centre are above it; one arc above, one below.
     above = ws.sample_pos[0, :, 0] > x[CENTRE]
     assert ones == above.sum()

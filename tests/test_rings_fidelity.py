@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import itertools
 
-import numba
 import numpy as np
 import pytest
 
-from edgelbp._kernels import rings as _kernels
-from edgelbp.rings import Reason, _prepare, edge_lbp, ring_geometry
+from edgelbp.rings import Reason, edge_lbp, ring_geometry
 from edgelbp.synthetic import grid_mesh
 
 
@@ -120,11 +118,3 @@ def test_a_sample_on_a_ring_point_takes_its_h_exactly(values):
     assert len(np.unique(g.polylines[0], axis=0)) == 4
     assert set(g.sample_h[0].tolist()) == set(values)
     assert g.values[0] == int((h[centre] < np.array(values)).sum())
-
-
-def test_kernel_refuses_a_thread_count_below_the_running_threads():
-    v, f = grid_mesh(9, 9)
-    _, args = _prepare(v, f, v[:, 0].copy(), 2.0, 2, 8, 0.5)
-    with pytest.raises(ValueError, match="nthreads"):
-        _kernels.edge_lbp_all(*args, 16, 0)
-    assert numba.get_num_threads() >= 1

@@ -199,11 +199,16 @@ def test_stamp_clock_wrap_leaves_no_stale_marks():
         np.array([_kernels._CLOCK_MAX - 1]),
     )
     ws = _kernels._alloc_workspace(512, 5, 15)
-    val, tr, st = np.empty(5, np.int64), np.empty(5, np.int64), np.empty(3)
-    reason = _kernels._vertex(centre, mesh, radii, 15, 0.5, stale, ws, val, tr, st, False)
-    assert reason == Reason.ADMISSIBLE
-    assert np.array_equal(val, expected.values[centre])
-    assert np.array_equal(tr, expected.transitions[centre])
+    val, tr = np.full((1, 5), -1, np.int16), np.full((1, 5), -1, np.int16)
+    reason, st = np.zeros(1, np.int8), np.full((1, 3), np.nan)
+    done = _kernels.edge_lbp_block(
+        mesh, radii, 15, 0.5, stale, ws, centre, centre + 1, False, val, tr, reason, st
+    )
+    assert done == centre + 1
+    assert reason[0] == Reason.ADMISSIBLE
+    assert np.array_equal(val[0], expected.values[centre])
+    assert np.array_equal(tr[0], expected.transitions[centre])
+    assert np.array_equal(st[0], expected.start[centre])
     assert stale[2][0] == 1 + len(radii)  # the clock restarted
 
 
@@ -229,3 +234,34 @@ def test_topology_with_int64_indices_gives_the_same_codes():
     assert expected.n_admissible == len(v)
     assert np.array_equal(got.values, expected.values)
     assert np.array_equal(got.start, expected.start)
+
+
+def test_workspace_growth_gives_the_codes_of_a_large_workspace():
+    # edge_lbp starts each thread with room for 512 region faces and doubles it when a vertex
+    # needs more (the kernel stops there and is called again from that vertex); the codes must
+    # be those of a workspace that was large enough from the start.
+    from edgelbp._kernels import rings as _kernels
+    from edgelbp.rings import _prepare
+
+    v, f = grid_mesh(41, 41)
+    h = np.random.default_rng(4).random(len(v))
+    topo, args = _prepare(v, f, h, 15.0, 5, 15, 0.5)
+    n = len(v)
+    mesh = _kernels.Mesh(*args[:10])
+    marks = _kernels._new_marks(len(topo.faces), len(topo.edges))
+
+    def block(cap):
+        out = (np.full((n, 5), -1, np.int16), np.full((n, 5), -1, np.int16))
+        out += (np.zeros(n, np.int8), np.full((n, 3), np.nan))
+        ws = _kernels._alloc_workspace(cap, 5, 15)
+        stop = _kernels.edge_lbp_block(mesh, args.radii, 15, 0.5, marks, ws, 0, n, False, *out)
+        return stop, out
+
+    assert block(512)[0] < n  # some region outgrows what edge_lbp starts with
+    stop, (val, tr, reason, st) = block(8192)
+    assert stop == n
+    got = edge_lbp(v, f, h, 15.0, rings=5, samples=15, reorder=False)
+    assert got.n_admissible > 0
+    assert np.array_equal(got.values, val) and np.array_equal(got.transitions, tr)
+    assert np.array_equal(got.reason, reason)
+    assert np.array_equal(got.start, st, equal_nan=True)

@@ -39,9 +39,8 @@ from __future__ import annotations
 
 from collections import namedtuple
 
-import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 # Reasons a vertex is not admissible (mirrored by ``rings.Reason``).
 ADMISSIBLE = 0
@@ -142,6 +141,18 @@ def _edge_cuts(V, a, b, ca, cb, vx, vy, vz, r2):
     return 2, tlo, thi
 
 
+# The stages and _vertex are only called from compiled code: no Python entry point (it cost
+# 3 s of a 20 s cold compile), no NRT. Tests call Python-callable copies (``callable_stage``).
+_stage = njit(
+    cache=True, error_model="numpy", _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True
+)
+
+
+def callable_stage(stage):
+    """A copy of a stage that Python can call (for tests), compiled on first use, not cached."""
+    return njit(stage.py_func, error_model="numpy", _nrt=False)
+
+
 # The mesh as the kernels read it. F, face_edges, edges and vf_idx are uint32. Edge e is
 # oriented edges[e, 0] -> edges[e, 1] (cut parameters, cut order) and cut points are ordered by
 # edge_key[e], so a caller that renumbers the mesh internally gets the same bits by passing
@@ -190,9 +201,10 @@ Workspace = namedtuple(
 )
 
 
-@njit(cache=True, error_model="numpy")
-def _alloc_workspace(cap, nr, P):
-    # Sizes follow from the face capacity: per ring a face adds at most 3 edges and 6 cuts;
+def _alloc_workspace(cap: int, nr: int, P: int) -> Workspace:
+    """One thread's workspace for faces capacity ``cap``, ``nr`` rings and ``P`` samples."""
+    # Plain numpy (not compiled): the caller allocates it and grows it on _OVERFLOW. Sizes
+    # follow from the face capacity: per ring a face adds at most 3 edges and 6 cuts;
     # cut ids run on across the rings, so every ring's loop stays addressable until sampling.
     return Workspace(
         np.empty(cap, np.uint32),
@@ -223,7 +235,7 @@ def _alloc_workspace(cap, nr, P):
     )
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_stage
 def _seed_region(v, mesh, vx, vy, vz, stamp, face_tag, ws):
     """The faces around v start the region. Returns their number, or _OVERFLOW."""
     cap = ws.region_faces.shape[0]
@@ -251,7 +263,7 @@ def _why_not_crossed(g, nf, cap):
     return ADMISSIBLE
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_stage
 def _grow_region(mesh, vx, vy, vz, r2, stamp, face_tag, ws, nf, head, nblocked):
     """SPEC region growth to radius r: add every face across an edge that meets the open ball.
 
@@ -299,10 +311,10 @@ def _grow_region(mesh, vx, vy, vz, r2, stamp, face_tag, ws, nf, head, nblocked):
             gap = 0.0
             if not (dp < r2 or dq < r2):
                 e = mesh.face_edges[f, j]
-                if edges[e, 0] == F[f, j]:
-                    gap = _edge_gap2(V, edges[e, 0], edges[e, 1], dp, dq, vx, vy, vz)
-                else:
-                    gap = _edge_gap2(V, edges[e, 0], edges[e, 1], dq, dp, vx, vy, vz)
+                forward = edges[e, 0] == F[f, j]
+                da = dp if forward else dq
+                db = dq if forward else dp
+                gap = _edge_gap2(V, edges[e, 0], edges[e, 1], da, db, vx, vy, vz)
             if gap < r2:
                 why = _why_not_crossed(g, nf, cap)
                 if why != ADMISSIBLE:
@@ -328,7 +340,7 @@ def _link(cut_link, a, b):
     return True
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_stage
 def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, crossing_from, nslot):
     """SPEC cut points and chords of the faces that cross the sphere of radius r.
 
@@ -389,10 +401,10 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
                 s = np.uint32(nslot)
                 nslot += 1
                 edge_mark[e, 1] = s
-                if forward:
-                    c, tlo, thi = _edge_cuts(V, a, b, dp, dq, vx, vy, vz, r2)
-                else:
-                    c, tlo, thi = _edge_cuts(V, a, b, dq, dp, vx, vy, vz, r2)
+                # One call site (each inlined copy costs compile time): d2 of a, then of b.
+                da = dp if forward else dq
+                db = dq if forward else dp
+                c, tlo, thi = _edge_cuts(V, a, b, da, db, vx, vy, vz, r2)
                 slot_cuts[s] = c
                 for rt in range(c):
                     t = tlo if rt == 0 else thi
@@ -442,7 +454,7 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
     return ADMISSIBLE, ncut, keep, nslot
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_stage
 def _choose_loop(ws, ncut, hole_tol):
     """SPEC ring choice: chain the cut points into closed loops; the longest is the ring.
 
@@ -517,7 +529,7 @@ def _choose_loop(ws, ncut, hole_tol):
     return ADMISSIBLE, npoints, best_row
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_stage
 def _order_ring(k, ws, npoints, best_row):
     """SPEC canonical traversal of ring k: from the cut with the smallest key toward its
     smaller neighbour, so the order depends neither on face orientation nor on growth order.
@@ -551,7 +563,7 @@ def _order_ring(k, ws, npoints, best_row):
     ws.ring_len[k] = npoints
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_stage
 def _ring_is_clockwise(k, ws, vx, vy, vz, nx, ny, nz):
     """Whether ring k's canonical order turns clockwise about the normal (SPEC orientation)."""
     cut_pos = ws.cut_pos
@@ -573,7 +585,7 @@ def _ring_is_clockwise(k, ws, vx, vy, vz, nx, ny, nz):
     return nx * ox + ny * oy + nz * oz < 0.0
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_stage
 def _start_point(ws, K):
     """SPEC start point p~ on the largest ring K: the maximum of h; ties go to the largest sum
     of distances to the other distinct ring points, then to the lowest index in the canonical
@@ -652,7 +664,7 @@ def _start_point(ws, K):
     return ibest
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_stage
 def _sample_ring(k, ws, hv, P, oriented):
     """SPEC sampling and code of ring k: P samples at arc length j L / P from the ring's start
     point; bit j is h(v) < h(sample j). Returns (value, circular transitions).
@@ -723,7 +735,7 @@ def _sample_ring(k, ws, hv, P, oriented):
     return ones, trans
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", _nrt=False)
 def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start, oriented):
     """edgeLBP of vertex v: fills out_val/out_tr (nr,) and out_start (3,); returns the reason.
 
@@ -752,11 +764,9 @@ def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start, 
     nf = _seed_region(v, mesh, vx, vy, vz, stamp, face_tag, ws)
     if nf < 0:
         return nf
-    head = 0
-    nblocked = 0
-    ncrossing = 0
-    crossing_from = 0
-    nslot = 0
+    # Counters start as int64, not literal 0: a literal makes Numba compile each stage twice,
+    # once for Literal[int](0) on the first typing pass and again for int64.
+    head = nblocked = ncrossing = crossing_from = nslot = np.int64(0)
     for k in range(nr):
         r2 = radii[k] * radii[k]
         res, nf, head, nblocked = _grow_region(
@@ -817,7 +827,7 @@ def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start, 
     return ADMISSIBLE
 
 
-@njit(cache=True)
+@_stage
 def _closest_to_start(pos, hs, ids, nk, sx, sy, sz, vx, vy, vz, nx, ny, nz):
     """Index of the ring point closest to the start point p~ of the largest ring.
 
@@ -858,118 +868,38 @@ def _closest_to_start(pos, hs, ids, nk, sx, sy, sz, vx, vy, vz, nx, ny, nz):
     return ibest
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def edge_lbp_all(
-    V,
-    F,
-    face_edges,
-    edges,
-    edge_key,
-    face_nb,
-    vf_ptr,
-    vf_idx,
-    normals,
-    h,
-    radii,
-    P,
-    hole_tol,
-    block,
-    nthreads,
-):
-    """edgeLBP of every vertex; ``nthreads`` must be ``numba.get_num_threads()``.
-
-    Returns values, transitions (n, nr) int16, reason (n,) int8,
-    start (n, 3) float64. Results do not depend on the number of threads."""
-    n = V.shape[0]
-    nr = radii.shape[0]
-    values = np.full((n, nr), -1, np.int16)
-    trans = np.full((n, nr), -1, np.int16)
-    reason = np.zeros(n, np.int8)
-    start = np.full((n, 3), np.nan)
-    face_tag = np.full((nthreads, F.shape[0]), -1, np.int32)
-    edge_mark = np.full((nthreads, edges.shape[0], 2), _NONE, np.uint32)
-    clocks = np.zeros((nthreads, 1), np.int64)
-    nblocks = (n + block - 1) // block
-    mesh = Mesh(V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h)
-    wrong_thread = np.zeros(nblocks, np.bool_)
-    for blk in prange(nblocks):
-        tid = numba.get_thread_id()
-        if tid >= nthreads:
-            # The per-thread marks would be out of bounds (nthreads is not the thread count).
-            wrong_thread[blk] = True
-            continue
-        marks = Marks(face_tag[tid], edge_mark[tid], clocks[tid])
-        cap = 512
-        ws = _alloc_workspace(cap, nr, P)
-        val = np.empty(nr, np.int64)
-        tr = np.empty(nr, np.int64)
-        st = np.empty(3, np.float64)
-        lo = blk * block
-        hi = min(n, lo + block)
-        v = lo
-        while v < hi:
-            res = _vertex(v, mesh, radii, P, hole_tol, marks, ws, val, tr, st, False)
-            if res == _OVERFLOW:
-                cap *= 2
-                ws = _alloc_workspace(cap, nr, P)
-                continue
-            reason[v] = res
-            if res == ADMISSIBLE:
-                for k in range(nr):
-                    values[v, k] = val[k]
-                    trans[v, k] = tr[k]
-                for d in range(3):
-                    start[v, d] = st[d]
-            v += 1
-    if wrong_thread.any():
-        raise ValueError("edge_lbp_all: nthreads must be numba.get_num_threads()")
-    return values, trans, reason, start
-
-
-@njit(cache=True, error_model="numpy")
-def edge_lbp_one(
-    v, V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h, radii, P, hole_tol
-):
-    """edgeLBP of one vertex with its geometry: the oriented rings and the samples.
-
-    Returns reason, values (nr,), transitions (nr,), start (3,), ring points (nr, K, 3) with
-    counts (nr,) (each ring counter-clockwise from its start point), samples (nr, P, 3) and
-    their h (nr, P) in counter-clockwise order.
-    """
-    nr = radii.shape[0]
-    marks = Marks(
-        np.full(F.shape[0], -1, np.int32),
-        np.full((edges.shape[0], 2), _NONE, np.uint32),
+def _new_marks(n_faces: int, n_edges: int) -> Marks:
+    """One thread's marks for a mesh of ``n_faces`` faces and ``n_edges`` edges."""
+    return Marks(
+        np.full(n_faces, -1, np.int32),
+        np.full((n_edges, 2), _NONE, np.uint32),
         np.zeros(1, np.int64),
     )
-    mesh = Mesh(V, F, face_edges, edges, edge_key, face_nb, vf_ptr, vf_idx, normals, h)
-    val = np.full(nr, -1, np.int64)
-    tr = np.full(nr, -1, np.int64)
-    st = np.full(3, np.nan)
-    cap = 512
-    while True:
-        ws = _alloc_workspace(cap, nr, P)
-        res = _vertex(v, mesh, radii, P, hole_tol, marks, ws, val, tr, st, True)
-        if res != _OVERFLOW:
-            break
-        cap *= 2
-    cut_pos = ws.cut_pos
-    ring_cuts = ws.ring_cuts
-    ring_len = ws.ring_len
-    kmax = 1
-    if res == ADMISSIBLE:
-        for k in range(nr):
-            kmax = max(kmax, ring_len[k])
-    pts = np.full((nr, kmax, 3), np.nan)
-    counts = np.zeros(nr, np.int64)
-    if res == ADMISSIBLE:
-        for k in range(nr):
-            nk = ring_len[k]
-            counts[k] = nk
-            i0 = ws.ring_start[k]
-            for q in range(nk):
-                src = (i0 - q) % nk if ws.ring_reversed[k] else (i0 + q) % nk
-                for d in range(3):
-                    pts[k, q, d] = cut_pos[ring_cuts[k, src], d]
-        return res, val, tr, st, pts, counts, ws.sample_pos.copy(), ws.sample_h.copy()
-    return res, val, tr, st, pts, counts, np.full((nr, P, 3), np.nan), np.full((nr, P), np.nan)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
+def edge_lbp_block(
+    mesh, radii, P, hole_tol, marks, ws, lo, hi, oriented, values, trans, reason, start
+):
+    """edgeLBP of vertices lo .. hi - 1, written to row v - lo of the outputs.
+
+    ``values``, ``trans`` (hi - lo, nr) int16 and ``start`` (hi - lo, 3) float64 must come
+    filled with -1 and NaN: rows of vertices that are not admissible are left alone.
+    ``reason`` is (hi - lo,) int8. ``marks`` and ``ws`` are the calling thread's own
+    (``_new_marks``, ``_alloc_workspace``). Returns the first vertex not done: ``hi``, or the
+    vertex whose region outgrew ``ws``, to be called again from there with a larger one.
+
+    Runs without the GIL: the caller runs blocks on several Python threads, each with its
+    marks and workspace, so results do not depend on the thread count or the scheduling.
+    With ``oriented`` (one vertex, for pictures) ``ws`` keeps its rings' counter-clockwise
+    direction and samples (``ring_reversed``, ``sample_pos``, ``sample_h``).
+    """
+    for v in range(lo, hi):
+        i = v - lo
+        res = _vertex(
+            v, mesh, radii, P, hole_tol, marks, ws, values[i], trans[i], start[i], oriented
+        )
+        if res == _OVERFLOW:
+            return v
+        reason[i] = res
+    return hi

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+_TINY = np.finfo(np.float64).tiny  # a constant to the kernels (np.finfo costs compile time)
+
 
 @njit(cache=True)
 def counting_order(keys, n):
@@ -176,7 +178,7 @@ def vertex_normals(vertices, faces):
             out[v, 1] += c1
             out[v, 2] += c2
             ref[v] += scale
-    tiny = np.finfo(np.float64).tiny
+    tiny = _TINY
     for v in range(n):
         length = np.sqrt(out[v, 0] * out[v, 0] + out[v, 1] * out[v, 1] + out[v, 2] * out[v, 2])
         # Below this the direction is rounding noise (opposite faces cancelling), not a normal.
@@ -208,11 +210,16 @@ def morton_codes(vertices):
     One scale for the three axes (the largest extent), so that the curve's cells are cubes.
     """
     n = vertices.shape[0]
-    lo = np.empty(3)
+    # Explicit loops, not .min() / .max(): those reductions were 1 s of the cold compile.
+    lo = vertices[0].copy()
+    hi = vertices[0].copy()
+    for v in range(1, n):
+        for c in range(3):
+            lo[c] = min(lo[c], vertices[v, c])
+            hi[c] = max(hi[c], vertices[v, c])
     extent = 0.0
     for c in range(3):
-        lo[c] = vertices[:, c].min()
-        extent = max(extent, vertices[:, c].max() - lo[c])
+        extent = max(extent, hi[c] - lo[c])
     scale = (2**21 - 1) / extent if extent > 0 else 0.0
     codes = np.empty(n, dtype=np.int64)
     for v in range(n):
@@ -271,8 +278,11 @@ def renumber(order, faces, face_edges, edges, face_neighbors):
         new_edges[i, 0] = rank[edges[e, 0]]
         new_edges[i, 1] = rank[edges[e, 1]]
         edge_key[i] = e
+    # int64 keys, as topology() passes them: one compiled csr and counting_order, not two.
+    corner_vertex = np.empty(3 * m, dtype=np.int64)
     face_of_corner = np.empty(3 * m, dtype=np.int32)
     for i in range(3 * m):
+        corner_vertex[i] = new_faces[i // 3, i % 3]
         face_of_corner[i] = i // 3
-    vf_ptr, vf_idx = csr(new_faces.ravel(), face_of_corner, n)
+    vf_ptr, vf_idx = csr(corner_vertex, face_of_corner, n)
     return new_faces, new_face_edges, new_edges, edge_key, new_neighbors, vf_ptr, vf_idx
