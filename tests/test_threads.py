@@ -1,10 +1,9 @@
-"""edge_lbp from several Python threads at once gives the serial result, whatever the layer."""
+"""edge_lbp from several Python threads at once gives the serial result."""
 
 from __future__ import annotations
 
 import threading
 
-import numba
 import numpy as np
 
 from edgelbp import edge_lbp, mean_edge_length, synthetic
@@ -18,7 +17,6 @@ def test_two_python_threads_at_once_give_the_serial_result():
     hs = [rng.standard_normal(len(v)), np.round(np.sin(4 * v[:, 0]), 1)]
     radius = 4 * mean_edge_length(v, f)
     serial = [edge_lbp(v, f, h, radius) for h in hs]
-    assert numba.threading_layer() in ("omp", "tbb", "workqueue")
     for _ in range(3):
         barrier = threading.Barrier(2)
         out: list = [None, None]

@@ -10,19 +10,21 @@ per concept:
 
 Threading
 ---------
-Importing edgelbp sets Numba's threading-layer priority to ``omp, workqueue, tbb`` (TBB, when
-some other package brought it, starts slowly and warns about its version), unless the user set
-``NUMBA_THREADING_LAYER`` or ``NUMBA_THREADING_LAYER_PRIORITY``, which then win. What that means:
+The ring kernel (``edge_lbp``, ``ring_geometry``) runs without the GIL on
+``numba.get_num_threads()`` Python threads that ``edgelbp.rings`` starts and joins within each
+call; it does not use Numba's threading layer, so it is fork-safe between calls and can be
+called from several Python threads at once. Results are the same bit for bit whatever the
+thread count.
 
-- **fork**: GNU OpenMP (what ``omp`` usually is on Linux) is not fork-safe once its threads
-  have started, i.e. after the first edge_lbp call: a forked child that runs a parallel kernel
-  may hang. Use the ``spawn`` or ``forkserver`` start method for process pools
-  (``multiprocessing.get_context("spawn")``); ``edgelbp describe --jobs`` uses ``spawn``.
-- **several Python threads**: ``omp`` and ``tbb`` accept parallel kernels launched from several
-  Python threads at once. ``workqueue`` (the fallback when no OpenMP runtime loads) does not and
-  aborts the process, so ``edge_lbp`` serialises its kernel launches with a lock under that
-  layer (and on the very first launch, before the layer is known). Results are the same bit for
-  bit whatever the layer and the thread count.
+The parallel kernels that remain (``windows``, for ``locate``) use Numba's threading layer.
+Importing edgelbp sets its priority to ``omp, workqueue, tbb`` (TBB, when some other package
+brought it, starts slowly and warns about its version), unless the user set
+``NUMBA_THREADING_LAYER`` or ``NUMBA_THREADING_LAYER_PRIORITY``, which then win. GNU OpenMP
+(what ``omp`` usually is on Linux) is not fork-safe once its threads have started: a forked
+child that runs a parallel kernel may hang, so use the ``spawn`` or ``forkserver`` start method
+for process pools (``edgelbp describe --jobs`` uses ``spawn``). ``workqueue`` (the fallback
+when no OpenMP runtime loads) aborts the process when parallel kernels are launched from
+several Python threads at once.
 """
 
 from __future__ import annotations

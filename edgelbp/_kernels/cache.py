@@ -9,8 +9,8 @@ from __future__ import annotations
 import sys
 
 # Measured by scripts/bench_kernel.py (cold compile of topology and ring kernels, fresh cache):
-# 43 s on an idle 2-vCPU AMD EPYC.
-COLD_COMPILE = "about 45 s on a 2-core machine"
+# 18.7 s of CPU on a 2-vCPU AMD EPYC (Zen 1), compiling is single-threaded.
+COLD_COMPILE = "about 20 s"
 _announced = False
 
 

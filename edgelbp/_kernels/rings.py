@@ -20,8 +20,17 @@ order, orientation), ``_start_point`` (with ``_closest_to_start`` for the inner 
 ``_sample_ring`` (samples and code). They read the named tuples ``Mesh``, ``Marks`` and
 ``Workspace``. The stages allocate nothing and are compiled without Numba's reference counting
 (``_nrt=False``): with it, every workspace field read is an atomic increment and decrement,
-which made the split kernel 12-20% slower than the single function it replaced (inlining the
-stages did not remove it).
+which made the split kernel 12-20% slower than the single function it replaced.
+
+The one entry point is ``edge_lbp_block`` (a range of vertices, without the GIL); the caller
+allocates the workspaces and marks in numpy and runs blocks on its own threads. What that
+layout saves in compile time (cold compile of the ring kernel, 37 s -> 13 s of CPU on an AMD
+EPYC): each compiled function re-optimises and re-emits the code of every function it calls,
+so the former chain stages -> ``_vertex`` -> parfor gufunc -> ``edge_lbp_all`` (and again
+``edge_lbp_one``) handled the stage code five times; Python entry points for the stages
+(unboxing the 25-array workspace) cost 3 s; allocations inside the kernels 2-4 s. Counters
+start as ``np.int64(0)``: a literal 0 made Numba compile a stage twice (``Literal[int](0)``
+on the first typing pass, then int64).
 
 Compile target: the kernels are compiled for the host CPU (Numba's default); the package does
 not pin one. Numba's cache keys each entry on the CPU name and feature string, so a cache is
