@@ -161,11 +161,11 @@ class _KernelArgs(NamedTuple):
     hole_tolerance: float
 
 
-def _prepare_mesh(vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, kernel):
+def _prepare_mesh(vertices, faces, h, radius, rings, samples, hole_tolerance, reorder):
     radius, rings, samples, hole_tolerance = check_ring_parameters(
         radius, rings, samples, hole_tolerance
     )
-    announce_compile(kernel, *TOPOLOGY_KERNELS)
+    announce_compile(_kernels.edge_lbp_block, *TOPOLOGY_KERNELS)
     topo = vertices if isinstance(vertices, Topology) else topology(vertices, faces)
     h = _check_signal(h, topo.n_vertices)
     # The kernel runs on the mesh renumbered along a space-filling curve, so that a vertex's
@@ -195,9 +195,7 @@ def _prepare_mesh(vertices, faces, h, radius, rings, samples, hole_tolerance, re
 
 def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance):
     """The kernel's arguments in the input numbering (for tests calling kernel stages)."""
-    topo, _, args = _prepare_mesh(
-        vertices, faces, h, radius, rings, samples, hole_tolerance, False, _kernels.edge_lbp_block
-    )
+    topo, _, args = _prepare_mesh(vertices, faces, h, radius, rings, samples, hole_tolerance, False)
     return topo, args
 
 
@@ -218,6 +216,8 @@ def _run_kernel(args: _KernelArgs, n_faces: int, lo: int, hi: int, oriented: boo
     blocks = iter(range(lo, hi, block))
     take = threading.Lock()
     last = []
+    fixed = (mesh, args.radii, args.samples, args.hole_tolerance)
+    outputs = (values, transitions, reason, start)
 
     def work():
         # Each thread has its own marks and workspace and takes the next block when done:
@@ -234,19 +234,7 @@ def _run_kernel(args: _KernelArgs, n_faces: int, lo: int, hi: int, oriented: boo
             while b < end:
                 i, j = b - lo, end - lo
                 b = _kernels.edge_lbp_block(
-                    mesh,
-                    args.radii,
-                    args.samples,
-                    args.hole_tolerance,
-                    marks,
-                    ws,
-                    b,
-                    end,
-                    oriented,
-                    values[i:j],
-                    transitions[i:j],
-                    reason[i:j],
-                    start[i:j],
+                    *fixed, marks, ws, b, end, oriented, *(out[i:j] for out in outputs)
                 )
                 if b < end:  # vertex b's region outgrew the workspace
                     ws = _kernels._alloc_workspace(2 * len(ws.region_faces), nr, args.samples)
@@ -325,7 +313,7 @@ def edge_lbp(
        colorimetric patterns", Eurographics Workshop on 3D Object Retrieval, 2018.
     """
     topo, mesh, args = _prepare_mesh(
-        vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, _kernels.edge_lbp_block
+        vertices, faces, h, radius, rings, samples, hole_tolerance, reorder
     )
     values, transitions, reason, start, _ = _run_kernel(args, len(topo.faces), 0, topo.n_vertices)
     reason = mesh.to_input(reason)
@@ -359,7 +347,7 @@ def ring_geometry(
     Where the vertex is not admissible, ``polylines`` is empty and the arrays are NaN.
     """
     topo, mesh, args = _prepare_mesh(
-        vertices, faces, h, radius, rings, samples, hole_tolerance, reorder, _kernels.edge_lbp_block
+        vertices, faces, h, radius, rings, samples, hole_tolerance, reorder
     )
     if isinstance(vertex, bool) or int(vertex) != vertex or not 0 <= vertex < topo.n_vertices:
         raise MeshError(f"vertex must be an index in [0, {topo.n_vertices - 1}], got {vertex!r}")

@@ -744,6 +744,7 @@ def _sample_ring(k, ws, hv, P, oriented):
     return ones, trans
 
 
+# Inlined (Numba IR) into edge_lbp_block: one compiled level less, 1 s of the cold compile.
 @njit(cache=True, inline="always", error_model="numpy", _nrt=False)
 def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start, oriented):
     """edgeLBP of vertex v: fills out_val/out_tr (nr,) and out_start (3,); returns the reason.
