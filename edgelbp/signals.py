@@ -444,3 +444,92 @@ def compute_signal(
         return _per_vertex(quality, n, "the vertex quality")
     h = mean_curvature(v, faces) if signal == "mean_curvature" else shape_index(v, faces)
     return h
+
+
+# --------------------------------------------------------------------------------------------
+# Relief at the ring's scale
+# --------------------------------------------------------------------------------------------
+
+#: What :func:`relief` measures: the column of ``_kernels.relief.fit_relief`` each name reads.
+RELIEF_FITS = {"quadric": 1, "plane": 0, "normal": 2}
+#: The default scale of :func:`relief`, as a fraction of edgeLBP's R_max (held-out choice of
+#: scripts/run_cpp_experiment.py --select, docs/results/relief-selection.md).
+RELIEF_SCALE = 1.0
+
+
+def relief(
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    scale: float | None = None,
+    fit: str = "quadric",
+) -> np.ndarray:
+    """Relief of every vertex over the surface smoothed at a stated scale.
+
+    About each vertex v, the vertices reached over mesh edges inside the ball of radius
+    ``scale`` (never across a gap to another sheet) are weighted by (1 - d^2 / scale^2)^2 and
+    fitted with a plane (weighted PCA), then with a quadric height field in the plane's frame.
+    ``fit='quadric'`` gives the signed height of v over the quadric, ``'plane'`` over the plane,
+    both divided by ``scale`` (positive where v stands out along its outward normal);
+    ``'normal'`` the angle in radians between v's normal and the plane's. Unlike the one-ring
+    curvatures, the fit averages over about (scale / edge)^2 vertices, so a bump of about the
+    scale gives a smooth, noise-free signal; the base shape's own curvature at that scale is
+    absorbed by the quadric.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 3)
+    faces : array_like, shape (m, 3)
+        Consistently oriented triangles (the sign follows the face orientation).
+    scale : float, optional
+        Radius of the fit in model units. Default ``RELIEF_SCALE`` (1.0) times edgeLBP's default
+        R_max, 4% of the bounding-box diagonal; when edgeLBP runs at another radius R, pass
+        ``scale=RELIEF_SCALE * R``. It should span a few edges: below two, the fit sees only the
+        one ring and is as noisy as :func:`mean_curvature`.
+    fit : {'quadric', 'plane', 'normal'}
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,), float64
+        Dimensionless (heights in units of ``scale``), so invariant to rigid motions and to a
+        uniform scaling of the mesh with ``scale`` scaled alike. 0 on vertices in no face.
+
+    Raises
+    ------
+    MeshError
+        On malformed vertices or faces.
+    ParameterError
+        On a scale that is not a positive finite length, or an unknown fit.
+
+    References
+    ----------
+    .. [1] E. Moscoso Thompson, S. Biasotti, "Description and retrieval of geometric patterns on
+       surface meshes using an edge-based LBP approach", Pattern Recognition 82 (2018).
+    .. [2] D. Levin, "The approximation power of moving least-squares", Mathematics of
+       Computation 67 (1998).
+    """
+    from ._kernels.cache import announce_compile
+    from ._kernels.relief import fit_relief
+    from .errors import ParameterError
+    from .locate import _vertex_adjacency
+    from .mesh import topology
+    from .radius import DEFAULT_RADIUS
+
+    if fit not in RELIEF_FITS:
+        raise ParameterError(f"unknown relief fit {fit!r}: use one of {', '.join(RELIEF_FITS)}")
+    topo = topology(vertices, faces)
+    if scale is None:
+        scale = RELIEF_SCALE * DEFAULT_RADIUS.resolve(topo.vertices)
+    if isinstance(scale, bool) or not isinstance(scale, int | float | np.integer | np.floating):
+        raise ParameterError(f"scale must be a length in model units, got {scale!r}")
+    if not (np.isfinite(scale) and scale > 0):
+        raise ParameterError(
+            f"scale must be a positive finite length in model units, got {scale!r}: a few "
+            "edges, e.g. edgeLBP's R_max"
+        )
+    announce_compile(fit_relief)
+    adj_ptr, adj_idx = _vertex_adjacency(topo)
+    import numba
+
+    blocks = max(1, min(topo.n_vertices // 256, 8 * numba.get_num_threads()))
+    out = fit_relief(topo.vertices, topo.normals, adj_ptr, adj_idx, float(scale), blocks)
+    return np.ascontiguousarray(out[:, RELIEF_FITS[fit]])

@@ -297,6 +297,23 @@ def normalise(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return (v - centroid) / np.sqrt(total)
 
 
+def isotropic(
+    v: np.ndarray, f: np.ndarray, length: float, iterations: int = 6
+) -> tuple[np.ndarray, np.ndarray]:
+    """PyMeshLab's isotropic explicit remeshing at edge length ``length``."""
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=v, face_matrix=f.astype(np.int32)))
+    ms.meshing_remove_duplicate_vertices()
+    ms.meshing_isotropic_explicit_remeshing(
+        targetlen=pymeshlab.PureValue(length), iterations=iterations, featuredeg=40
+    )
+    ms.meshing_remove_unreferenced_vertices()
+    m = ms.current_mesh()
+    return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
+
+
 def remesh(v: np.ndarray, f: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
     """Isotropic remeshing (PyMeshLab) of a unit-area mesh to about ``n_vertices`` vertices.
 
@@ -304,25 +321,12 @@ def remesh(v: np.ndarray, f: np.ndarray, n_vertices: int) -> tuple[np.ndarray, n
     the target (the 12-triangle cube at 100K vertices stops at 22K) is split at its edge
     midpoints, which leaves the surface where it is, and remeshed again.
     """
-    import pymeshlab
-
-    def run(v: np.ndarray, f: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray]:
-        ms = pymeshlab.MeshSet()
-        ms.add_mesh(pymeshlab.Mesh(vertex_matrix=v, face_matrix=f.astype(np.int32)))
-        ms.meshing_remove_duplicate_vertices()
-        ms.meshing_isotropic_explicit_remeshing(
-            targetlen=pymeshlab.PureValue(length), iterations=6, featuredeg=40
-        )
-        ms.meshing_remove_unreferenced_vertices()
-        m = ms.current_mesh()
-        return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
-
     area, _ = _area(v, f)
     for splits in range(MAX_BASE_SPLITS + 1):
         length = equilateral_edge(area, n_vertices)
-        v1, _ = run(v, f, length)
+        v1, _ = isotropic(v, f, length)
         length *= float(np.sqrt(len(v1) / n_vertices))
-        v1, f1 = run(v, f, length)
+        v1, f1 = isotropic(v, f, length)
         if len(v1) >= 0.9 * n_vertices or splits == MAX_BASE_SPLITS:
             return v1, f1
         v, f = subdivide_midpoint(v, f)
@@ -931,6 +935,209 @@ def make_two_pattern_dataset(
     return meta
 
 
+# --- relief: patterns displaced into the geometry ------------------------------------------
+
+#: Relief sets (``--relief``): pattern classes, base shapes, feature widths and amplitudes (in
+#: edge lengths; every width is crossed with every amplitude), edge length in model units.
+RELIEF_SIZES = {
+    "tiny": {
+        "patterns": ("brick", "dots"),
+        "shapes": ("bone", "cup"),
+        "widths": (3.0,),
+        "amplitudes": (0.5,),
+        "edge": 0.03,
+    },
+    "small": {
+        "patterns": ("brick", "gravel", "grass", "cell", "coins", "text", "dots", "waves"),
+        "shapes": ("cow", "bunny", "bone", "cup", "vase", "torus"),
+        "widths": (3.0, 6.0),
+        "amplitudes": (0.5, 1.0),
+        "edge": 0.012,
+    },
+    "full": {
+        "patterns": (*PHOTOS, *PATTERNS),
+        "shapes": ALL_SHAPES,
+        "widths": (2.0, 3.0, 4.0, 6.0),
+        "amplitudes": (0.5, 1.0),
+        "edge": 0.006,
+    },
+}
+RELIEF_RADIUS_EDGES = 7.0  # edgeLBP's R_max on the relief sets, in edges (issue 17: R ~ 7 edges)
+RELIEF_SMOOTHING = 2  # one-ring averages of a black-and-white height (its steps become slopes)
+
+
+def relief_height(
+    pattern: str,
+    v: np.ndarray,
+    normals: np.ndarray,
+    adjacency,
+    width: float,
+    edge: float,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Grey height in [0, 1] of ``pattern`` at each vertex, features about ``width`` wide.
+
+    A synthetic pattern of period 2 ``width`` (its ink is the raised part; its steps are
+    smoothed by RELIEF_SMOOTHING one-ring averages), or a photograph (:data:`PHOTOS`, grey level
+    as height) whose 512-pixel tile is scaled as the colour set's, to the same period, and
+    prefiltered to half an edge.
+    """
+    if pattern in PHOTOS:
+        img = _photo(pattern)
+        tile = PHOTO_TILE * (2.0 * width) / DEFAULT_PERIOD
+        u, w = triplanar(v, normals, rng)
+        return _sample_image(img, u / tile, w / tile, 0.5 * edge / (tile / img.shape[0]))
+    h = pattern_ink(pattern, v, normals, 2.0 * width, rng).astype(np.float64)
+    degree = np.asarray(adjacency.sum(axis=1)).ravel()
+    for _ in range(RELIEF_SMOOTHING):
+        h = 0.5 * h + 0.5 * (adjacency @ h) / np.maximum(degree, 1)
+    return h
+
+
+def relief_shape(
+    name: str, edge: float, seed: int, areas: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Shape ``name`` at its physical size (as :func:`sized_shape`), remeshed at ``edge``."""
+    v0, f0 = base_mesh(name, 5000)
+    size_rng = np.random.default_rng(np.random.SeedSequence([seed, ALL_SHAPES.index(name), 7]))
+    area = float(np.exp(size_rng.uniform(np.log(areas[0]), np.log(areas[1]))))
+    v = normalise(v0, f0) * np.sqrt(area)
+    n = int(round(2.0 * area / (np.sqrt(3.0) * edge**2)))
+    v, f = remesh(v, f0, n)
+    return v, f, area
+
+
+def relief_model(
+    pattern: str,
+    v: np.ndarray,
+    f: np.ndarray,
+    *,
+    width: float,
+    amplitude: float,
+    edge: float,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Displace the pattern's height along the vertex normals, then remesh lightly.
+
+    The height is centred on its mean, so the shape keeps its size; a displacement of
+    ``amplitude`` edges spans the full grey range. Two remeshing iterations at ``edge`` after
+    the displacement give each model its own tessellation and even out the stretched faces.
+    """
+    normals = vertex_normals(v, f)
+    adjacency = _edge_graph(v, f).tocsr()
+    adjacency.data[:] = 1.0
+    h = relief_height(pattern, v, normals, adjacency, width * edge, edge, rng)
+    moved = v + (amplitude * edge * (h - h.mean()))[:, None] * normals
+    return isotropic(moved, f, edge, iterations=2)
+
+
+def plain_ply_bytes(v: np.ndarray, f: np.ndarray, comment: str) -> bytes:
+    """A binary PLY of positions and triangles only (no colour)."""
+    header = (
+        f"ply\nformat binary_little_endian 1.0\ncomment {comment}\n"
+        f"element vertex {len(v)}\nproperty float x\nproperty float y\nproperty float z\n"
+        f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n"
+    ).encode("ascii")
+    face = np.zeros(len(f), dtype=[("k", "u1"), ("i", "<i4", 3)])
+    face["k"], face["i"] = 3, f
+    return header + np.asarray(v, "<f4").tobytes() + face.tobytes()
+
+
+def level_name(width: float, amplitude: float) -> str:
+    """Tag of a (feature width, amplitude) level in model names: ``w3a0.5``."""
+    return f"w{width:g}a{amplitude:g}"
+
+
+def make_relief_dataset(
+    out: str | os.PathLike[str],
+    *,
+    size: str = "small",
+    seed: int = 0,
+    shapes: tuple[str, ...] | None = None,
+    patterns: tuple[str, ...] | None = None,
+    widths: tuple[float, ...] | None = None,
+    amplitudes: tuple[float, ...] | None = None,
+    edge: float | None = None,
+    areas: tuple[float, float] = AREAS,
+    progress: bool = True,
+) -> dict:
+    """Relief patterns (``--relief``): each pattern displaced into the geometry, no colour.
+
+    Model ``<pattern>__<shape>__w<width>a<amplitude>``: shape ``shape`` at its physical size,
+    remeshed isotropically at ``edge``, displaced along its vertex normals by the height map of
+    ``pattern`` (:func:`relief_height`) with features ``width`` edges wide and a height range of
+    ``amplitude`` edges, then remeshed lightly (:func:`relief_model`). Its class is the pattern.
+    ``meta.json`` records ``radius``, edgeLBP's R_max for the set (RELIEF_RADIUS_EDGES edges).
+    """
+    from tqdm import tqdm
+
+    spec = RELIEF_SIZES[size]
+    shapes = tuple(shapes or spec["shapes"])
+    patterns = tuple(patterns or spec["patterns"])
+    widths = tuple(widths or spec["widths"])
+    amplitudes = tuple(amplitudes or spec["amplitudes"])
+    edge = float(edge or spec["edge"])
+    classes = (*PHOTOS, *PATTERNS)
+    unknown = [p for p in patterns if p not in classes]
+    if unknown:
+        raise SystemExit(f"unknown pattern(s) {unknown}: choose among {', '.join(classes)}")
+    root = Path(out)
+    (root / "models").mkdir(parents=True, exist_ok=True)
+    levels = [(w, a) for w in widths for a in amplitudes]
+    meta: dict = {
+        "kind": "relief",
+        "size": size,
+        "seed": seed,
+        "edge": edge,
+        "radius": RELIEF_RADIUS_EDGES * edge,
+        "widths_edges": list(widths),
+        "amplitudes_edges": list(amplitudes),
+        "area_range": list(areas),
+        "shapes": list(shapes),
+        "patterns": list(patterns),
+        "models": [],
+    }
+    rows = ["name,class"]
+    started = time.perf_counter()
+    bar = tqdm(total=len(shapes) * len(patterns) * len(levels), disable=not progress, desc="models")
+    for s_name in shapes:
+        s_index = ALL_SHAPES.index(s_name)
+        v, f, area = relief_shape(s_name, edge, seed, areas)
+        for p_name in patterns:
+            for k, (width, amplitude) in enumerate(levels):
+                rng = np.random.default_rng(
+                    np.random.SeedSequence([seed, s_index, classes.index(p_name), k, 3])
+                )
+                vm, fm = relief_model(
+                    p_name, v, f, width=width, amplitude=amplitude, edge=edge, rng=rng
+                )
+                name = f"{p_name}__{s_name}__{level_name(width, amplitude)}"
+                atomic_write_bytes(
+                    root / "models" / f"{name}.ply", plain_ply_bytes(vm, fm, "edgelbp relief set")
+                )
+                rows.append(f"{name},{p_name}")
+                meta["models"].append(
+                    {
+                        "name": name,
+                        "class": p_name,
+                        "shape": s_name,
+                        "width_edges": width,
+                        "amplitude_edges": amplitude,
+                        "file": f"models/{name}.ply",
+                        "n_vertices": int(len(vm)),
+                        "n_faces": int(len(fm)),
+                        "area": round(area, 6),
+                    }
+                )
+                bar.update(1)
+    bar.close()
+    atomic_write_text(root / "labels.csv", "\n".join(rows) + "\n")
+    atomic_write_text(root / "meta.json", json.dumps(meta, indent=2) + "\n")
+    if progress:
+        print(f"{len(meta['models'])} models in {time.perf_counter() - started:.0f} s -> {root}")
+    return meta
+
+
 def _range_option(parser: argparse.ArgumentParser, flag: str, default: tuple, text: str) -> None:
     parser.add_argument(
         flag,
@@ -960,8 +1167,33 @@ def main(argv: list[str] | None = None) -> int:
         help="meshes carrying two patterns, a region of one inside the other, with a query "
         "each (localisation; --variant photo recommended, --size sets TWO_SIZES)",
     )
+    parser.add_argument(
+        "--relief",
+        action="store_true",
+        help="relief patterns: each pattern's grey height displaced along the normals, no "
+        "colour (--size sets RELIEF_SIZES; --widths, --amplitudes, --edge override it)",
+    )
+    parser.add_argument("--widths", nargs="+", type=float, help="relief feature widths, edges")
+    parser.add_argument("--amplitudes", nargs="+", type=float, help="relief amplitudes, edges")
+    parser.add_argument("--edge", type=float, help="relief edge length in model units")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
+    if args.relief:
+        if any(x <= 0 for x in (*(args.widths or ()), *(args.amplitudes or ()), args.edge or 1)):
+            parser.error("--widths, --amplitudes and --edge must be positive")
+        make_relief_dataset(
+            args.output,
+            size=args.size,
+            seed=args.seed,
+            shapes=tuple(args.shapes) if args.shapes else None,
+            patterns=tuple(args.patterns) if args.patterns else None,
+            widths=tuple(args.widths) if args.widths else None,
+            amplitudes=tuple(args.amplitudes) if args.amplitudes else None,
+            edge=args.edge,
+            areas=tuple(args.areas),
+            progress=not args.quiet,
+        )
+        return 0
     if args.two_patterns:
         make_two_pattern_dataset(
             args.output,
