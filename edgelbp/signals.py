@@ -442,6 +442,8 @@ def compute_signal(
                 "quality=..., or use 'lightness'/'gray' with colours or a geometric signal"
             )
         return _per_vertex(quality, n, "the vertex quality")
+    if signal == "relief":
+        return relief(v, faces)
     h = mean_curvature(v, faces) if signal == "mean_curvature" else shape_index(v, faces)
     return h
 
@@ -449,6 +451,9 @@ def compute_signal(
 # --------------------------------------------------------------------------------------------
 # Relief at the ring's scale
 # --------------------------------------------------------------------------------------------
+
+SIGNALS = (*SIGNALS, "relief")
+__all__ += ["RELIEF_FITS", "RELIEF_SCALE", "relief", "relief_fits"]
 
 #: What :func:`relief` measures: the column of ``_kernels.relief.fit_relief`` each name reads.
 RELIEF_FITS = {"quadric": 1, "plane": 0, "normal": 2}
@@ -507,6 +512,23 @@ def relief(
     .. [2] D. Levin, "The approximation power of moving least-squares", Mathematics of
        Computation 67 (1998).
     """
+    from .errors import ParameterError
+
+    if fit not in RELIEF_FITS:
+        raise ParameterError(f"unknown relief fit {fit!r}: use one of {', '.join(RELIEF_FITS)}")
+    return relief_fits(vertices, faces, scale)[:, RELIEF_FITS[fit]].copy()
+
+
+def relief_fits(vertices: ArrayLike, faces: ArrayLike, scale: float | None = None) -> np.ndarray:
+    """Every fit of :func:`relief` at once, one column per name of :data:`RELIEF_FITS`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3), float64
+        Columns: plane height, quadric height (both / ``scale``), normal deviation (radians).
+    """
+    import numba
+
     from ._kernels.cache import announce_compile
     from ._kernels.relief import fit_relief
     from .errors import ParameterError
@@ -514,8 +536,6 @@ def relief(
     from .mesh import topology
     from .radius import DEFAULT_RADIUS
 
-    if fit not in RELIEF_FITS:
-        raise ParameterError(f"unknown relief fit {fit!r}: use one of {', '.join(RELIEF_FITS)}")
     topo = topology(vertices, faces)
     if scale is None:
         scale = RELIEF_SCALE * DEFAULT_RADIUS.resolve(topo.vertices)
@@ -528,8 +548,7 @@ def relief(
         )
     announce_compile(fit_relief)
     adj_ptr, adj_idx = _vertex_adjacency(topo)
-    import numba
-
+    # Each block allocates two n-vectors once; the vertices are independent, so the split
+    # changes nothing in the result.
     blocks = max(1, min(topo.n_vertices // 256, 8 * numba.get_num_threads()))
-    out = fit_relief(topo.vertices, topo.normals, adj_ptr, adj_idx, float(scale), blocks)
-    return np.ascontiguousarray(out[:, RELIEF_FITS[fit]])
+    return fit_relief(topo.vertices, topo.normals, adj_ptr, adj_idx, float(scale), blocks)

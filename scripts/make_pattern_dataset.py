@@ -937,26 +937,29 @@ def make_two_pattern_dataset(
 
 # --- relief: patterns displaced into the geometry ------------------------------------------
 
+#: Solid shapes only: a thin wall (cup, vase, ...) is thinner than R_max = 7 edges, so every
+#: ring there would cut both of its sides and no vertex would be admissible.
+RELIEF_SHAPES = ("cow", "bunny", "bone", "airplane", "box", "jar", "bottle", "torus")
 #: Relief sets (``--relief``): pattern classes, base shapes, feature widths and amplitudes (in
 #: edge lengths; every width is crossed with every amplitude), edge length in model units.
 RELIEF_SIZES = {
     "tiny": {
         "patterns": ("brick", "dots"),
-        "shapes": ("bone", "cup"),
+        "shapes": ("bone", "jar"),
         "widths": (3.0,),
         "amplitudes": (0.5,),
         "edge": 0.03,
     },
     "small": {
-        "patterns": ("brick", "gravel", "grass", "cell", "coins", "text", "dots", "waves"),
-        "shapes": ("cow", "bunny", "bone", "cup", "vase", "torus"),
+        "patterns": ("brick", "gravel", "grass", "coins", "dots", "waves"),
+        "shapes": ("cow", "bunny", "bone", "jar", "bottle", "torus"),
         "widths": (3.0, 6.0),
         "amplitudes": (0.5, 1.0),
-        "edge": 0.012,
+        "edge": 0.015,
     },
     "full": {
         "patterns": (*PHOTOS, *PATTERNS),
-        "shapes": ALL_SHAPES,
+        "shapes": RELIEF_SHAPES,
         "widths": (2.0, 3.0, 4.0, 6.0),
         "amplitudes": (0.5, 1.0),
         "edge": 0.006,
@@ -1001,10 +1004,16 @@ def relief_shape(
     v0, f0 = base_mesh(name, 5000)
     size_rng = np.random.default_rng(np.random.SeedSequence([seed, ALL_SHAPES.index(name), 7]))
     area = float(np.exp(size_rng.uniform(np.log(areas[0]), np.log(areas[1]))))
-    v = normalise(v0, f0) * np.sqrt(area)
-    n = int(round(2.0 * area / (np.sqrt(3.0) * edge**2)))
-    v, f = remesh(v, f0, n)
-    return v, f, area
+    v, f = normalise(v0, f0) * np.sqrt(area), f0
+    n = 2.0 * area / (np.sqrt(3.0) * edge**2)  # the vertex count of an equilateral mesh
+    # At the edge length itself (remesh()'s count correction can overshoot into its midpoint
+    # splits here); a base too coarse to reach it is split at its edge midpoints first.
+    for _ in range(MAX_BASE_SPLITS):
+        v1, f1 = isotropic(v, f, edge)
+        if len(v1) >= 0.7 * n:
+            break
+        v, f = subdivide_midpoint(v, f)
+    return v1, f1, area
 
 
 def relief_model(

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from edgelbp._files import atomic_save_npz, atomic_write_text  # noqa: E402
 from edgelbp.io import load_mesh  # noqa: E402
@@ -95,6 +96,199 @@ def describe_all(
     return {m: np.stack(v) for m, v in features.items()}, seconds, counts
 
 
+# --- relief sets (make_pattern_dataset.py --relief): no colour, signals of the geometry -------
+
+#: Relief-signal candidates of the held-out choice: fits of edgelbp.signals.relief crossed with
+#: scales, in units of R_max.
+RELIEF_CANDIDATE_SCALES = (0.5, 1.0)
+
+
+def relief_candidates(v: np.ndarray, f: np.ndarray, radius: float, scales) -> dict:
+    """Every candidate relief signal of one mesh: ``'<fit>@<scale>'`` -> (n,) values."""
+    from edgelbp.signals import RELIEF_FITS, relief_fits
+
+    out = {}
+    for s in scales:
+        columns = relief_fits(v, f, scale=s * radius)
+        out.update({f"{fit}@{s:g}": columns[:, c] for fit, c in RELIEF_FITS.items()})
+    return out
+
+
+def _edgelbp(v, f, h, radius, args, signal):
+    params = {"radius": radius, "rings": args.rings, "samples": args.samples, "h": h}
+    return get_method("edgelbp").describe(v, f, None, params, signal=signal)
+
+
+def _shape_halves(names: list[str], meta: dict) -> tuple[list[str], list[str], np.ndarray]:
+    from select_radius import split_shapes
+
+    pick, test = split_shapes(meta["models"])
+    shape_of = {m["name"]: m["shape"] for m in meta["models"]}
+    return pick, test, np.array([shape_of[n] for n in names])
+
+
+def select_relief(args: argparse.Namespace, names, labels, meta, radius) -> dict:
+    """Choose the relief signal (fit and scale) on the pick half of the shapes by mAP (NN
+    breaks ties), as select_radius.py chose R_max; the test half is left for the table."""
+    from tqdm import tqdm
+
+    from edgelbp.methods import feature_distance_matrix
+    from edgelbp.retrieval import evaluate
+
+    pick, test, shapes = _shape_halves(names, meta)
+    if len(pick) < 2:
+        raise SystemExit(
+            "--select needs at least four shapes (two per half): each half must hold two "
+            "models of a class"
+        )
+    # Only the pick half is described: the test half stays unseen until the final table.
+    chosen_names = [n for n, s in zip(names, shapes, strict=True) if s in pick]
+    feats: dict[str, list[np.ndarray]] = {}
+    for name in tqdm(chosen_names, desc="candidates", disable=args.quiet):
+        mesh = load_mesh(args.data / "models" / f"{name}.ply", name=name)
+        signals = relief_candidates(mesh.vertices, mesh.faces, radius, args.scales)
+        for key, h in signals.items():
+            feats.setdefault(key, []).append(
+                _edgelbp(mesh.vertices, mesh.faces, h, radius, args, key)
+            )
+    classes = np.array([labels[n] for n in chosen_names])
+    table = {}
+    for key, rows in feats.items():
+        m = evaluate(feature_distance_matrix(np.stack(rows)), classes)
+        table[key] = {"nn": m.nn, "first_tier": m.first_tier, "map": m.map}
+    chosen = max(table, key=lambda k: (table[k]["map"], table[k]["nn"]))
+    fit, scale = chosen.split("@")
+    lines = [
+        f"# Relief signal picked on half the shapes: {args.data.name} ({len(names)} models)",
+        "",
+        f"edgeLBP at R_max = {radius:.4g} ({args.rings} rings, {args.samples} samples) on "
+        "each candidate of `edgelbp.signals.relief` (fit, scale in units of R_max). Pick half: "
+        f"{', '.join(pick)} ({len(chosen_names)} models); test half, not described here: "
+        f"{', '.join(test)}. Picked by mAP on the pick half (NN breaks ties).",
+        "",
+        "| fit @ scale | NN | FT | mAP |",
+        "|---|---|---|---|",
+    ]
+    for key, row in table.items():
+        cells = [f"{row[m]:.3f}" for m in ("nn", "first_tier", "map")]
+        mark = " (picked)" if key == chosen else ""
+        lines.append(f"| {key}{mark} | " + " | ".join(cells) + " |")
+    result = {
+        "data": str(args.data),
+        "radius": radius,
+        "pick_shapes": pick,
+        "test_shapes": test,
+        "candidates": table,
+        "chosen": {"fit": fit, "scale": float(scale)},
+    }
+    args.output.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.output / "selection.json", json.dumps(result, indent=2) + "\n")
+    atomic_write_text(args.output / "selection.md", "\n".join(lines) + "\n")
+    if not args.quiet:
+        print("\n".join(lines))
+    return result["chosen"]
+
+
+def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
+    """The relief table: edgeLBP on the relief signal, the shape index and the mean curvature,
+    meshLBP and 16-bin histograms of the relief signal and of the shape index."""
+    from tqdm import tqdm
+
+    from edgelbp.baselines.histograms import lightness_histogram
+    from edgelbp.signals import RELIEF_FITS, RELIEF_SCALE, mean_curvature, relief, shape_index
+
+    radius = args.radius if args.radius is not None else float(meta["radius"])
+    if args.select:
+        chosen = select_relief(args, names, labels, meta, radius)
+        fit, scale = chosen["fit"], chosen["scale"]
+    else:
+        fit, scale = args.fit, args.scale if args.scale is not None else RELIEF_SCALE
+    if fit not in RELIEF_FITS:
+        raise SystemExit(f"--fit must be one of {', '.join(RELIEF_FITS)}")
+    mp = {"rings": args.meshlbp_rings, "samples": args.meshlbp_samples}
+    feats: dict[str, list[np.ndarray]] = {}
+    reliefs: list[np.ndarray] = []
+    seconds: dict[str, float] = {}
+    counts = []
+
+    def timed(key, fn, *a, **kw):
+        t0 = time.perf_counter()
+        feats.setdefault(key, []).append(fn(*a, **kw))
+        seconds[key] = seconds.get(key, 0.0) + time.perf_counter() - t0
+
+    meshlbp = get_method("meshlbp")
+    for name in tqdm(names, desc="describe", disable=args.quiet):
+        mesh = load_mesh(args.data / "models" / f"{name}.ply", name=name)
+        v, f = mesh.vertices, mesh.faces
+        counts.append(len(v))
+        t0 = time.perf_counter()
+        h = relief(v, f, scale=scale * radius, fit=fit)
+        seconds["relief signal"] = seconds.get("relief signal", 0.0) + time.perf_counter() - t0
+        si = shape_index(v, f)
+        reliefs.append(h)
+        timed("edgeLBP relief", _edgelbp, v, f, h, radius, args, "relief")
+        timed("edgeLBP shape_index", _edgelbp, v, f, si, radius, args, "shape_index")
+        mc = mean_curvature(v, f)
+        timed("edgeLBP mean_curvature", _edgelbp, v, f, mc, radius, args, "mean_curvature")
+        timed("meshLBP relief", meshlbp.describe, v, f, None, mp, h=h)
+        timed("Hist shape_index", lightness_histogram, si, 16, (-1.0, 1.0))
+    # The relief histogram's bins span the collection's 1st-99th percentiles (one range for
+    # every model, as Hist2's [0, 100]; the values beyond go to the end bins).
+    lo, hi = np.percentile(np.concatenate(reliefs), [1, 99])
+    feats["Hist relief"] = [lightness_histogram(h, 16, (lo, hi)) for h in reliefs]
+    stacks = {k: np.stack(v) for k, v in feats.items()}
+    order = [
+        "edgeLBP relief", "edgeLBP shape_index", "edgeLBP mean_curvature", "meshLBP relief",
+        "Hist relief", "Hist shape_index",
+    ]  # fmt: skip
+    stacks = {k: stacks[k] for k in order}
+    info = {
+        "data": str(args.data),
+        "n_models": len(names),
+        "vertices": {"min": min(counts), "max": max(counts), "mean": float(np.mean(counts))},
+        "relief": {"fit": fit, "scale_rmax": scale, "scale": scale * radius},
+        "edgelbp": {"radius": radius, "rings": args.rings, "samples": args.samples},
+        "meshlbp": mp,
+        "histogram_range_relief": [float(lo), float(hi)],
+        "describe_seconds": {k: round(s, 2) for k, s in seconds.items()},
+        "dataset": {k: v for k, v in meta.items() if k != "models"},
+    }
+    args.output.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.output / "descriptors.json", json.dumps(info, indent=2) + "\n")
+    title = f"Relief-pattern retrieval: {args.data.name} ({len(names)} models)"
+    _, test, shapes = _shape_halves(names, meta)
+    parts = {"": np.ones(len(names), bool), "test-half": np.isin(shapes, test)}
+    # One report per level too (feature width x amplitude): how the methods fare as the
+    # pattern gets finer or shallower.
+    level_of = {
+        m["name"]: f"w{m['width_edges']:g}a{m['amplitude_edges']:g}" for m in meta["models"]
+    }
+    levels = np.array([level_of[n] for n in names])
+    parts.update({f"level-{lv}": levels == lv for lv in sorted(set(levels))})
+    for part, mask in parts.items():
+        out = args.output / part if part else args.output
+        out.mkdir(parents=True, exist_ok=True)
+        sub = [n for n, keep in zip(names, mask, strict=True) if keep]
+        atomic_save_npz(
+            out / "descriptors.npz",
+            {"names": np.array(sub), **{k: s[mask] for k, s in stacks.items()}},
+        )
+        atomic_write_text(
+            out / "labels.csv", "name,class\n" + "".join(f"{n},{labels[n]}\n" for n in sub)
+        )
+        evaluate_collection(
+            out / "descriptors.npz",
+            out / "labels.csv",
+            out,
+            title=title + (f", {part}" if part else ""),
+            extra={"run": info},
+        )
+    if not args.quiet:
+        print((args.output / "metrics.md").read_text())
+        print(", ".join(f"{k} {s:.0f} s" for k, s in seconds.items()))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("data", type=Path, help="dataset folder (make_pattern_dataset.py)")
@@ -107,10 +301,30 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--samples", type=int, default=15, help="edgeLBP P")
     parser.add_argument("--meshlbp-rings", type=int, default=7)
     parser.add_argument("--meshlbp-samples", type=int, default=12)
+    parser.add_argument(
+        "--select",
+        action="store_true",
+        help="relief sets: choose the relief fit and scale on half the shapes first",
+    )
+    parser.add_argument(
+        "--fit", default="quadric", help="relief sets: the relief fit (default quadric)"
+    )
+    parser.add_argument(
+        "--scale", type=float, default=None, help="relief sets: scale in units of R_max"
+    )
+    parser.add_argument(
+        "--scales",
+        nargs="+",
+        type=float,
+        default=list(RELIEF_CANDIDATE_SCALES),
+        help="relief sets, --select: candidate scales in units of R_max",
+    )
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
 
     names, labels, meta = read_dataset(args.data)
+    if meta.get("kind") == "relief":
+        return run_relief(args, names, labels, meta)
     params = method_parameters(args, meta)
     methods = [get_method(m).name for m in args.methods]
     started = time.perf_counter()

@@ -1,0 +1,220 @@
+"""The relief signal (edgelbp.signals.relief) and the relief pattern set, on real meshes."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numba
+import numpy as np
+import plyfile
+import pymeshlab
+import pytest
+
+import edgelbp
+from edgelbp.errors import MeshError, ParameterError
+from edgelbp.io import load_mesh
+from edgelbp.radius import DEFAULT_RADIUS
+from edgelbp.signals import (
+    RELIEF_FITS,
+    RELIEF_SCALE,
+    SIGNALS,
+    compute_signal,
+    mean_curvature,
+    relief,
+    relief_fits,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLES = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes"
+
+
+def sphere(subdiv: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    ms = pymeshlab.MeshSet()
+    ms.create_sphere(subdiv=subdiv)
+    m = ms.current_mesh()
+    return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
+
+
+def bumpy_sphere(k: int = 20, amplitude: float = 0.01):
+    """The unit sphere displaced along its normals by amplitude sin(k theta) sin(k phi)."""
+    v, f = sphere()
+    theta = np.arctan2(v[:, 1], v[:, 0])
+    phi = np.arccos(np.clip(v[:, 2], -1.0, 1.0))
+    height = amplitude * np.sin(k * theta) * np.sin(k * phi)
+    return v * (1.0 + height)[:, None], f, height
+
+
+@pytest.fixture(scope="module")
+def bunny():
+    mesh = load_mesh(SAMPLES / "bunny10k_textured.obj")
+    return mesh.vertices, mesh.faces
+
+
+@pytest.mark.parametrize("fit", ["quadric", "plane"])
+def test_height_follows_an_imposed_sinusoid(fit):
+    # Wavelength 2 pi / 20 = 0.31, about 10 edges; a fit over 0.2 sees the bump, not the ring.
+    v, f, height = bumpy_sphere()
+    h = relief(v, f, scale=0.2, fit=fit)
+    assert np.corrcoef(h, height)[0, 1] > 0.9
+    # The one-ring mean curvature of the same mesh is noisier: the fit does better.
+    assert np.corrcoef(h, height)[0, 1] > np.corrcoef(mean_curvature(v, f), height)[0, 1]
+
+
+def test_smooth_sphere_is_flat_relief():
+    v, f, _ = bumpy_sphere()
+    bumpy = relief_fits(v, f, scale=0.2)
+    smooth = relief_fits(*sphere(), scale=0.2)
+    # Near-constant: each column varies 20 times less on the smooth sphere than on the bumpy.
+    assert np.all(smooth.std(axis=0) < 0.05 * bumpy.std(axis=0))
+    assert abs(smooth[:, RELIEF_FITS["quadric"]].mean()) < 1e-3  # the quadric takes the sphere
+
+
+def test_outward_bump_is_positive():
+    v, f = sphere()
+    top = v[:, 2] > 0.95
+    v2 = v.copy()
+    v2[top] *= 1.02  # a raised cap, 0.02 high
+    h = relief(v2, f, scale=0.3, fit="plane")
+    assert h[np.argmax(v[:, 2])] > 0.02 / 0.3 * 0.5
+    flipped = relief(v2, f[:, ::-1], scale=0.3, fit="plane")  # inward normals: sign flips
+    np.testing.assert_allclose(flipped, -h, atol=1e-12)
+
+
+def test_rigid_motion_and_uniform_scale(bunny):
+    v, f = bunny
+    scale = 0.04 * np.linalg.norm(np.ptp(v, axis=0))
+    q, _ = np.linalg.qr(np.random.default_rng(3).normal(size=(3, 3)))
+    q *= np.sign(np.linalg.det(q))  # a rotation, not a reflection
+    moved = v @ q.T + np.array([0.3, -2.0, 5.0])
+    base = relief_fits(v, f, scale=scale)
+    np.testing.assert_allclose(relief_fits(moved, f, scale=scale), base, atol=1e-8)
+    np.testing.assert_allclose(relief_fits(3.0 * v, f, scale=3.0 * scale), base, atol=1e-8)
+    assert base[:, 1].std() > 1e-3  # a real signal, not zeros
+
+
+def test_default_scale_is_tied_to_the_default_radius(bunny):
+    v, f = bunny
+    expected = relief(v, f, scale=RELIEF_SCALE * DEFAULT_RADIUS.resolve(v))
+    np.testing.assert_array_equal(relief(v, f), expected)
+    np.testing.assert_array_equal(compute_signal("relief", v, f), expected)
+
+
+def test_same_bits_for_any_thread_count(bunny):
+    v, f = bunny
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = relief_fits(v, f, scale=0.01)
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = relief_fits(v, f, scale=0.01)
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(one, many)
+
+
+@pytest.mark.parametrize("scale", [0.0, -1.0, np.nan, np.inf, "1", True])
+def test_bad_scale(bunny, scale):
+    with pytest.raises(ParameterError, match="scale"):
+        relief(*bunny, scale=scale)
+
+
+def test_bad_fit_and_mesh(bunny):
+    with pytest.raises(ParameterError, match="unknown relief fit 'cubic'"):
+        relief(*bunny, fit="cubic")
+    v, f = bunny
+    with pytest.raises(MeshError):
+        relief(v, f + len(v), scale=0.01)
+    with pytest.raises(MeshError):
+        relief(v[:, :2], f, scale=0.01)
+
+
+def test_describe_with_the_relief_signal(bunny):
+    v, f = bunny
+    d = edgelbp.describe(v, f, signal="relief", radius=0.04 * np.linalg.norm(np.ptp(v, axis=0)))
+    assert "relief" in SIGNALS and d.signal == "relief"
+    np.testing.assert_allclose(d.matrix.sum(axis=1), 1.0)
+    assert d.n_admissible > 0.5 * len(v)
+
+
+def test_cli_signal_relief(tmp_path):
+    out = tmp_path / "codes.ply"
+    run = subprocess.run(
+        [sys.executable, "-m", "edgelbp.cli", "codes", str(SAMPLES / "bone.ply"), "-o", str(out)]
+        + ["--signal", "relief"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stderr
+    quality = plyfile.PlyData.read(str(out))["vertex"]["quality"]
+    assert len(np.unique(quality)) > 3
+
+
+# --- the relief pattern set (scripts/make_pattern_dataset.py --relief) --------------------
+
+
+@pytest.fixture(scope="module")
+def gen():
+    path = REPO / "scripts" / "make_pattern_dataset.py"
+    spec = importlib.util.spec_from_file_location("make_pattern_dataset", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def relief_set(gen, tmp_path_factory):
+    out = tmp_path_factory.mktemp("relief")
+    assert gen.main(["--relief", "--size", "tiny", "-o", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_relief_set_writes_plain_plys_with_labels(relief_set, gen):
+    rows = (relief_set / "labels.csv").read_text().splitlines()
+    spec = gen.RELIEF_SIZES["tiny"]
+    assert rows[0] == "name,class"
+    assert len(rows) - 1 == len(spec["patterns"]) * len(spec["shapes"])
+    meta = json.loads((relief_set / "meta.json").read_text())
+    assert meta["kind"] == "relief" and meta["radius"] == pytest.approx(7 * spec["edge"])
+    for row in rows[1:]:
+        name, cls = row.split(",")
+        assert name.startswith(cls + "__")
+        path = relief_set / "models" / f"{name}.ply"
+        header = path.read_bytes()[:400].split(b"end_header")[0]
+        assert b"red" not in header  # no colour: the pattern is in the geometry only
+        mesh = load_mesh(path)
+        assert mesh.colors is None and mesh.n_vertices > 500
+
+
+def test_relief_set_carries_the_pattern_in_the_geometry(relief_set, gen):
+    # Offsets of the model's vertices from the undisplaced shape, along its normals (nearest
+    # vertex): the relief moves them by a good share of the amplitude, and never much beyond.
+    from scipy.spatial import cKDTree
+
+    edge = gen.RELIEF_SIZES["tiny"]["edge"]
+    amplitude = gen.RELIEF_SIZES["tiny"]["amplitudes"][0] * edge
+    v0, f0, _ = gen.relief_shape("bone", edge, 0, gen.AREAS)
+    n0 = edgelbp.mesh.vertex_normals(v0, f0)
+    mesh = load_mesh(relief_set / "models" / "brick__bone__w3a0.5.ply")
+    _, near = cKDTree(v0).query(mesh.vertices)
+    offset = np.abs(np.einsum("ij,ij->i", mesh.vertices - v0[near], n0[near]))
+    assert 0.1 * amplitude < offset.mean() < amplitude
+    assert np.percentile(offset, 99) < 1.5 * amplitude
+
+
+def test_relief_set_is_reproducible(relief_set, gen, tmp_path):
+    assert gen.main(["--relief", "--size", "tiny", "-o", str(tmp_path), "--quiet"]) == 0
+    for path in (relief_set / "models").iterdir():
+        assert (tmp_path / "models" / path.name).read_bytes() == path.read_bytes()
+
+
+def test_relief_set_bad_arguments(gen, tmp_path):
+    with pytest.raises(SystemExit):
+        gen.main(["--relief", "--size", "tiny", "-o", str(tmp_path), "--edge", "-1"])
+    with pytest.raises(SystemExit, match="unknown pattern"):
+        gen.main(["--relief", "--size", "tiny", "-o", str(tmp_path), "--patterns", "nope"])
