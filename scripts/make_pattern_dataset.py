@@ -61,6 +61,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import sys
@@ -982,19 +983,38 @@ def relief_height(
 
     A synthetic pattern of period 2 ``width`` (its ink is the raised part; its steps are
     smoothed by RELIEF_SMOOTHING one-ring averages), or a photograph (:data:`PHOTOS`, grey level
-    as height) whose 512-pixel tile is scaled as the colour set's, to the same period, and
-    prefiltered to half an edge.
+    as height) whose tile is scaled so that its features (:func:`photo_feature_pixels`) are
+    ``width`` wide, prefiltered to half an edge.
     """
     if pattern in PHOTOS:
         img = _photo(pattern)
-        tile = PHOTO_TILE * (2.0 * width) / DEFAULT_PERIOD
+        tile = width * img.shape[0] / photo_feature_pixels(pattern)
         u, w = triplanar(v, normals, rng)
-        return _sample_image(img, u / tile, w / tile, 0.5 * edge / (tile / img.shape[0]))
-    h = pattern_ink(pattern, v, normals, 2.0 * width, rng).astype(np.float64)
-    degree = np.asarray(adjacency.sum(axis=1)).ravel()
-    for _ in range(RELIEF_SMOOTHING):
-        h = 0.5 * h + 0.5 * (adjacency @ h) / np.maximum(degree, 1)
-    return h
+        h = _sample_image(img, u / tile, w / tile, 0.5 * edge / (tile / img.shape[0]))
+    else:
+        h = pattern_ink(pattern, v, normals, 2.0 * width, rng).astype(np.float64)
+        degree = np.asarray(adjacency.sum(axis=1)).ravel()
+        for _ in range(RELIEF_SMOOTHING):
+            h = 0.5 * h + 0.5 * (adjacency @ h) / np.maximum(degree, 1)
+    # Stretched to [0, 1] between the 1st and 99th percentiles, so that the amplitude is the
+    # height range whatever the photograph's contrast.
+    lo, hi = np.percentile(h, [1, 99])
+    return np.clip((h - lo) / max(hi - lo, 1e-12), 0.0, 1.0)
+
+
+@functools.cache
+def photo_feature_pixels(name: str) -> float:
+    """Feature width of photograph ``name`` in pixels: 2.83 std / mean |gradient|.
+
+    The ratio a sinusoid of period T gives T / 2 (its half period, one bump) for; on a texture
+    it is the width of a typical feature, so that a tile scaled by it makes the features
+    ``width`` wide whatever the photograph.
+    """
+    from scipy.ndimage import gaussian_filter
+
+    img = gaussian_filter(_photo(name), 1.0, mode="mirror")
+    gy, gx = np.gradient(img)
+    return float(2.83 * img.std() / np.mean(np.hypot(gx, gy)))
 
 
 def relief_shape(

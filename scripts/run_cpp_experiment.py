@@ -25,6 +25,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import sys
 import time
@@ -35,7 +36,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from edgelbp._files import atomic_save_npz, atomic_write_text  # noqa: E402
+from edgelbp._files import atomic_save_npz, atomic_write_bytes, atomic_write_text  # noqa: E402
 from edgelbp.io import load_mesh  # noqa: E402
 from edgelbp.methods import get_method, method_names  # noqa: E402
 from edgelbp.report import PAPER_CPP  # noqa: E402
@@ -189,6 +190,33 @@ def select_relief(args: argparse.Namespace, names, labels, meta, radius) -> dict
     return result["chosen"]
 
 
+def relief_picture(folder: Path, names: list[str], out: Path, fit: str, scale: float, radius):
+    """A few relief meshes side by side, coloured by the relief signal (blue low, red high),
+    rendered offscreen with edgelbp.viz (lit)."""
+    from matplotlib import colormaps
+    from PIL import Image
+
+    from edgelbp.signals import relief
+    from edgelbp.viz.render import render_scene
+    from edgelbp.viz.scene import Scene, mesh_shape, view_direction
+
+    tiles = []
+    for name in names:
+        mesh = load_mesh(folder / "models" / f"{name}.ply", name=name)
+        v, f = mesh.vertices, mesh.faces
+        h = relief(v, f, scale=scale * radius, fit=fit)
+        lo, hi = np.percentile(h, [2, 98])
+        rgb = colormaps["coolwarm"](np.clip((h - lo) / max(hi - lo, 1e-12), 0, 1))[:, :3]
+        shape = mesh_shape(v, f, rgb)
+        direction, up = view_direction(v, shape.normals)
+        scene = Scene({"mesh": shape}, v, direction, up, title=name, info={"name": name})
+        tiles.append(render_scene(scene, (360, 300), shading="lit").image)
+    image = np.concatenate(tiles, axis=1)
+    buffer = io.BytesIO()
+    Image.fromarray(image).save(buffer, format="PNG", optimize=True)
+    atomic_write_bytes(out, buffer.getvalue())
+
+
 def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
     """The relief table: edgeLBP on the relief signal, the shape index and the mean curvature,
     meshLBP and 16-bin histograms of the relief signal and of the shape index."""
@@ -283,6 +311,13 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
             title=title + (f", {part}" if part else ""),
             extra={"run": info},
         )
+    if args.picture:
+        # One model of each of the first four classes, each on another shape, finest level.
+        shown = []
+        for cls in list(dict.fromkeys(labels[n] for n in names))[:4]:
+            shape = meta["shapes"][len(shown) % len(meta["shapes"])]
+            shown += [n for n in names if labels[n] == cls and f"__{shape}__" in n][:1]
+        relief_picture(args.data, shown, args.output / "relief-meshes.png", fit, scale, radius)
     if not args.quiet:
         print((args.output / "metrics.md").read_text())
         print(", ".join(f"{k} {s:.0f} s" for k, s in seconds.items()))
@@ -318,6 +353,11 @@ def main(argv: list[str] | None = None) -> int:
         type=float,
         default=list(RELIEF_CANDIDATE_SCALES),
         help="relief sets, --select: candidate scales in units of R_max",
+    )
+    parser.add_argument(
+        "--picture",
+        action="store_true",
+        help="relief sets: also render relief-meshes.png (a few models coloured by the signal)",
     )
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)

@@ -218,3 +218,16 @@ def test_relief_set_bad_arguments(gen, tmp_path):
         gen.main(["--relief", "--size", "tiny", "-o", str(tmp_path), "--edge", "-1"])
     with pytest.raises(SystemExit, match="unknown pattern"):
         gen.main(["--relief", "--size", "tiny", "-o", str(tmp_path), "--patterns", "nope"])
+
+
+def test_plugin_signal_relief():
+    import edgelbp.plugin  # noqa: F401  # registers the filters on pymeshlab.MeshSet
+
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(SAMPLES / "bone.ply"))
+    out = ms.compute_scalar_by_edgelbp_per_vertex(
+        radius=pymeshlab.PercentageValue(4.0), signal="relief"
+    )
+    mesh = load_mesh(SAMPLES / "bone.ply")
+    expected = edgelbp.describe(mesh.vertices, mesh.faces, signal="relief", radius=out["radius"])
+    np.testing.assert_allclose(out["descriptor"], expected.matrix)

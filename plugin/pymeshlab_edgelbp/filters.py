@@ -202,8 +202,9 @@ def compute_scalar_by_edgelbp_per_vertex(
         *Samples*: points per ring; codes lie in 0..samples.
     signal : str = 'lightness'
         *Signal*: the per-vertex scalar the pattern lives in: 'lightness' (CIELab L* of the
-        vertex colour), 'gray', 'quality' (the current vertex quality), 'mean_curvature' or
-        'shape_index' (relief patterns).
+        vertex colour), 'gray', 'quality' (the current vertex quality), 'mean_curvature',
+        'shape_index' or 'relief' (relief patterns; 'relief' is the height over the surface
+        smoothed at the ring's scale, ``edgelbp.signals.relief``).
     ring : int = -1
         *Ring in quality*: which ring's code (1..rings) goes into the vertex quality; -1 means
         the largest.
@@ -315,7 +316,7 @@ def get_edgelbp_distance_matrix(
     samples : int = 15
         *Samples*: points per ring.
     signal : str = 'lightness'
-        *Signal*: 'lightness', 'gray', 'quality', 'mean_curvature' or 'shape_index'.
+        *Signal*: 'lightness', 'gray', 'quality', 'mean_curvature', 'shape_index' or 'relief'.
     metric : str = 'bhattacharyya'
         *Distance*: 'bhattacharyya' (the paper's), 'euclidean' or 'emd'.
     holetolerance : float = 0.5
