@@ -636,6 +636,15 @@ def sized_shape(
     return normalise(v, f) * np.sqrt(area), f, area
 
 
+def _finish(root: Path, rows: list[str], meta: dict, started: float, progress: bool) -> dict:
+    """Write ``labels.csv`` and ``meta.json`` (last: a set with them is complete)."""
+    atomic_write_text(root / "labels.csv", "\n".join(rows) + "\n")
+    atomic_write_text(root / "meta.json", json.dumps(meta, indent=2) + "\n")
+    if progress:
+        print(f"{len(meta['models'])} models in {time.perf_counter() - started:.0f} s -> {root}")
+    return meta
+
+
 def make_dataset(
     out: str | os.PathLike[str],
     *,
@@ -720,11 +729,7 @@ def make_dataset(
             )
             bar.update(1)
     bar.close()
-    atomic_write_text(root / "labels.csv", "\n".join(rows) + "\n")
-    atomic_write_text(root / "meta.json", json.dumps(meta, indent=2) + "\n")
-    if progress:
-        print(f"{len(meta['models'])} models in {time.perf_counter() - started:.0f} s -> {root}")
-    return meta
+    return _finish(root, rows, meta, started, progress)
 
 
 # --- two patterns: localisation ------------------------------------------------------------
@@ -929,11 +934,7 @@ def make_two_pattern_dataset(
             )
             bar.update(1)
     bar.close()
-    atomic_write_text(root / "labels.csv", "\n".join(rows) + "\n")
-    atomic_write_text(root / "meta.json", json.dumps(meta, indent=2) + "\n")
-    if progress:
-        print(f"{len(meta['models'])} models in {time.perf_counter() - started:.0f} s -> {root}")
-    return meta
+    return _finish(root, rows, meta, started, progress)
 
 
 # --- relief: patterns displaced into the geometry ------------------------------------------
@@ -1160,11 +1161,7 @@ def make_relief_dataset(
                 )
                 bar.update(1)
     bar.close()
-    atomic_write_text(root / "labels.csv", "\n".join(rows) + "\n")
-    atomic_write_text(root / "meta.json", json.dumps(meta, indent=2) + "\n")
-    if progress:
-        print(f"{len(meta['models'])} models in {time.perf_counter() - started:.0f} s -> {root}")
-    return meta
+    return _finish(root, rows, meta, started, progress)
 
 
 def _range_option(parser: argparse.ArgumentParser, flag: str, default: tuple, text: str) -> None:

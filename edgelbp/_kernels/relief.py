@@ -54,6 +54,16 @@ def _solve6(a, b):
 
 
 @njit(cache=True, error_model="numpy")
+def _local(V, u, vx, vy, vz, r):
+    # Position of vertex u about (vx, vy, vz) in units of r, and its weight (1 - d^2/r^2)^2.
+    p0 = (V[u, 0] - vx) / r
+    p1 = (V[u, 1] - vy) / r
+    p2 = (V[u, 2] - vz) / r
+    q = 1.0 - (p0 * p0 + p1 * p1 + p2 * p2)
+    return p0, p1, p2, q * q
+
+
+@njit(cache=True, error_model="numpy")
 def _fit_one(v, V, N, adj_ptr, adj_idx, r, stamp, queue, out):
     vx, vy, vz = V[v, 0], V[v, 1], V[v, 2]
     nv = N[v]
@@ -82,27 +92,17 @@ def _fit_one(v, V, N, adj_ptr, adj_idx, r, stamp, queue, out):
     wsum = 0.0
     c = np.zeros(3)
     for i in range(tail):
-        u = queue[i]
-        p0 = (V[u, 0] - vx) / r
-        p1 = (V[u, 1] - vy) / r
-        p2 = (V[u, 2] - vz) / r
-        q = 1.0 - (p0 * p0 + p1 * p1 + p2 * p2)
-        w = q * q
+        p0, p1, p2, w = _local(V, queue[i], vx, vy, vz, r)
         wsum += w
         c[0] += w * p0
         c[1] += w * p1
         c[2] += w * p2
     c /= wsum
     cov = np.zeros((3, 3))
+    p = np.empty(3)
     for i in range(tail):
-        u = queue[i]
-        p = np.empty(3)
-        p[0] = (V[u, 0] - vx) / r - c[0]
-        p[1] = (V[u, 1] - vy) / r - c[1]
-        p[2] = (V[u, 2] - vz) / r - c[2]
-        d2 = (V[u, 0] - vx) ** 2 + (V[u, 1] - vy) ** 2 + (V[u, 2] - vz) ** 2
-        q = 1.0 - d2 / r2
-        w = q * q
+        p0, p1, p2, w = _local(V, queue[i], vx, vy, vz, r)
+        p[0], p[1], p[2] = p0 - c[0], p1 - c[1], p2 - c[2]
         for a in range(3):
             for b in range(3):
                 cov[a, b] += w * p[a] * p[b]
@@ -127,12 +127,7 @@ def _fit_one(v, V, N, adj_ptr, adj_idx, r, stamp, queue, out):
     atz = np.zeros(6)
     row = np.empty(6)
     for i in range(tail):
-        u = queue[i]
-        p0 = (V[u, 0] - vx) / r
-        p1 = (V[u, 1] - vy) / r
-        p2 = (V[u, 2] - vz) / r
-        q = 1.0 - (p0 * p0 + p1 * p1 + p2 * p2)
-        w = q * q
+        p0, p1, p2, w = _local(V, queue[i], vx, vy, vz, r)
         x = p0 * t1[0] + p1 * t1[1] + p2 * t1[2]
         y = p0 * t2[0] + p1 * t2[1] + p2 * t2[2]
         z = p0 * n[0] + p1 * n[1] + p2 * n[2]
