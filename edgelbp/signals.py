@@ -453,20 +453,22 @@ def compute_signal(
 # --------------------------------------------------------------------------------------------
 
 SIGNALS = (*SIGNALS, "relief")
-__all__ += ["RELIEF_FITS", "RELIEF_SCALE", "relief", "relief_fits"]
+__all__ += ["RELIEF_FIT", "RELIEF_FITS", "RELIEF_SCALE", "relief", "relief_fits"]
 
 #: What :func:`relief` measures: the column of ``_kernels.relief.fit_relief`` each name reads.
 RELIEF_FITS = {"quadric": 1, "plane": 0, "normal": 2}
 #: The default scale of :func:`relief`, as a fraction of edgeLBP's R_max (held-out choice of
 #: scripts/run_cpp_experiment.py --select, docs/results/relief-selection.md).
 RELIEF_SCALE = 1.0
+#: The default fit of :func:`relief` (the same held-out choice).
+RELIEF_FIT = "quadric"
 
 
 def relief(
     vertices: ArrayLike,
     faces: ArrayLike,
     scale: float | None = None,
-    fit: str = "quadric",
+    fit: str = RELIEF_FIT,
 ) -> np.ndarray:
     """Relief of every vertex over the surface smoothed at a stated scale.
 

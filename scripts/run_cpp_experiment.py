@@ -223,14 +223,22 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
     from tqdm import tqdm
 
     from edgelbp.baselines.histograms import lightness_histogram
-    from edgelbp.signals import RELIEF_FITS, RELIEF_SCALE, mean_curvature, relief, shape_index
+    from edgelbp.signals import (
+        RELIEF_FIT,
+        RELIEF_FITS,
+        RELIEF_SCALE,
+        mean_curvature,
+        relief,
+        shape_index,
+    )
 
     radius = args.radius if args.radius is not None else float(meta["radius"])
     if args.select:
         chosen = select_relief(args, names, labels, meta, radius)
         fit, scale = chosen["fit"], chosen["scale"]
     else:
-        fit, scale = args.fit, args.scale if args.scale is not None else RELIEF_SCALE
+        fit = args.fit or RELIEF_FIT
+        scale = args.scale if args.scale is not None else RELIEF_SCALE
     if fit not in RELIEF_FITS:
         raise SystemExit(f"--fit must be one of {', '.join(RELIEF_FITS)}")
     mp = {"rings": args.meshlbp_rings, "samples": args.meshlbp_samples}
@@ -342,7 +350,7 @@ def main(argv: list[str] | None = None) -> int:
         help="relief sets: choose the relief fit and scale on half the shapes first",
     )
     parser.add_argument(
-        "--fit", default="quadric", help="relief sets: the relief fit (default quadric)"
+        "--fit", default=None, help="relief sets: the relief fit (default RELIEF_FIT)"
     )
     parser.add_argument(
         "--scale", type=float, default=None, help="relief sets: scale in units of R_max"
