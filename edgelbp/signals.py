@@ -493,6 +493,7 @@ def relief(
         ``scale=RELIEF_SCALE * R``. It should span a few edges: below two, the fit sees only the
         one ring and is as noisy as :func:`mean_curvature`.
     fit : {'quadric', 'plane', 'normal'}
+        Default ``RELIEF_FIT`` ('quadric'), the held-out choice with ``RELIEF_SCALE``.
 
     Returns
     -------
