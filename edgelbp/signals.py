@@ -458,7 +458,7 @@ __all__ += ["RELIEF_FIT", "RELIEF_FITS", "RELIEF_SCALE", "relief", "relief_fits"
 #: What :func:`relief` measures: the column of ``_kernels.relief.fit_relief`` each name reads.
 RELIEF_FITS = {"quadric": 1, "plane": 0, "normal": 2}
 #: The default scale of :func:`relief`, as a fraction of edgeLBP's R_max (held-out choice of
-#: scripts/run_cpp_experiment.py --select, docs/results/relief-selection.md).
+#: scripts/run_cpp_experiment.py --select, docs/results/relief-small-selection.md).
 RELIEF_SCALE = 1.0
 #: The default fit of :func:`relief` (the same held-out choice).
 RELIEF_FIT = "quadric"
@@ -479,8 +479,8 @@ def relief(
     both divided by ``scale`` (positive where v stands out along its outward normal);
     ``'normal'`` the angle in radians between v's normal and the plane's. Unlike the one-ring
     curvatures, the fit averages over about (scale / edge)^2 vertices, so a bump of about the
-    scale gives a smooth, noise-free signal; the base shape's own curvature at that scale is
-    absorbed by the quadric.
+    scale gives a smooth, noise-free signal. The quadric absorbs the base shape's curvature at
+    that scale, not its details of that size (a leg, an ear), which then show as relief too.
 
     Parameters
     ----------
@@ -534,6 +534,7 @@ def relief_fits(vertices: ArrayLike, faces: ArrayLike, scale: float | None = Non
 
     from ._kernels.cache import announce_compile
     from ._kernels.relief import fit_relief
+    from ._parameters import check_radius
     from .errors import ParameterError
     from .locate import _vertex_adjacency
     from .mesh import topology
@@ -542,16 +543,16 @@ def relief_fits(vertices: ArrayLike, faces: ArrayLike, scale: float | None = Non
     topo = topology(vertices, faces)
     if scale is None:
         scale = RELIEF_SCALE * DEFAULT_RADIUS.resolve(topo.vertices)
-    if isinstance(scale, bool) or not isinstance(scale, int | float | np.integer | np.floating):
-        raise ParameterError(f"scale must be a length in model units, got {scale!r}")
-    if not (np.isfinite(scale) and scale > 0):
+    try:
+        scale = check_radius(scale)
+    except ParameterError:
         raise ParameterError(
             f"scale must be a positive finite length in model units, got {scale!r}: a few "
             "edges, e.g. edgeLBP's R_max"
-        )
+        ) from None
     announce_compile(fit_relief)
     adj_ptr, adj_idx = _vertex_adjacency(topo)
     # Each block allocates two n-vectors once; the vertices are independent, so the split
     # changes nothing in the result.
     blocks = max(1, min(topo.n_vertices // 256, 8 * numba.get_num_threads()))
-    return fit_relief(topo.vertices, topo.normals, adj_ptr, adj_idx, float(scale), blocks)
+    return fit_relief(topo.vertices, topo.normals, adj_ptr, adj_idx, scale, blocks)

@@ -17,9 +17,18 @@ R_max to the size of the pattern and picked it by eye on a few models; ``select_
 (``docs/results``). Its other parameters are the paper's defaults (P = 15, N_r = 5, L*);
 meshLBP uses the toolbox's (P = 12, N_r = 7).
 
+On a relief set (``make_pattern_dataset.py --relief``: no colour, ``meta.json`` kind
+``relief``) the methods are edgeLBP on the relief signal (``edgelbp.signals.relief``, fit and
+scale ``--fit``/``--scale`` or, with ``--select``, chosen first on half the shapes), on the shape
+index and on the mean curvature, meshLBP on the relief signal, and 16-bin histograms of the
+relief signal and of the shape index; R_max is the set's (7 edges). Besides the report on all
+models it writes one on the held-out half of the shapes (``test-half/``) and one per feature
+width x amplitude (``level-*/``); ``--picture`` renders ``relief-meshes.png``.
+
 Usage::
 
     python scripts/run_cpp_experiment.py data/cpp-small -o report/cpp-small
+    python scripts/run_cpp_experiment.py data/relief -o report/relief --select --picture
 """
 
 from __future__ import annotations
@@ -29,6 +38,7 @@ import io
 import json
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -302,9 +312,11 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
     levels = np.array([level_of[n] for n in names])
     parts.update({f"level-{lv}": levels == lv for lv in sorted(set(levels))})
     for part, mask in parts.items():
+        sub = [n for n, keep in zip(names, mask, strict=True) if keep]
+        if part and min(Counter(labels[n] for n in sub).values()) < 2:
+            continue  # a class with one model there: no retrieval to score (tiny sets)
         out = args.output / part if part else args.output
         out.mkdir(parents=True, exist_ok=True)
-        sub = [n for n, keep in zip(names, mask, strict=True) if keep]
         atomic_save_npz(
             out / "descriptors.npz",
             {"names": np.array(sub), **{k: s[mask] for k, s in stacks.items()}},
@@ -372,7 +384,11 @@ def main(argv: list[str] | None = None) -> int:
 
     names, labels, meta = read_dataset(args.data)
     if meta.get("kind") == "relief":
+        if any(s <= 0 for s in args.scales) or (args.scale is not None and args.scale <= 0):
+            parser.error("--scale and --scales must be positive (in units of R_max)")
         return run_relief(args, names, labels, meta)
+    if args.select or args.picture or args.fit or args.scale is not None:
+        parser.error("--select, --picture, --fit and --scale apply to relief sets only")
     params = method_parameters(args, meta)
     methods = [get_method(m).name for m in args.methods]
     started = time.perf_counter()

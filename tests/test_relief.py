@@ -231,3 +231,28 @@ def test_plugin_signal_relief():
     mesh = load_mesh(SAMPLES / "bone.ply")
     expected = edgelbp.describe(mesh.vertices, mesh.faces, signal="relief", radius=out["radius"])
     np.testing.assert_allclose(out["descriptor"], expected.matrix)
+
+
+def test_cpp_experiment_on_the_relief_set(relief_set, tmp_path):
+    run = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "run_cpp_experiment.py"), str(relief_set)]
+        + ["-o", str(tmp_path), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert run.returncode == 0, run.stderr
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    table = (tmp_path / "metrics.md").read_text()
+    for method in ("edgeLBP relief", "edgeLBP shape_index", "meshLBP relief", "Hist relief"):
+        assert f"| {method} |" in table
+    assert metrics["run"]["relief"]["fit"] == "quadric"
+    assert metrics["run"]["relief"]["scale"] == pytest.approx(7 * 0.03)
+    select = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "run_cpp_experiment.py"), str(relief_set)]
+        + ["-o", str(tmp_path / "s"), "--select"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert select.returncode != 0 and "at least four shapes" in select.stderr
