@@ -134,7 +134,14 @@ def test_compute_signal_dispatches_by_name():
     h = compute_signal(np.arange(len(v)), v, f)
     assert h.dtype == np.float64
     np.testing.assert_array_equal(h, np.arange(len(v)))
-    assert set(SIGNALS) == {"lightness", "gray", "quality", "mean_curvature", "shape_index"}
+    assert set(SIGNALS) == {
+        "lightness",
+        "gray",
+        "quality",
+        "mean_curvature",
+        "shape_index",
+        "relief",
+    }
 
 
 @pytest.mark.parametrize(
