@@ -48,6 +48,16 @@ Sizes. ``tiny``: 2 patterns x 2 shapes at about 2K vertices (tests, seconds). ``
 patterns x 4 shapes (cow, bunny, cup, vase) at about 5K vertices (CI, minutes). ``full``: 10 x 20
 = 200 models at about 100K vertices, like the paper (a script run, not CI).
 
+Relief (``--relief``, issue 17). The pattern in the geometry instead of the colour, in the
+spirit of the SHREC'17/'20 relief benchmarks: each solid shape (RELIEF_SHAPES; a thin wall is
+thinner than the rings) is remeshed isotropically at one edge length (``--edge``), the
+pattern's grey height (a photograph, its features scaled to ``--widths`` edges, or a synthetic
+pattern of period twice that) is displaced along the vertex normals over ``--amplitudes``
+edges, and the model is remeshed lightly (2 iterations) so that each has its own tessellation.
+No colour. Models ``<pattern>__<shape>__w<width>a<amplitude>``, class = pattern; ``meta.json``
+holds R_max = 7 edges as ``radius``. ``small`` (the default): 6 patterns x 6 shapes x 4 levels =
+144 models of 3K-7K vertices in about 3 min.
+
 Output: ``models/<pattern>__<shape>.ply`` (binary PLY, float32 positions, uchar RGB vertex
 colours), ``labels.csv`` (``name,class``) and ``meta.json`` (parameters and, per model, the
 vertex count, covered fraction and background). The same arguments give byte-identical files.
@@ -56,6 +66,7 @@ Usage::
 
     python scripts/make_pattern_dataset.py --size small -o data/cpp-small
     python scripts/make_pattern_dataset.py --size full -o data/cpp-full --variant bw
+    python scripts/make_pattern_dataset.py --relief -o data/relief
 """
 
 from __future__ import annotations
