@@ -29,18 +29,23 @@ from .mesh import clean_faces, validate_mesh, vertex_normals
 
 __all__ = [
     "CHANNEL_SIGNALS",
+    "RELIEF_FIT",
+    "RELIEF_FITS",
+    "RELIEF_SCALE",
     "SIGNALS",
     "compute_channels",
     "compute_signal",
-    "lab",
     "gaussian_curvature",
     "gray",
+    "lab",
     "lightness",
     "mean_curvature",
+    "relief",
+    "relief_fits",
     "shape_index",
 ]
 
-SIGNALS = ("lightness", "gray", "quality", "mean_curvature", "shape_index")
+SIGNALS = ("lightness", "gray", "quality", "mean_curvature", "shape_index", "relief")
 _COLOUR_SIGNALS = ("lightness", "gray")
 #: Signals with several channels, and the names of their channels.
 CHANNEL_SIGNALS = {"lab": ("L", "a", "b")}
@@ -501,6 +506,8 @@ def compute_signal(
                 "quality=..., or use 'lightness'/'gray' with colours or a geometric signal"
             )
         return _per_vertex(quality, n, "the vertex quality")
+    if signal == "relief":
+        return relief(v, faces)
     h = mean_curvature(v, faces) if signal == "mean_curvature" else shape_index(v, faces)
     return h
 
@@ -528,3 +535,110 @@ def compute_channels(
         # compute_signal's own message for a colour signal without (enough) colours.
         compute_signal("lightness", vertices, faces, colors=colors)
     return lab(colors)
+
+
+# --------------------------------------------------------------------------------------------
+# Relief at the ring's scale
+# --------------------------------------------------------------------------------------------
+
+#: What :func:`relief` measures: the column of ``_kernels.relief.fit_relief`` each name reads.
+RELIEF_FITS = {"quadric": 1, "plane": 0, "normal": 2}
+#: The default scale of :func:`relief`, as a fraction of edgeLBP's R_max (held-out choice of
+#: scripts/run_cpp_experiment.py --select, docs/results/relief-small-selection.md).
+RELIEF_SCALE = 1.0
+#: The default fit of :func:`relief` (the same held-out choice).
+RELIEF_FIT = "quadric"
+
+
+def relief(
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    scale: float | None = None,
+    fit: str = RELIEF_FIT,
+) -> np.ndarray:
+    """Relief of every vertex over the surface smoothed at a stated scale.
+
+    About each vertex v, the vertices reached over mesh edges inside the ball of radius
+    ``scale`` (never across a gap to another sheet) are weighted by (1 - d^2 / scale^2)^2 and
+    fitted with a plane (weighted PCA), then with a quadric height field in the plane's frame.
+    ``fit='quadric'`` gives the signed height of v over the quadric, ``'plane'`` over the plane,
+    both divided by ``scale`` (positive where v stands out along its outward normal);
+    ``'normal'`` the angle in radians between v's normal and the plane's. Unlike the one-ring
+    curvatures, the fit averages over about (scale / edge)^2 vertices, so a bump of about the
+    scale gives a smooth, noise-free signal. The quadric absorbs the base shape's curvature at
+    that scale, not its details of that size (a leg, an ear), which then show as relief too.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 3)
+    faces : array_like, shape (m, 3)
+        Consistently oriented triangles (the sign follows the face orientation).
+    scale : float, optional
+        Radius of the fit in model units. Default ``RELIEF_SCALE`` (1.0) times edgeLBP's default
+        R_max, 4% of the bounding-box diagonal; when edgeLBP runs at another radius R, pass
+        ``scale=RELIEF_SCALE * R``. It should span a few edges: below two, the fit sees only the
+        one ring and is as noisy as :func:`mean_curvature`.
+    fit : {'quadric', 'plane', 'normal'}
+        Default ``RELIEF_FIT`` ('quadric'), the held-out choice with ``RELIEF_SCALE``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,), float64
+        Dimensionless (heights in units of ``scale``), so invariant to rigid motions and to a
+        uniform scaling of the mesh with ``scale`` scaled alike. 0 on vertices in no face.
+
+    Raises
+    ------
+    MeshError
+        On malformed vertices or faces.
+    ParameterError
+        On a scale that is not a positive finite length, or an unknown fit.
+
+    References
+    ----------
+    .. [1] E. Moscoso Thompson, S. Biasotti, "Description and retrieval of geometric patterns on
+       surface meshes using an edge-based LBP approach", Pattern Recognition 82 (2018).
+    .. [2] D. Levin, "The approximation power of moving least-squares", Mathematics of
+       Computation 67 (1998).
+    """
+    from .errors import ParameterError
+
+    if fit not in RELIEF_FITS:
+        raise ParameterError(f"unknown relief fit {fit!r}: use one of {', '.join(RELIEF_FITS)}")
+    return relief_fits(vertices, faces, scale)[:, RELIEF_FITS[fit]].copy()
+
+
+def relief_fits(vertices: ArrayLike, faces: ArrayLike, scale: float | None = None) -> np.ndarray:
+    """Every fit of :func:`relief` at once, one column per name of :data:`RELIEF_FITS`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3), float64
+        Columns: plane height, quadric height (both / ``scale``), normal deviation (radians).
+    """
+    import numba
+
+    from ._kernels.cache import announce_compile
+    from ._kernels.relief import fit_relief
+    from ._parameters import check_radius
+    from .errors import ParameterError
+    from .locate import _vertex_adjacency
+    from .mesh import topology
+    from .radius import DEFAULT_RADIUS
+
+    topo = topology(vertices, faces)
+    if scale is None:
+        scale = RELIEF_SCALE * DEFAULT_RADIUS.resolve(topo.vertices)
+    try:
+        scale = check_radius(scale)
+    except ParameterError:
+        raise ParameterError(
+            f"scale must be a positive finite length in model units, got {scale!r}: a few "
+            "edges, e.g. edgeLBP's R_max"
+        ) from None
+    announce_compile(fit_relief)
+    adj_ptr, adj_idx = _vertex_adjacency(topo)
+    # Each block allocates two n-vectors once; the vertices are independent, so the split
+    # changes nothing in the result.
+    blocks = max(1, min(topo.n_vertices // 256, 8 * numba.get_num_threads()))
+    return fit_relief(topo.vertices, topo.normals, adj_ptr, adj_idx, scale, blocks)
