@@ -6,6 +6,7 @@ Subcommands (``edgelbp SUBCOMMAND --help`` shows each one's options and an examp
 - ``describe``: descriptors of a collection of meshes, as ``.npz`` + ``.json`` + ``.csv``;
 - ``distance``: the distance between two meshes (or descriptor files);
 - ``retrieve``: the models of a collection nearest to a query, as a ranked table;
+- ``index``: ``index build``, a nearest-neighbour index of a collection that ``retrieve`` uses;
 - ``locate``: where on a mesh a query pattern is (distance as quality, region as a property);
 - ``demo``: runs on meshes that ship with PyMeshLab and on generated patterns, and writes
   coloured PLYs and a short report.
@@ -600,12 +601,15 @@ def _retrieve_arguments(parser: argparse.ArgumentParser) -> None:
         default="table",
         help="output: an aligned table (default), JSON or CSV (rank,name,distance,file)",
     )
+    parser.add_argument(
+        "--index",
+        default=None,
+        help="nearest-neighbour index (edgelbp index build); default: COLLECTION.index when it "
+        "exists and fits, brute force otherwise",
+    )
 
 
 def _retrieve_run(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from .distances import distance_matrix
     from .io import compute_codes, load_descriptor_collection, load_mesh
 
     if args.k < 1:
@@ -632,16 +636,27 @@ def _retrieve_run(args: argparse.Namespace) -> int:
                 hole_tolerance=p["hole_tolerance"],
             )
             query = codes.descriptor
-    d = distance_matrix([query], metric=args.metric, others=list(collection.descriptors))[0]
-    order = [int(i) for i in np.argsort(d, kind="stable") if i != exclude][: args.k]
+    from .index import default_index_path, nearest
+
+    explicit = args.index is not None
+    order, dist, how = nearest(
+        collection,
+        query,
+        args.k,
+        args.metric,
+        exclude=exclude,
+        index_path=args.index if explicit else default_index_path(args.collection),
+        required=explicit,
+    )
+    _say(f"retrieve: {how}", "note")
     rows = [
         {
             "rank": rank,
             "name": collection.descriptors[i].name,
-            "distance": float(d[i]),
+            "distance": d,
             "file": collection.files[i],
         }
-        for rank, i in enumerate(order, start=1)
+        for rank, (i, d) in enumerate(zip(order, dist, strict=True), start=1)
     ]
     if args.format == "json":
         import json
@@ -669,6 +684,65 @@ def _retrieve_run(args: argparse.Namespace) -> int:
         print(f"{'rank':>4}  {'name':<{width}}  {'distance':>10}  file")
         for r in rows:
             print(f"{r['rank']:>4}  {r['name']:<{width}}  {r['distance']:>10.6f}  {r['file']}")
+    return 0
+
+
+# --- index ---------------------------------------------------------------------------------
+
+
+def _index_arguments(parser: argparse.ArgumentParser) -> None:
+    actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
+    build = actions.add_parser(
+        "build",
+        help="build the index of a descriptor collection",
+        description="Build a faiss nearest-neighbour index of a descriptor collection, used by "
+        "`edgelbp retrieve` when it sits beside the collection (needs the index extra: "
+        "pip install 'edgelbp[index]').",
+        epilog="example:\n  edgelbp index build archive.npz -o archive.index --metric "
+        "bhattacharyya",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    build.add_argument("collection", help="descriptors .npz written by `edgelbp describe`")
+    build.add_argument(
+        "-o", "--output", default=None, help="the index file (default: COLLECTION.index)"
+    )
+    build.add_argument(
+        "--metric",
+        "-m",
+        choices=_METRICS,
+        default="bhattacharyya",
+        help="the distance the index serves (EMD has none: retrieve uses brute force)",
+    )
+    from .index import EXACT_BELOW
+
+    mode = build.add_mutually_exclusive_group()
+    for flag, what, when in (("exact", "exact", "below"), ("hnsw", "approximate HNSW", "from")):
+        mode.add_argument(
+            f"--{flag}",
+            action="store_const",
+            const=flag,
+            dest="mode",
+            help=f"{what} search (default {when} {EXACT_BELOW:,} descriptors)",
+        )
+    build.set_defaults(mode="auto")
+    _add_force(build)
+
+
+def _index_run(args: argparse.Namespace) -> int:
+    from .index import DescriptorIndex, default_index_path, require_faiss
+    from .io import check_output_path, load_descriptor_collection
+
+    require_faiss()  # before reading a large archive
+    out = Path(args.output) if args.output else default_index_path(args.collection)
+    check_output_path(out, inputs=[args.collection], force=args.force)
+    collection = load_descriptor_collection(args.collection)
+    started = time.perf_counter()
+    index = DescriptorIndex.build(collection, args.metric, mode=args.mode, progress=_progress)
+    index.save(out, force=args.force)
+    print(
+        f"wrote {out}: {index.mode} {index.metric} index of {len(index):,} descriptors in "
+        f"{time.perf_counter() - started:.1f} s"
+    )
     return 0
 
 
@@ -873,6 +947,13 @@ COMMANDS: dict[str, Command] = {
             "edgelbp retrieve descriptors.npz --query cow -k 10",
             _retrieve_arguments,
             _retrieve_run,
+        ),
+        Command(
+            "index",
+            "a nearest-neighbour index of a collection, which retrieve then uses",
+            "edgelbp index build archive.npz -o archive.index",
+            _index_arguments,
+            _index_run,
         ),
         Command(
             "locate",

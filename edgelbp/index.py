@@ -1,0 +1,697 @@
+"""A nearest-neighbour index over edgeLBP descriptors, for archives too large for a distance matrix.
+
+The Bhattacharyya distance of edgeLBP (SPEC.md, "Descriptor and distances") treats D / N_r as one
+distribution over every (ring, value) pair, so it is the Hellinger distance of that distribution:
+exactly the Euclidean distance between the concatenated vectors sqrt(D / (2 N_r)) (the embedding
+of :func:`edgelbp.distances._embedding`). There is no per-ring sum of distances that would break
+this: d_A,B = |x_A - x_B| with x the whole flattened embedding, so the k nearest neighbours in
+that space are the k nearest descriptors, in the same order. The Euclidean metric is the
+Frobenius norm, the Euclidean distance of the flattened matrices themselves. EMD (an L1 distance
+between per-ring CDFs) has no index here: :func:`nearest` computes it by brute force.
+
+Two modes, both from faiss (``pip install 'edgelbp[index]'``):
+
+- ``'exact'`` (``IndexFlatL2``, the default below :data:`EXACT_BELOW` descriptors): faiss proposes
+  candidates in float32; they are re-ranked in float64 (:func:`exact_distances`, the form of
+  :func:`edgelbp.distance`), ties by archive position, and the candidate list is lengthened until
+  a bound on faiss's float32 error proves that no descriptor outside it can be nearer than the
+  k-th. The result is :func:`brute_force`'s ranking exactly, which is that of
+  ``argsort(distance_matrix(...), kind='stable')`` except where distance_matrix's own rounding
+  (1e-16, varying with the batch) splits equal descriptors: here they tie, by position.
+- ``'hnsw'`` (``IndexHNSWFlat``, above): approximate; the candidates it finds are re-ranked the
+  same way, so the distances it reports are exact, but a true neighbour may be missed
+  (recall@10 in ``scripts/bench_index.py``).
+
+An index is saved as one ``.npz`` (written atomically) holding the faiss index and, as JSON, the
+metric, the mode, the descriptor parameters and a SHA-256 fingerprint of the archive's names,
+parameters and descriptors. :meth:`DescriptorIndex.load` takes the archive as well (the float64
+descriptors are re-ranked from it, not stored twice) and refuses an index built from anything else.
+
+Reproducibility: exact mode gives the same bits whatever the thread count. faiss builds an HNSW
+graph with several threads in a scheduling-dependent order, so HNSW results are reproducible for
+one index file, and from one build to the next only with ``threads=1``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._files import atomic_save_npz
+from .descriptor import Descriptor
+from .distances import _check_metric, _check_pair, _embedding, _one, _stack, distance_matrix
+from .errors import EdgeLBPError, ParameterError
+
+__all__ = [
+    "EXACT_BELOW",
+    "HNSW_EF_CONSTRUCTION",
+    "HNSW_EF_SEARCH",
+    "HNSW_M",
+    "INSTALL_HINT",
+    "DescriptorIndex",
+    "IndexUnavailableError",
+    "Neighbours",
+    "StaleIndexError",
+    "brute_force",
+    "default_index_path",
+    "exact_distances",
+    "nearest",
+    "require_faiss",
+]
+
+INDEX_FORMAT = "edgelbp.DescriptorIndex"
+INDEX_VERSION = 1
+#: What to install for the index, as printed when faiss cannot be imported.
+INSTALL_HINT = "pip install 'edgelbp[index]'"
+#: Archives with fewer descriptors get an exact index, larger ones HNSW (scripts/bench_index.py:
+#: exact search stays above 1,000 queries/s on 2 cores up to about this size).
+EXACT_BELOW = 100_000
+#: HNSW parameters: neighbours per node, candidate lists at build and at search.
+HNSW_M = 32
+HNSW_EF_CONSTRUCTION = 200
+HNSW_EF_SEARCH = 256
+#: Metrics with an index (EMD is an L1 distance: brute force).
+INDEXED_METRICS = ("bhattacharyya", "euclidean")
+MODES = ("auto", "exact", "hnsw")
+# Rows per faiss add call: bounds the float32 copy made at build and paces the progress bar.
+_ADD_CHUNK = 50_000
+# Candidates asked of faiss beyond k before the exactness check (grown x4 when it fails).
+_EXTRA_CANDIDATES = 16
+
+
+class IndexUnavailableError(EdgeLBPError, ImportError):
+    """faiss is not installed; the message names the extra to install."""
+
+
+class StaleIndexError(EdgeLBPError):
+    """An index file that was built from another archive, other parameters or another metric."""
+
+
+def require_faiss() -> Any:
+    """Import and return ``faiss``.
+
+    Raises
+    ------
+    IndexUnavailableError
+        When faiss (the ``index`` extra) is not installed.
+    """
+    try:
+        import faiss
+    except ImportError:
+        raise IndexUnavailableError(
+            f"the nearest-neighbour index needs faiss, which is not installed: {INSTALL_HINT}"
+        ) from None
+    return faiss
+
+
+def default_index_path(archive: str | os.PathLike[str]) -> Path:
+    """Where ``edgelbp index build`` writes, and ``edgelbp retrieve`` looks for, an index."""
+    return Path(archive).with_suffix(".index")
+
+
+@dataclass(frozen=True)
+class _Archive:
+    """What an index is built over: float64 descriptors and what identifies them."""
+
+    stack: np.ndarray  # (N, rings, samples + 1) float64
+    key: tuple[int, int, str | None]
+    names: list[str] | None
+    parameters: dict[str, Any]
+
+    @property
+    def fingerprint(self) -> str:
+        digest = hashlib.sha256()
+        digest.update(json.dumps(self.parameters, sort_keys=True).encode())
+        digest.update(json.dumps(self.names).encode())
+        digest.update(np.ascontiguousarray(self.stack, dtype="<f8").tobytes())
+        return digest.hexdigest()
+
+
+def _archive(source: Any) -> _Archive:
+    """A DescriptorCollection, a sequence of Descriptors or an (N, rings, samples + 1) stack."""
+    from .io import DescriptorCollection
+
+    if isinstance(source, DescriptorCollection):
+        if len(source) == 0:
+            raise ParameterError("the collection holds no descriptor: nothing to index")
+        stack, key = _stack(list(source.descriptors), "collection")
+        parameters = json.loads(json.dumps(source.parameters, sort_keys=True, default=str))
+        return _Archive(stack, key, source.names, parameters)
+    stack, key = _stack(source, "descriptors")
+    if len(stack) == 0:
+        raise ParameterError("no descriptor to index: pass at least one")
+    names = None
+    if not isinstance(source, np.ndarray):
+        named = [d.name if isinstance(d, Descriptor) else "" for d in source]
+        names = named if any(named) else None
+    parameters = {"rings": key[0], "samples": key[1], "mapping": key[2]}
+    return _Archive(stack, key, names, parameters)
+
+
+def _float32_error(dim: int) -> float:
+    """Bound on faiss's error in a squared distance, per unit of |q|^2 + |y|^2.
+
+    Rounding the embedding to float32 moves d^2 by at most 4 u (|q|^2 + |y|^2), and the float32
+    form |q|^2 + |y|^2 - 2 q.y adds at most about (2 dim + 3) u of the same (u = 2^-24, the
+    standard bound of a dot product of length dim); twice their sum is used.
+    """
+    return 2.0 * (2 * dim + 8) * 2.0**-24
+
+
+@dataclass(frozen=True)
+class Neighbours:
+    """Nearest neighbours of a batch of queries, nearest first.
+
+    Attributes
+    ----------
+    indices : ndarray of int64, shape (q, k)
+        Positions in the archive; -1 where HNSW found fewer than k.
+    distances : ndarray of float64, shape (q, k)
+        The metric's distances in float64, by :func:`exact_distances` (NaN where -1).
+    """
+
+    indices: np.ndarray
+    distances: np.ndarray
+
+
+@dataclass(eq=False)
+class DescriptorIndex:
+    """A faiss index over the descriptors of one archive, for one metric.
+
+    Build it with :meth:`build`, query it with :meth:`search`, keep it with :meth:`save` and
+    :meth:`load`. Attributes are read-only in spirit.
+
+    Attributes
+    ----------
+    metric : {'bhattacharyya', 'euclidean'}
+    mode : {'exact', 'hnsw'}
+    parameters : dict
+        The archive's descriptor parameters (rings, samples, mapping and, for a collection,
+        signal, radius, hole_tolerance).
+    fingerprint : str
+        SHA-256 of the archive's parameters, names and descriptors.
+    hnsw : dict
+        ``M``, ``ef_construction``, ``ef_search`` (empty in exact mode).
+    """
+
+    metric: str
+    mode: str
+    parameters: dict[str, Any]
+    fingerprint: str
+    hnsw: dict[str, int]
+    _archive: _Archive = field(repr=False)
+    _faiss: Any = field(repr=False)
+    _norm2: float | None = field(default=None, init=False, repr=False)
+
+    def __len__(self) -> int:
+        return len(self._archive.stack)
+
+    @property
+    def names(self) -> list[str] | None:
+        return self._archive.names
+
+    # --- building ---------------------------------------------------------------------------
+
+    @classmethod
+    def build(
+        cls,
+        source: Any,
+        metric: str = "bhattacharyya",
+        *,
+        mode: str = "auto",
+        m: int = HNSW_M,
+        ef_construction: int = HNSW_EF_CONSTRUCTION,
+        ef_search: int = HNSW_EF_SEARCH,
+        threads: int | None = None,
+        progress: Callable[..., Any] | None = None,
+    ) -> DescriptorIndex:
+        """Build the index of an archive.
+
+        Parameters
+        ----------
+        source : DescriptorCollection, sequence of Descriptor, or array (N, rings, samples + 1)
+            Raw arrays must be descriptor matrices (finite, non-negative, rows summing to 1).
+        metric : {'bhattacharyya', 'euclidean'}
+            'emd' is refused: it has no Euclidean embedding, and retrieval uses brute force.
+        mode : {'auto', 'exact', 'hnsw'}
+            'auto': exact below :data:`EXACT_BELOW` descriptors, HNSW from there on.
+        m, ef_construction, ef_search : int
+            HNSW's neighbours per node and candidate list lengths (ignored in exact mode).
+        threads : int, optional
+            faiss's OpenMP threads (default: all). ``1`` makes an HNSW graph reproducible.
+        progress : callable, optional
+            A tqdm-like wrapper, called as ``progress(total=N, desc=..., unit=...)``.
+
+        Returns
+        -------
+        DescriptorIndex
+
+        Raises
+        ------
+        IndexUnavailableError
+            faiss is not installed.
+        ParameterError
+            EMD, an unknown metric or mode, bad HNSW parameters, malformed descriptors.
+        """
+        metric = _check_metric(metric)
+        if metric not in INDEXED_METRICS:
+            raise ParameterError(
+                f"no index for the {metric} distance: it is an L1 distance between per-ring "
+                "CDFs, with no Euclidean embedding; retrieve computes it by brute force"
+            )
+        if mode not in MODES:
+            raise ParameterError(f"unknown index mode {mode!r}: use one of {', '.join(MODES)}")
+        for name, value, low in (("m", m, 2), ("ef_construction", ef_construction, 1)):
+            if not isinstance(value, int | np.integer) or value < low:
+                raise ParameterError(f"{name} must be an integer of at least {low}, got {value!r}")
+        _check_ef(ef_search)
+        faiss = require_faiss()
+        archive = _archive(source)
+        n = len(archive.stack)
+        if mode == "auto":
+            mode = "exact" if n < EXACT_BELOW else "hnsw"
+        dim = archive.stack.shape[1] * archive.stack.shape[2]
+        hnsw: dict[str, int] = {}
+        if mode == "exact":
+            index = faiss.IndexFlatL2(dim)
+        else:
+            index = faiss.IndexHNSWFlat(dim, int(m))
+            index.hnsw.efConstruction = int(ef_construction)
+            hnsw = {"M": int(m), "ef_construction": int(ef_construction), "ef_search": ef_search}
+        with _threads(faiss, threads):
+            bar = progress(total=n, desc=f"index ({mode})", unit="descriptor") if progress else None
+            try:
+                for start in range(0, n, _ADD_CHUNK):
+                    chunk = archive.stack[start : start + _ADD_CHUNK]
+                    index.add(np.ascontiguousarray(_embedding(chunk, metric), dtype=np.float32))
+                    if bar is not None:
+                        bar.update(len(chunk))
+            finally:
+                if bar is not None:
+                    bar.close()
+        return cls(metric, mode, archive.parameters, archive.fingerprint, hnsw, archive, index)
+
+    # --- files -------------------------------------------------------------------------------
+
+    def _metadata(self) -> dict[str, Any]:
+        from .io import package_version
+
+        faiss = require_faiss()
+        return {
+            "format": INDEX_FORMAT,
+            "version": INDEX_VERSION,
+            "edgelbp_version": package_version(),
+            "faiss_version": faiss.__version__,
+            "metric": self.metric,
+            "mode": self.mode,
+            "hnsw": self.hnsw,
+            "count": len(self),
+            "parameters": self.parameters,
+            "names_sha256": hashlib.sha256(json.dumps(self.names).encode()).hexdigest(),
+            "fingerprint": self.fingerprint,
+        }
+
+    def save(self, path: str | os.PathLike[str], *, force: bool = False) -> Path:
+        """Write the index to ``path`` (a ``.npz`` archive under any name), atomically.
+
+        Raises
+        ------
+        ParameterError
+            ``path`` exists (without ``force``), or its folder does not.
+        """
+        from .io import check_output_path
+
+        out = check_output_path(path, force=force)
+        faiss = require_faiss()
+        return atomic_save_npz(
+            out,
+            {
+                "faiss": faiss.serialize_index(self._faiss),
+                "metadata": np.array(json.dumps(self._metadata(), sort_keys=True)),
+            },
+        )
+
+    @staticmethod
+    def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
+        """The JSON metadata of an index file (metric, mode, count, parameters, fingerprint).
+
+        Raises
+        ------
+        StaleIndexError
+            A file that is not an edgelbp index, or of another format version.
+        """
+        import zipfile
+
+        path = Path(path)
+        if not path.is_file():
+            raise ParameterError(
+                f"index file {path} does not exist: build it with `edgelbp index build`"
+            )
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                meta = json.loads(str(data["metadata"]))
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            meta = None
+        if not isinstance(meta, dict) or meta.get("format") != INDEX_FORMAT:
+            raise StaleIndexError(
+                f"{path} is not an edgelbp index: build one with `edgelbp index build`"
+            )
+        if meta.get("version") != INDEX_VERSION:
+            raise StaleIndexError(
+                f"{path} has index format version {meta.get('version')!r}, this edgelbp reads "
+                f"{INDEX_VERSION}: build it again with `edgelbp index build`"
+            )
+        return meta
+
+    @classmethod
+    def load(
+        cls, path: str | os.PathLike[str], source: Any, *, metric: str | None = None
+    ) -> DescriptorIndex:
+        """Read an index and attach it to the archive it was built from.
+
+        Parameters
+        ----------
+        path : path
+        source : DescriptorCollection, sequence of Descriptor or array
+            The archive (its float64 descriptors re-rank the candidates).
+        metric : str, optional
+            Refuse an index of another metric.
+
+        Raises
+        ------
+        StaleIndexError
+            The file is not an index, or was built for another metric or from another archive
+            (other models, parameters or descriptors): build it again.
+        IndexUnavailableError
+            faiss is not installed.
+        """
+        path = Path(path)
+        meta = cls.read_metadata(path)
+        archive = _archive(source)
+        problem = _mismatch(meta, archive, metric)
+        if problem:
+            raise StaleIndexError(f"{path} {problem}: build it again with `edgelbp index build`")
+        faiss = require_faiss()
+        with np.load(path, allow_pickle=False) as data:
+            index = faiss.deserialize_index(np.asarray(data["faiss"]))
+        if index.ntotal != len(archive.stack):  # pragma: no cover  # the fingerprint agreed
+            raise StaleIndexError(f"{path} is damaged: build it again with `edgelbp index build`")
+        return cls(
+            meta["metric"], meta["mode"], archive.parameters, meta["fingerprint"],
+            dict(meta.get("hnsw", {})), archive, index,
+        )  # fmt: skip
+
+    # --- queries -----------------------------------------------------------------------------
+
+    def search(
+        self,
+        queries: Any,
+        k: int = 10,
+        *,
+        exclude: Iterable[int] | int | None = None,
+        ef_search: int | None = None,
+        threads: int | None = None,
+    ) -> Neighbours:
+        """The k nearest descriptors of each query, nearest first, ties by archive position.
+
+        Parameters
+        ----------
+        queries : Descriptor, (rings, samples + 1) array, or a sequence / (q, rings, bins) stack
+        k : int
+            At most the archive's size (less one with ``exclude``).
+        exclude : int or sequence of int, optional
+            Per query, an archive position to leave out (the query itself; -1: none).
+        ef_search : int, optional
+            HNSW's search list (default: the index's own); at least k.
+        threads : int, optional
+            faiss's threads for this call (default: all).
+
+        Returns
+        -------
+        Neighbours
+
+        Raises
+        ------
+        ParameterError
+            Malformed queries, k out of range.
+        IncompatibleDescriptorsError
+            Queries of other rings, samples or mapping than the archive.
+        """
+        if isinstance(queries, Descriptor) or (
+            isinstance(queries, np.ndarray) and queries.ndim == 2
+        ):
+            matrix, key = _one(queries, "query")
+            stack = matrix[None]
+        else:
+            stack, key = _stack(queries, "queries")
+        q = len(stack)
+        if q and key[0]:
+            _check_pair(key, self._archive.key, "the query", "the index")
+        skip = np.full(q, -1, dtype=np.int64)
+        if exclude is not None:
+            skip[:] = np.broadcast_to(np.asarray(exclude, dtype=np.int64), (q,))
+        n = len(self)
+        room = n - int(np.any(skip >= 0))
+        if not isinstance(k, int | np.integer) or not 1 <= k <= room:
+            raise ParameterError(f"k must lie in 1..{room} (the archive's size), got {k!r}")
+        ef = self.hnsw.get("ef_search", 0) if ef_search is None else _check_ef(ef_search)
+        indices = np.full((q, k), -1, dtype=np.int64)
+        distances = np.full((q, k), np.nan)
+        if q == 0:
+            return Neighbours(indices, distances)
+        faiss = require_faiss()
+        x = np.ascontiguousarray(_embedding(stack, self.metric), dtype=np.float32)
+        want = np.full(q, min(n, k + 1 + _EXTRA_CANDIDATES) if self.mode == "exact" else k + 1)
+        todo = np.arange(q)
+        with _threads(faiss, threads):
+            while todo.size:
+                width = int(want[todo[0]])
+                params = None
+                if self.mode == "hnsw":
+                    params = faiss.SearchParametersHNSW(efSearch=max(ef, width))
+                approx, found = self._faiss.search(x[todo], min(n, width), params=params)
+                retry = []
+                for row, i in enumerate(todo):
+                    done = self._rerank(
+                        stack[i], found[row], approx[row], skip[i], k, indices[i], distances[i]
+                    )
+                    if not done:
+                        retry.append(i)
+                todo = np.asarray(retry, dtype=np.int64)
+                want[todo] = np.minimum(n, want[todo] * 4)
+        return Neighbours(indices, distances)
+
+    def _rerank(
+        self,
+        query: np.ndarray,
+        found: np.ndarray,
+        approx: np.ndarray,
+        skip: int,
+        k: int,
+        out_index: np.ndarray,
+        out_distance: np.ndarray,
+    ) -> bool:
+        """Re-rank faiss's candidates in float64 into the output rows; False when exact mode
+        cannot yet prove that no descriptor outside the candidates is nearer than the k-th."""
+        keep = (found >= 0) & (found != skip)
+        cand = found[keep]
+        d = exact_distances(query, self._archive.stack[cand], self.metric)
+        order = np.lexsort((cand, d))[:k]
+        out_index[: len(order)] = cand[order]
+        out_distance[: len(order)] = d[order]
+        if self.mode != "exact" or len(found) == len(self):
+            return True
+        # Every descriptor with d <= t has faiss value <= t^2 + delta; faiss returned all those
+        # below its last value, so a last value above t^2 + delta leaves none outside.
+        t = d[order[-1]]
+        q2 = float(np.sum(_embedding(query[None], self.metric) ** 2))
+        delta = _float32_error(query.size) * (q2 + self._max_norm2()) + 1e-12
+        return float(approx[-1]) > t * t + delta
+
+    def _max_norm2(self) -> float:
+        """Largest squared norm of an embedded archive descriptor (computed once, in chunks)."""
+        if self._norm2 is None:
+            stack = self._archive.stack
+            self._norm2 = max(
+                float(np.square(_embedding(stack[s : s + _ADD_CHUNK], self.metric)).sum(1).max())
+                for s in range(0, len(stack), _ADD_CHUNK)
+            )
+        return self._norm2
+
+
+def exact_distances(query: np.ndarray, others: np.ndarray, metric: str) -> np.ndarray:
+    """Distances of one descriptor matrix to a stack, in float64, each from its own difference.
+
+    This is :func:`edgelbp.distance`'s form (the Euclidean norm of the difference of the
+    embeddings), vectorised. Unlike :func:`edgelbp.distance_matrix`, whose Gram-matrix form
+    rounds an entry differently with the shape of the batch and the entry's position in it (by
+    one unit in the last place: two copies of one descriptor can come out 1e-16 apart), each
+    value here depends only on the two descriptors, so equal descriptors tie exactly and a
+    ranking is the same whether computed over the whole archive or over candidates.
+
+    Parameters
+    ----------
+    query : ndarray, shape (rings, samples + 1)
+    others : ndarray, shape (n, rings, samples + 1)
+    metric : {'bhattacharyya', 'euclidean'}
+
+    Returns
+    -------
+    ndarray of float64, shape (n,)
+    """
+    q = _embedding(query[None], metric)[0]
+    out = np.empty(len(others))
+    for start in range(0, len(others), _ADD_CHUNK):
+        diff = _embedding(others[start : start + _ADD_CHUNK], metric) - q
+        out[start : start + len(diff)] = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+    return out
+
+
+def brute_force(
+    query: np.ndarray, stack: np.ndarray, metric: str, k: int, exclude: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The k nearest of a stack to one query by computing every distance: the ranking an exact
+    index returns (increasing :func:`exact_distances`, ties by position; EMD by
+    :func:`edgelbp.distance_matrix`).
+
+    Returns
+    -------
+    indices : ndarray of int64, distances : ndarray of float64
+        Nearest first, ``exclude`` left out.
+    """
+    metric = _check_metric(metric)
+    if metric in INDEXED_METRICS:
+        d = exact_distances(query, stack, metric)
+    else:
+        d = distance_matrix(query[None], metric=metric, others=stack)[0]
+    order = np.argsort(d, kind="stable")
+    if exclude is not None:
+        order = order[order != exclude]
+    return order[:k], d[order[:k]]
+
+
+def _check_ef(value: Any) -> int:
+    if not isinstance(value, int | np.integer) or value < 1:
+        raise ParameterError(f"ef_search must be a positive integer, got {value!r}")
+    return int(value)
+
+
+class _threads:
+    """Set faiss's OpenMP thread count for a block (None: leave it)."""
+
+    def __init__(self, faiss: Any, threads: int | None) -> None:
+        self.faiss, self.threads = faiss, threads
+
+    def __enter__(self) -> None:
+        if self.threads is not None:
+            if not isinstance(self.threads, int | np.integer) or self.threads < 1:
+                raise ParameterError(f"threads must be a positive integer, got {self.threads!r}")
+            self.previous = self.faiss.omp_get_max_threads()
+            self.faiss.omp_set_num_threads(int(self.threads))
+
+    def __exit__(self, *exc: object) -> None:
+        if self.threads is not None:
+            self.faiss.omp_set_num_threads(self.previous)
+
+
+def _mismatch(meta: dict[str, Any], archive: _Archive, metric: str | None) -> str | None:
+    """Why an index's metadata does not fit an archive (None when it does)."""
+    if metric is not None and meta.get("metric") != metric:
+        return f"is a {meta.get('metric')} index, not {metric}"
+    if meta.get("count") != len(archive.stack):
+        return f"indexes {meta.get('count')} descriptors, the archive holds {len(archive.stack)}"
+    theirs = meta.get("parameters", {})
+    differ = sorted(
+        key
+        for key in set(theirs) | set(archive.parameters)
+        if theirs.get(key) != archive.parameters.get(key)
+    )
+    if differ:
+        key = differ[0]
+        return (
+            f"was built with {key}={theirs.get(key)!r}, the archive has "
+            f"{key}={archive.parameters.get(key)!r}"
+        )
+    names = hashlib.sha256(json.dumps(archive.names).encode()).hexdigest()
+    if meta.get("names_sha256") != names:
+        return "was built from other models (their names differ)"
+    if meta.get("fingerprint") != archive.fingerprint:
+        return "was built from other descriptors (the archive changed since)"
+    return None
+
+
+def nearest(
+    collection: Any,
+    query: Any,
+    k: int,
+    metric: str = "bhattacharyya",
+    *,
+    exclude: int | None = None,
+    index_path: str | os.PathLike[str] | None = None,
+    required: bool = False,
+) -> tuple[list[int], list[float], str]:
+    """The k nearest models of a collection to one query: through its index when one fits.
+
+    This is what ``edgelbp retrieve`` runs. Through an exact index or by brute force the result
+    is the same, bit for bit: increasing :func:`exact_distances`, ties by position.
+
+    Parameters
+    ----------
+    collection : DescriptorCollection
+    query : Descriptor
+    k : int
+        At most the number of candidates (fewer are returned when the collection is smaller).
+    metric : str
+    exclude : int, optional
+        A position to leave out (the query's own, when it is a model of the collection).
+    index_path : path, optional
+        The index file; used when it exists and fits the collection and metric.
+    required : bool
+        Raise (rather than fall back to brute force) when ``index_path`` is missing or does
+        not fit.
+
+    Returns
+    -------
+    indices, distances : list
+        Nearest first.
+    how : str
+        One line saying which path was taken and why, for the user.
+    """
+    metric = _check_metric(metric)
+    n = len(collection)
+    k = min(k, n - (exclude is not None))
+    why = None
+    if metric not in INDEXED_METRICS:
+        why = f"{metric} has no index"
+    elif index_path is None or not Path(index_path).is_file():
+        if required:
+            raise ParameterError(
+                f"index file {index_path} does not exist: build it with `edgelbp index build`"
+            )
+        why = f"no index {index_path}" if index_path else "no index"
+    else:
+        try:
+            index = DescriptorIndex.load(index_path, collection, metric=metric)
+        except EdgeLBPError as exc:
+            if required:
+                raise
+            why = str(exc)
+        else:
+            if k < 1:
+                return [], [], f"{index.mode} index {index_path}"
+            res = index.search(query, k, exclude=-1 if exclude is None else exclude)
+            keep = res.indices[0] >= 0
+            how = f"{index.mode} index {index_path} ({len(index):,} descriptors)"
+            return res.indices[0][keep].tolist(), res.distances[0][keep].tolist(), how
+    matrix, key = _one(query, "the query")
+    stack, archive_key = _stack(list(collection.descriptors), "collection")
+    _check_pair(key, archive_key, "the query", "the collection")
+    order, d = brute_force(matrix, stack, metric, max(k, 0), exclude)
+    return order.tolist(), d.tolist(), f"brute force over {n:,} models ({why})"
