@@ -82,6 +82,8 @@ INDEXED_METRICS = ("bhattacharyya", "euclidean")
 MODES = ("auto", "exact", "hnsw")
 # Rows per faiss add call: bounds the float32 copy made at build and paces the progress bar.
 _ADD_CHUNK = 50_000
+# Queries searched at once (bounds the gathered candidates: 2,048 x 27 x 80 float64, 35 MB).
+_QUERY_CHUNK = 2048
 # Candidates asked of faiss beyond k before the exactness check (grown x4 when it fails).
 _EXTRA_CANDIDATES = 16
 
@@ -467,53 +469,54 @@ class DescriptorIndex:
         if q == 0:
             return Neighbours(indices, distances)
         faiss = require_faiss()
-        x = np.ascontiguousarray(_embedding(stack, self.metric), dtype=np.float32)
-        want = np.full(q, min(n, k + 1 + _EXTRA_CANDIDATES) if self.mode == "exact" else k + 1)
-        todo = np.arange(q)
         with _threads(faiss, threads):
-            while todo.size:
-                width = int(want[todo[0]])
-                params = None
-                if self.mode == "hnsw":
-                    params = faiss.SearchParametersHNSW(efSearch=max(ef, width))
-                approx, found = self._faiss.search(x[todo], min(n, width), params=params)
-                retry = []
-                for row, i in enumerate(todo):
-                    done = self._rerank(
-                        stack[i], found[row], approx[row], skip[i], k, indices[i], distances[i]
-                    )
-                    if not done:
-                        retry.append(i)
-                todo = np.asarray(retry, dtype=np.int64)
-                want[todo] = np.minimum(n, want[todo] * 4)
+            for start in range(0, q, _QUERY_CHUNK):
+                rows = np.arange(start, min(q, start + _QUERY_CHUNK))
+                self._search_rows(faiss, stack[rows], skip[rows], k, ef, indices, distances, rows)
         return Neighbours(indices, distances)
 
+    def _search_rows(self, faiss, stack, skip, k, ef, indices, distances, rows) -> None:  # noqa: ANN001
+        """Search a chunk of queries into the given output rows."""
+        n = len(self)
+        xq = _embedding(stack, self.metric)
+        x32 = np.ascontiguousarray(xq, dtype=np.float32)
+        width = min(n, k + 1 + _EXTRA_CANDIDATES) if self.mode == "exact" else k + 1
+        todo = np.arange(len(stack))
+        while todo.size:
+            params = None
+            if self.mode == "hnsw":
+                params = faiss.SearchParametersHNSW(efSearch=max(ef, width))
+            approx, found = self._faiss.search(x32[todo], width, params=params)
+            top_i, top_d = self._rerank(xq[todo], found, skip[todo], k)
+            indices[rows[todo]], distances[rows[todo]] = top_i, top_d
+            if self.mode != "exact" or width == n:
+                return
+            # Every descriptor at distance <= t has a faiss value <= t^2 + delta, and faiss
+            # returned every value below its last one: a last value above t^2 + delta leaves
+            # nothing nearer than t outside the candidates.
+            t = top_d[:, -1]
+            q2 = np.einsum("ij,ij->i", xq[todo], xq[todo])
+            delta = _float32_error(xq.shape[1]) * (q2 + self._max_norm2()) + 1e-12
+            todo = todo[~(approx[:, -1].astype(np.float64) > t * t + delta)]
+            width = min(n, width * 4)
+
     def _rerank(
-        self,
-        query: np.ndarray,
-        found: np.ndarray,
-        approx: np.ndarray,
-        skip: int,
-        k: int,
-        out_index: np.ndarray,
-        out_distance: np.ndarray,
-    ) -> bool:
-        """Re-rank faiss's candidates in float64 into the output rows; False when exact mode
-        cannot yet prove that no descriptor outside the candidates is nearer than the k-th."""
-        keep = (found >= 0) & (found != skip)
-        cand = found[keep]
-        d = exact_distances(query, self._archive.stack[cand], self.metric)
-        order = np.lexsort((cand, d))[:k]
-        out_index[: len(order)] = cand[order]
-        out_distance[: len(order)] = d[order]
-        if self.mode != "exact" or len(found) == len(self):
-            return True
-        # Every descriptor with d <= t has faiss value <= t^2 + delta; faiss returned all those
-        # below its last value, so a last value above t^2 + delta leaves none outside.
-        t = d[order[-1]]
-        q2 = float(np.sum(_embedding(query[None], self.metric) ** 2))
-        delta = _float32_error(query.size) * (q2 + self._max_norm2()) + 1e-12
-        return float(approx[-1]) > t * t + delta
+        self, xq: np.ndarray, found: np.ndarray, skip: np.ndarray, k: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """faiss's candidates in float64 (as :func:`exact_distances`), nearest first, ties by
+        position; the k first of each row (-1 and NaN where there are fewer)."""
+        q, w = found.shape
+        valid = (found >= 0) & (found != skip[:, None])
+        picked = self._archive.stack[np.where(found >= 0, found, 0).ravel()]
+        d = _difference_norms(_embedding(picked, self.metric), np.repeat(xq, w, axis=0))
+        d = d.reshape(q, w)
+        d[~valid] = np.inf
+        order = np.lexsort((found, d), axis=-1)[:, :k]
+        top_d = np.take_along_axis(d, order, 1)
+        top_i = np.take_along_axis(found, order, 1).astype(np.int64)
+        missing = ~np.isfinite(top_d)
+        top_i[missing], top_d[missing] = -1, np.nan
+        return top_i, top_d
 
     def _max_norm2(self) -> float:
         """Largest squared norm of an embedded archive descriptor (computed once, in chunks)."""
@@ -546,12 +549,18 @@ def exact_distances(query: np.ndarray, others: np.ndarray, metric: str) -> np.nd
     -------
     ndarray of float64, shape (n,)
     """
-    q = _embedding(query[None], metric)[0]
+    q = _embedding(query[None], metric)
     out = np.empty(len(others))
     for start in range(0, len(others), _ADD_CHUNK):
-        diff = _embedding(others[start : start + _ADD_CHUNK], metric) - q
-        out[start : start + len(diff)] = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        chunk = _embedding(others[start : start + _ADD_CHUNK], metric)
+        out[start : start + len(chunk)] = _difference_norms(chunk, q)
     return out
+
+
+def _difference_norms(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """|x_i - y_i| row by row (y may be one row): each value from its two rows alone."""
+    diff = x - y
+    return np.sqrt(np.einsum("ij,ij->i", diff, diff))
 
 
 def brute_force(
