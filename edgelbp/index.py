@@ -46,7 +46,15 @@ import numpy as np
 
 from ._files import atomic_save_npz
 from .descriptor import Descriptor
-from .distances import _check_metric, _check_pair, _embedding, _one, _stack, distance_matrix
+from .distances import (
+    _check_metric,
+    _check_pair,
+    _check_raw,
+    _embedding,
+    _one,
+    _stack,
+    distance_matrix,
+)
 from .errors import EdgeLBPError, ParameterError
 
 __all__ = [
@@ -70,8 +78,9 @@ INDEX_FORMAT = "edgelbp.DescriptorIndex"
 INDEX_VERSION = 1
 #: What to install for the index, as printed when faiss cannot be imported.
 INSTALL_HINT = "pip install 'edgelbp[index]'"
-#: Archives with fewer descriptors get an exact index, larger ones HNSW (scripts/bench_index.py:
-#: exact search stays above 1,000 queries/s on 2 cores up to about this size).
+#: Archives with fewer descriptors get an exact index, larger ones HNSW: scripts/bench_index.py
+#: on 2 cores, HNSW at recall@10 0.99 is slower than exact search at 10K Dirichlet descriptors
+#: (725 against 1,591 queries/s), even at 100K (205 against 184) and faster above.
 EXACT_BELOW = 100_000
 #: HNSW parameters: neighbours per node, candidate lists at build and at search.
 HNSW_M = 32
@@ -143,7 +152,12 @@ def _archive(source: Any) -> _Archive:
     if isinstance(source, DescriptorCollection):
         if len(source) == 0:
             raise ParameterError("the collection holds no descriptor: nothing to index")
-        stack, key = _stack(list(source.descriptors), "collection")
+        # One check of the whole stack, without _stack's float64 copy (matrices is a fresh
+        # array, 640 MB at 1M descriptors): a collection's descriptors share their parameters.
+        stack = source.matrices
+        _check_raw(stack, "the collection")
+        first = source.descriptors[0]
+        key = (first.rings, first.samples, first.mapping)
         parameters = json.loads(json.dumps(source.parameters, sort_keys=True, default=str))
         return _Archive(stack, key, source.names, parameters)
     stack, key = _stack(source, "descriptors")
@@ -700,7 +714,7 @@ def nearest(
             how = f"{index.mode} index {index_path} ({len(index):,} descriptors)"
             return res.indices[0][keep].tolist(), res.distances[0][keep].tolist(), how
     matrix, key = _one(query, "the query")
-    stack, archive_key = _stack(list(collection.descriptors), "collection")
-    _check_pair(key, archive_key, "the query", "the collection")
-    order, d = brute_force(matrix, stack, metric, max(k, 0), exclude)
+    archive = _archive(collection)
+    _check_pair(key, archive.key, "the query", "the collection")
+    order, d = brute_force(matrix, archive.stack, metric, max(k, 0), exclude)
     return order.tolist(), d.tolist(), f"brute force over {n:,} models ({why})"

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -37,6 +36,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench_locate import cpu_model  # noqa: E402  # scripts/ is on the path of a script
 
 from edgelbp.distances import distance_matrix  # noqa: E402
 from edgelbp.index import (  # noqa: E402
@@ -48,14 +49,6 @@ from edgelbp.index import (  # noqa: E402
 )
 
 K = 10
-
-
-def cpu_model() -> str:
-    out = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
-    for line in out.splitlines():
-        if line.startswith("Model name:"):
-            return line.split(":", 1)[1].strip()
-    return "unknown CPU"
 
 
 class Tag:
