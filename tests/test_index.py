@@ -162,6 +162,13 @@ def test_hnsw_recall_at_10_on_random_descriptors(metric):
     )
 
 
+def test_hnsw_graph_on_one_thread_is_the_same_file_every_time(tmp_path):
+    archive = dirichlet(1500, seed=10)
+    a = DescriptorIndex.build(archive, mode="hnsw", threads=1).save(tmp_path / "a.index")
+    b = DescriptorIndex.build(archive, mode="hnsw", threads=1).save(tmp_path / "b.index")
+    assert a.read_bytes() == b.read_bytes()
+
+
 def test_auto_mode_follows_the_size_threshold(monkeypatch):
     import edgelbp.index as module
 
