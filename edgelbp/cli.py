@@ -713,16 +713,16 @@ def _index_arguments(parser: argparse.ArgumentParser) -> None:
         default="bhattacharyya",
         help="the distance the index serves (EMD has none: retrieve uses brute force)",
     )
-    from .index import EXACT_BELOW
+    from .index import EXACT_UP_TO
 
     mode = build.add_mutually_exclusive_group()
-    for flag, what, when in (("exact", "exact", "below"), ("hnsw", "approximate HNSW", "from")):
+    for flag, what, when in (("exact", "exact", "up to"), ("hnsw", "approximate HNSW", "above")):
         mode.add_argument(
             f"--{flag}",
             action="store_const",
             const=flag,
             dest="mode",
-            help=f"{what} search (default {when} {EXACT_BELOW:,} descriptors)",
+            help=f"{what} search (default {when} {EXACT_UP_TO:,} descriptors)",
         )
     build.set_defaults(mode="auto")
     _add_force(build)

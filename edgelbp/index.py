@@ -11,7 +11,7 @@ between per-ring CDFs) has no index here: :func:`nearest` computes it by brute f
 
 Two modes, both from faiss (``pip install 'edgelbp[index]'``):
 
-- ``'exact'`` (``IndexFlatL2``, the default below :data:`EXACT_BELOW` descriptors): faiss proposes
+- ``'exact'`` (``IndexFlatL2``, the default up to :data:`EXACT_UP_TO` descriptors): faiss proposes
   candidates in float32; they are re-ranked in float64 (:func:`exact_distances`, the form of
   :func:`edgelbp.distance`), ties by archive position, and the candidate list is lengthened until
   a bound on faiss's float32 error proves that no descriptor outside it can be nearer than the
@@ -58,7 +58,7 @@ from .distances import (
 from .errors import EdgeLBPError, ParameterError
 
 __all__ = [
-    "EXACT_BELOW",
+    "EXACT_UP_TO",
     "HNSW_EF_CONSTRUCTION",
     "HNSW_EF_SEARCH",
     "HNSW_M",
@@ -78,14 +78,17 @@ INDEX_FORMAT = "edgelbp.DescriptorIndex"
 INDEX_VERSION = 1
 #: What to install for the index, as printed when faiss cannot be imported.
 INSTALL_HINT = "pip install 'edgelbp[index]'"
-#: Archives with fewer descriptors get an exact index, larger ones HNSW: scripts/bench_index.py
-#: on 2 cores, HNSW at recall@10 0.99 is slower than exact search at 10K Dirichlet descriptors
-#: (725 against 1,591 queries/s), even at 100K (205 against 184) and faster above.
-EXACT_BELOW = 100_000
-#: HNSW parameters: neighbours per node, candidate lists at build and at search.
+#: Archives of up to this many descriptors get an exact index, larger ones HNSW. On 2 cores
+#: (scripts/bench_index.py, Dirichlet descriptors) HNSW at recall@10 >= 0.99 is slower than
+#: exact search at 10K (725 against 1,591 queries/s), level at 100K (205 against 184), and at
+#: 1M short of 0.99 (0.963 at efSearch 2048, 17 against 27 queries/s): exact is the better
+#: choice up to the largest archive measured.
+EXACT_UP_TO = 1_000_000
+#: HNSW parameters: neighbours per node, candidate lists at build and at search (efSearch 2048:
+#: the highest recall measured at 1M, 0.963 with efConstruction 80; 512 gives 0.994 at 100K).
 HNSW_M = 32
 HNSW_EF_CONSTRUCTION = 200
-HNSW_EF_SEARCH = 256
+HNSW_EF_SEARCH = 2048
 #: Metrics with an index (EMD is an L1 distance: brute force).
 INDEXED_METRICS = ("bhattacharyya", "euclidean")
 MODES = ("auto", "exact", "hnsw")
@@ -257,7 +260,7 @@ class DescriptorIndex:
         metric : {'bhattacharyya', 'euclidean'}
             'emd' is refused: it has no Euclidean embedding, and retrieval uses brute force.
         mode : {'auto', 'exact', 'hnsw'}
-            'auto': exact below :data:`EXACT_BELOW` descriptors, HNSW from there on.
+            'auto': exact up to :data:`EXACT_UP_TO` descriptors, HNSW above.
         m, ef_construction, ef_search : int
             HNSW's neighbours per node and candidate list lengths (ignored in exact mode).
         threads : int, optional
@@ -292,7 +295,7 @@ class DescriptorIndex:
         archive = _archive(source)
         n = len(archive.stack)
         if mode == "auto":
-            mode = "exact" if n < EXACT_BELOW else "hnsw"
+            mode = "exact" if n <= EXACT_UP_TO else "hnsw"
         dim = archive.stack.shape[1] * archive.stack.shape[2]
         hnsw: dict[str, int] = {}
         if mode == "exact":

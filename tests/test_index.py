@@ -174,7 +174,7 @@ def test_auto_mode_follows_the_size_threshold(monkeypatch):
 
     archive = dirichlet(300, seed=8)
     assert DescriptorIndex.build(archive).mode == "exact"
-    monkeypatch.setattr(module, "EXACT_BELOW", 200)
+    monkeypatch.setattr(module, "EXACT_UP_TO", 299)
     assert DescriptorIndex.build(archive).mode == "hnsw"
 
 
