@@ -51,6 +51,7 @@ from .distances import (
     _check_pair,
     _check_raw,
     _embedding,
+    _key,
     _one,
     _stack,
     distance_matrix,
@@ -135,7 +136,7 @@ class _Archive:
     """What an index is built over: float64 descriptors and what identifies them."""
 
     stack: np.ndarray  # (N, rings, samples + 1) float64
-    key: tuple[int, int, str | None]
+    key: tuple  # distances' compatibility key: (rows, bins, parameters or None)
     names: list[str] | None
     parameters: dict[str, Any]
 
@@ -160,7 +161,7 @@ def _archive(source: Any) -> _Archive:
         stack = source.matrices
         _check_raw(stack, "the collection")
         first = source.descriptors[0]
-        key = (first.rings, first.samples, first.mapping)
+        key = _key(first)
         parameters = json.loads(json.dumps(source.parameters, sort_keys=True, default=str))
         return _Archive(stack, key, source.names, parameters)
     stack, key = _stack(source, "descriptors")
@@ -170,7 +171,9 @@ def _archive(source: Any) -> _Archive:
     if not isinstance(source, np.ndarray):
         named = [d.name if isinstance(d, Descriptor) else "" for d in source]
         names = named if any(named) else None
-    parameters = {"rings": key[0], "samples": key[1], "mapping": key[2]}
+    parameters = {"rows": key[0], "bins": key[1]}
+    if key[2] is not None:
+        parameters["key"] = json.loads(json.dumps(key[2]))
     return _Archive(stack, key, names, parameters)
 
 
