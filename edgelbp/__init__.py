@@ -16,6 +16,7 @@ from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as _version
 
 from . import errors
+from .batch import describe_collection
 from .descriptor import Descriptor, describe, histogram_matrix
 from .distances import METRICS, distance, distance_matrix
 from .locate import LocateResult, locate
@@ -39,6 +40,7 @@ __all__ = [
     "Topology",
     "compute_signal",
     "describe",
+    "describe_collection",
     "distance",
     "distance_matrix",
     "edge_lbp",

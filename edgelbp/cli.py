@@ -61,7 +61,7 @@ class Command:
 EXTERNAL_COMMANDS: dict[str, tuple[str, str]] = {
     # issue 4: retrieval measures of a described collection
     "evaluate": (
-        "edgelbp.retrieval",
+        "edgelbp.evaluation",
         "retrieval measures (NN, FT, ST, E, nDCG, mAP) of a collection",
     ),
     # issue 5: pictures of the codes
@@ -231,10 +231,33 @@ def _provenance(codes: Any, mesh: Any) -> str:
 
 def _describe_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("meshes", nargs="+", help="input meshes")
-    parser.add_argument("-o", "--output", required=True, help="output .npz (+ .json, .csv)")
+    out = parser.add_mutually_exclusive_group(required=True)
+    out.add_argument("-o", "--output", help="output .npz (+ .json, .csv)")
+    out.add_argument(
+        "--append",
+        metavar="ARCHIVE",
+        help="add the meshes to this .npz (written by describe) instead: same parameters "
+        "required, files already in it (same SHA-256) skipped, the others not recomputed",
+    )
     _add_parameters(parser)
     parser.add_argument(
-        "--jobs", "-j", type=int, default=1, help="worker processes (default 1; 0: one per core)"
+        "--jobs",
+        "-j",
+        type=int,
+        default=None,
+        help="worker processes (default 1, with --dask 2; 0: one per core)",
+    )
+    parser.add_argument(
+        "--dask",
+        action="store_true",
+        help="run on a Dask LocalCluster of --jobs processes started for the run "
+        "(pip install 'edgelbp[distributed]')",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on the Dask cluster of this scheduler, e.g. tcp://HOST:8786 (its workers "
+        "must read the mesh paths as given)",
     )
     parser.add_argument(
         "--strict",
@@ -252,151 +275,96 @@ def _quiet_numba() -> None:
         warnings.filterwarnings("ignore", category=NumbaWarning)
 
 
-def _worker_init(threads: int) -> None:
-    _quiet_numba()
-    with contextlib.suppress(ImportError, ValueError):
-        import numba
+def _new_meshes(archive: Any, paths: Sequence[str]) -> list[str]:
+    """The paths whose content is not in ``archive`` (by SHA-256), each content once."""
+    from .io import file_sha256
 
-        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
-
-
-def describe_file(path: str, parameters: dict[str, Any]) -> dict[str, Any]:
-    """Describe one mesh file; never raises for bad input (a worker-process task).
-
-    Returns
-    -------
-    dict
-        ``descriptor`` (or None), ``sha256``, ``warnings`` (list of str) and ``error`` (str or
-        None).
-    """
-    from .io import CodesWarning, compute_codes, file_sha256, load_mesh
-
-    try:
-        # Recorded, not printed: a worker process's stderr is not the user's terminal.
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            mesh = load_mesh(path)
-            codes = compute_codes(mesh, **parameters)
-        return {
-            "descriptor": codes.descriptor,
-            "sha256": file_sha256(path),
-            "warnings": list(mesh.notes)
-            + list(codes.warnings)
-            + [str(w.message) for w in caught if issubclass(w.category, CodesWarning)],
-            "error": None,
-        }
-    except EdgeLBPError as exc:
-        return {"descriptor": None, "sha256": "", "warnings": [], "error": str(exc)}
-    except OSError as exc:
-        return {"descriptor": None, "sha256": "", "warnings": [], "error": f"{path}: {exc}"}
-    except Exception as exc:  # noqa: BLE001  # one bad mesh must not stop a collection
-        return {
-            "descriptor": None,
-            "sha256": "",
-            "warnings": [],
-            "error": f"{path}: unexpected {type(exc).__name__}: {exc}",
-        }
-
-
-def _describe_all(
-    paths: Sequence[str], parameters: dict[str, Any], jobs: int, strict: bool = False
-) -> list[dict]:
-    """Results of :func:`describe_file` for every path, in input order.
-
-    With ``strict``, the first failure stops the run: the list ends with it (serial), or holds
-    the results finished by then (``jobs`` > 1; the pending meshes are cancelled).
-    """
-    results: list[dict | None] = [None] * len(paths)
-    with _progress(total=len(paths), desc="describe", unit="mesh") as bar:
-        if jobs <= 1 or len(paths) == 1:
-            for i, path in enumerate(paths):
-                results[i] = describe_file(path, parameters)
-                bar.update()
-                if strict and results[i]["error"] is not None:
-                    break
+    seen = {h for h in archive.hashes if h}
+    new = []
+    for path in paths:
+        try:
+            digest = file_sha256(path)
+        except OSError:  # describe says what is wrong with it
+            new.append(path)
+            continue
+        if digest in seen:
+            _say(f"skipped {path}: already in the archive (same SHA-256)")
         else:
-            import multiprocessing
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-
-            # 'spawn': Numba's threading layers and forked interpreters do not mix.
-            threads = max(1, (os.cpu_count() or 1) // jobs)
-            with ProcessPoolExecutor(
-                max_workers=jobs,
-                mp_context=multiprocessing.get_context("spawn"),
-                initializer=_worker_init,
-                initargs=(threads,),
-            ) as pool:
-                # By its importable name: under `python -m edgelbp.cli` this module is __main__.
-                task = importlib.import_module("edgelbp.cli").describe_file
-                futures = {pool.submit(task, p, parameters): i for i, p in enumerate(paths)}
-                for future in as_completed(futures):
-                    i = futures[future]
-                    try:
-                        results[i] = future.result()
-                    except Exception as exc:  # noqa: BLE001  # a worker died (e.g. a crash)
-                        results[i] = {
-                            "descriptor": None,
-                            "sha256": "",
-                            "warnings": [],
-                            "error": f"{paths[i]}: the worker process failed ({exc})",
-                        }
-                    bar.update()
-                    if strict and results[i]["error"] is not None:
-                        for pending in futures:
-                            pending.cancel()
-                        break
-    return [r for r in results if r is not None]
+            seen.add(digest)
+            new.append(path)
+    return new
 
 
 def _describe_run(args: argparse.Namespace) -> int:
-    from .io import check_output_path, save_descriptor_collection
-
-    _check_parameters(args)
-    jobs = (os.cpu_count() or 1) if args.jobs == 0 else args.jobs
-    if jobs < 0:
-        raise ParameterError(f"--jobs must be 0 (one per core) or more, got {args.jobs}")
-    out = Path(args.output)
-    for target in (out, out.with_suffix(".json"), out.with_suffix(".csv")):
-        check_output_path(target, inputs=args.meshes, force=args.force, suffix=target.suffix)
-    if out.suffix.lower() != ".npz":
-        raise ParameterError(f"the output {out} must end in .npz")
-    parameters = _parameters(args)
-    results = _describe_all(args.meshes, parameters, jobs, args.strict)
-    if args.strict:
-        for result in results:
-            if result["error"] is not None:
-                raise EdgeLBPError(f"{result['error']} (--strict: nothing was written)")
-    kept, files, hashes, failed = [], [], [], []
-    for path, result in zip(args.meshes, results, strict=True):
-        for warning in result["warnings"]:
-            _say(warning)
-        if result["error"] is None:
-            kept.append(result["descriptor"])
-            files.append(path)
-            hashes.append(result["sha256"])
-        else:
-            _say(f"skipped {path}: {result['error']}")
-            failed.append({"file": path, "error": result["error"]})
-    if not kept:
-        raise EdgeLBPError(
-            f"none of the {len(args.meshes)} meshes could be described (see the warnings "
-            "above); nothing was written"
-        )
+    from .archive import (
+        append_descriptor_collection,
+        check_appendable,
+        load_descriptor_collection,
+        save_descriptor_collection,
+    )
+    from .batch import dask_client, describe_collection
+    from .io import check_output_path
     from .radius import parse_radius
 
+    _check_parameters(args)
+    if args.jobs is not None and args.jobs < 0:
+        raise ParameterError(f"--jobs must be 0 (one per core) or more, got {args.jobs}")
+    jobs = (os.cpu_count() or 1) if args.jobs == 0 else args.jobs
+    parameters = _parameters(args)
+    paths = list(args.meshes)
+    if args.append is not None:
+        out = Path(args.append)
+        archive = load_descriptor_collection(out)
+        # Refused before any mesh is read; the descriptors are checked again before writing.
+        check_appendable(archive, parameters | {"radius": str(parse_radius(args.radius))}, out)
+        paths = _new_meshes(archive, paths)
+        if not paths:
+            print(f"{out} holds every one of these meshes already: nothing to add")
+            return 0
+    else:
+        out = Path(args.output)
+        for target in (out, out.with_suffix(".json"), out.with_suffix(".csv")):
+            check_output_path(target, inputs=paths, force=args.force, suffix=target.suffix)
+        if out.suffix.lower() != ".npz":
+            raise ParameterError(f"the output {out} must end in .npz")
+    on_dask = args.dask or args.scheduler is not None
+    with contextlib.ExitStack() as stack:
+        client, threads = (
+            stack.enter_context(dask_client(args.scheduler, jobs or 2)) if on_dask else (None, None)
+        )
+        try:
+            collection = describe_collection(
+                paths, client, jobs=jobs or 1, threads=threads, strict=args.strict, **parameters
+            )
+        except EdgeLBPError as exc:
+            if not args.strict:
+                raise
+            raise EdgeLBPError(f"{exc} (--strict: nothing was written)") from None
+    if not collection.descriptors:
+        raise EdgeLBPError(
+            f"none of the {len(paths)} meshes could be described (see the warnings "
+            "above); nothing was written"
+        )
+    skipped = f", {len(collection.failed)} skipped" if collection.failed else ""
+    if args.append is not None:
+        result = append_descriptor_collection(out, collection)
+        print(
+            f"appended {len(result.added)} descriptors to {out}{skipped}: "
+            f"{len(result.collection)} in all"
+        )
+        return 0
     save_descriptor_collection(
         out,
-        kept,
-        files=files,
-        hashes=hashes,
-        parameters={"radius": str(parse_radius(args.radius))},
-        failed=failed,
+        collection.descriptors,
+        files=collection.files,
+        hashes=collection.hashes,
+        parameters={"radius": collection.parameters["radius"]},
+        failed=collection.failed,
         force=args.force,
     )
-    skipped = f", {len(failed)} skipped" if failed else ""
     print(
         f"wrote {out} (+ {out.with_suffix('.json').name}, {out.with_suffix('.csv').name}): "
-        f"{len(kept)} descriptors{skipped}"
+        f"{len(collection)} descriptors{skipped}"
     )
     return 0
 
@@ -416,8 +384,8 @@ def _distance_arguments(parser: argparse.ArgumentParser) -> None:
 def _descriptor_file(item: str | Path) -> Any:
     """The descriptor in a ``.npz``: one ``Descriptor.save`` wrote, or a collection of one model
     (``edgelbp describe one.ply -o one.npz``)."""
+    from .archive import load_descriptor_collection
     from .descriptor import Descriptor
-    from .io import load_descriptor_collection
 
     path = Path(item)
     if not path.is_file():
@@ -605,8 +573,9 @@ def _retrieve_arguments(parser: argparse.ArgumentParser) -> None:
 def _retrieve_run(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from .archive import load_descriptor_collection
     from .distances import distance_matrix
-    from .io import compute_codes, load_descriptor_collection, load_mesh
+    from .io import compute_codes, load_mesh
 
     if args.k < 1:
         raise ParameterError(f"-k must be at least 1, got {args.k}")
@@ -856,7 +825,9 @@ COMMANDS: dict[str, Command] = {
         Command(
             "describe",
             "descriptors of a collection of meshes (.npz + .json + .csv)",
-            "edgelbp describe meshes/*.ply -o descriptors.npz --radius 2% --jobs 2",
+            "edgelbp describe meshes/*.ply -o descriptors.npz --radius 2% --jobs 2\n"
+            "  edgelbp describe meshes/*.ply -o archive.npz --radius 2% --dask\n"
+            "  edgelbp describe new/*.ply --append archive.npz --radius 2%",
             _describe_arguments,
             _describe_run,
         ),

@@ -1,4 +1,4 @@
-"""Mesh input, per-vertex code output (PLY) and descriptor collections on disk.
+"""Mesh input, per-vertex code output (PLY) and simplification.
 
 - :func:`load_mesh` reads every format PyMeshLab reads into plain arrays (:class:`MeshData`):
   polygons are triangulated, a texture becomes per-vertex colour, and the damage MeshLab
@@ -11,11 +11,9 @@
   Which tool sees what: MeshLab shows the quality; plyfile and Open3D's
   ``open3d.t.io.read_point_cloud`` read every property; ``open3d.t.io.read_triangle_mesh``
   keeps only positions and colours.
-- :func:`save_descriptor_collection` writes the descriptors of a collection as one ``.npz``
-  (``names`` and ``edgelbp``, the layout :func:`edgelbp.retrieval.load_collection` reads, with
-  the parameters, input files and their SHA-256 and the package version in its ``metadata``
-  member), a JSON copy of that metadata and a CSV whose first line names the version and
-  parameters.
+- :func:`simplify_mesh` is the paper's resampling (MeshLab's quadric edge collapse).
+
+Descriptor collections (archives of many meshes' descriptors) live in :mod:`edgelbp.archive`.
 
 Every file is written atomically (:mod:`edgelbp._files`); no function overwrites an input, and
 an existing output only with ``force=True``.
@@ -24,10 +22,7 @@ an existing output only with ``force=True``.
 from __future__ import annotations
 
 import contextlib
-import csv
 import hashlib
-import io as _stdio
-import json
 import os
 import re
 from collections.abc import Iterator, Sequence
@@ -38,14 +33,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._files import atomic_save_npz, atomic_write_text, atomic_writer
+from ._files import atomic_writer
 from .descriptor import Descriptor
-from .errors import EdgeLBPError, IncompatibleDescriptorsError, MeshError, ParameterError
+from .errors import EdgeLBPError, MeshError, ParameterError
 from .mesh import validate_mesh
 
 __all__ = [
     "MeshData",
-    "DescriptorCollection",
     "load_mesh",
     "MeshCodes",
     "compute_codes",
@@ -55,22 +49,14 @@ __all__ = [
     "code_colors",
     "check_output_path",
     "file_sha256",
-    "save_descriptor_collection",
-    "load_descriptor_collection",
-    "read_descriptor_csv",
     "package_version",
     "keep_working_directory",
     "CodesFile",
     "CodesWarning",
     "load_codes",
+    "simplify_mesh",
 ]
 
-COLLECTION_FORMAT = "edgelbp.DescriptorCollection"
-COLLECTION_VERSION = 1
-#: Key of the descriptor matrices in a collection ``.npz`` (the method name for evaluation).
-METHOD_KEY = "edgelbp"
-#: The collection .npz member holding its metadata (the JSON sidecar's content) as a JSON string.
-METADATA_KEY = "metadata"
 #: Code written for the vertices that are not admissible (quality and ring properties).
 NOT_ADMISSIBLE = -1
 
@@ -946,357 +932,6 @@ def _attach_codes(ms: Any, codes: CodesFile) -> None:
         columns[f"edgelbp_{key}"] = np.full(n, float(value))
     for name, column in columns.items():
         mesh.add_vertex_custom_scalar_attribute(np.asarray(column, dtype=np.float64), name)
-
-
-# --- descriptor collections ----------------------------------------------------------------
-
-
-@dataclass(frozen=True, eq=False)
-class DescriptorCollection:
-    """The descriptors of a collection of meshes, in input order, with their provenance.
-
-    Attributes
-    ----------
-    descriptors : tuple of Descriptor
-    files : tuple of str
-        The input file of each descriptor, as given ('' when unknown).
-    hashes : tuple of str
-        SHA-256 of each input file ('' when unknown).
-    parameters : dict
-        Shared parameters: rings, samples, mapping, signal, radius (as given, e.g. '2%'),
-        hole_tolerance.
-    failed : tuple of dict
-        Inputs that could not be described: ``{'file': ..., 'error': ...}``.
-    edgelbp_version : str
-    """
-
-    descriptors: tuple[Descriptor, ...]
-    files: tuple[str, ...]
-    hashes: tuple[str, ...]
-    parameters: dict[str, Any]
-    failed: tuple[dict[str, str], ...] = ()
-    edgelbp_version: str = ""
-
-    def __len__(self) -> int:
-        return len(self.descriptors)
-
-    @property
-    def names(self) -> list[str]:
-        return [d.name for d in self.descriptors]
-
-    @property
-    def matrices(self) -> np.ndarray:
-        """All descriptor matrices, shape (N, rings, samples + 1)."""
-        return np.stack([d.matrix for d in self.descriptors])
-
-    def index(self, key: str) -> int:
-        """Position of the model called ``key`` (its name, file name or path).
-
-        Raises
-        ------
-        ParameterError
-            When no model or several models match.
-        """
-        hits = [i for i, d in enumerate(self.descriptors) if d.name == key]
-        if not hits:
-            hits = [
-                i
-                for i, f in enumerate(self.files)
-                if f and (f == key or Path(f).name == key or Path(f) == Path(key))
-            ]
-        if len(hits) == 1:
-            return hits[0]
-        if not hits:
-            some = ", ".join(self.names[:5]) + (", ..." if len(self) > 5 else "")
-            raise ParameterError(
-                f"no model called {key!r} in the collection ({some}): pass one of its names, "
-                "or a mesh file to describe as the query"
-            )
-        raise ParameterError(
-            f"{len(hits)} models are called {key!r}: pass the file path to tell them apart"
-        )
-
-
-def _sidecar(path: Path, suffix: str) -> Path:
-    return path.with_suffix(suffix)
-
-
-def _provenance_line(parameters: dict[str, Any]) -> str:
-    """One line naming the version and the shared parameters (CSV header comment)."""
-    shown = ("rings", "samples", "signal", "radius", "hole_tolerance", "mapping")
-    return f"edgelbp {package_version()}; " + "; ".join(
-        f"{key} {parameters[key]}" for key in shown if key in parameters
-    )
-
-
-def _csv_text(
-    descriptors: Sequence[Descriptor], files: Sequence[str], parameters: dict[str, Any]
-) -> str:
-    rings, samples = descriptors[0].rings, descriptors[0].samples
-    buffer = _stdio.StringIO()
-    buffer.write(f"# {_provenance_line(parameters)}\n")
-    writer = csv.writer(buffer, lineterminator="\n")
-    bins = [f"ring{k}_bin{m}" for k in range(1, rings + 1) for m in range(samples + 1)]
-    writer.writerow(["name", "file", "n_vertices", "n_admissible", "radius", *bins])
-    for d, f in zip(descriptors, files, strict=True):
-        # repr() of a float round-trips exactly.
-        cells = [repr(float(x)) for x in d.matrix.ravel()]
-        writer.writerow([d.name, f, d.n_vertices, d.n_admissible, repr(d.radius), *cells])
-    return buffer.getvalue()
-
-
-def save_descriptor_collection(
-    path: str | os.PathLike[str],
-    descriptors: Sequence[Descriptor],
-    *,
-    files: Sequence[str | os.PathLike[str] | None] | None = None,
-    hashes: Sequence[str] | None = None,
-    parameters: dict[str, Any] | None = None,
-    failed: Sequence[dict[str, str]] = (),
-    force: bool = False,
-) -> tuple[Path, Path, Path]:
-    """Write the descriptors of a collection: ``.npz``, ``.json`` sidecar and ``.csv``.
-
-    Parameters
-    ----------
-    path : str or path-like
-        The ``.npz`` file; the sidecars take the same name with ``.json`` and ``.csv``.
-    descriptors : sequence of Descriptor
-        In the order they should be listed; all with the same rings, samples and mapping.
-    files : sequence of path-like, optional
-        The input mesh of each descriptor (recorded, and hashed when ``hashes`` is None).
-    hashes : sequence of str, optional
-        SHA-256 of each input.
-    parameters : dict, optional
-        Extra shared parameters to record (e.g. ``{'radius': '2%'}``: the radius as given).
-    failed : sequence of dict
-        Inputs that could not be described, recorded in the sidecar.
-    force : bool
-        Replace existing outputs.
-
-    Returns
-    -------
-    (npz, json, csv) : tuple of pathlib.Path
-
-    Raises
-    ------
-    ParameterError
-        No descriptor, mismatched lengths, an output path that cannot be used.
-    IncompatibleDescriptorsError
-        Descriptors with different rings, samples or mapping.
-
-    Notes
-    -----
-    The ``.npz`` holds ``names`` (N,) and ``edgelbp`` (N, rings, samples + 1), so that
-    ``edgelbp evaluate`` reads it as the method 'edgelbp', and carries everything else (counts,
-    radii, parameters, version, provenance) as JSON in its ``metadata`` member (which
-    ``edgelbp evaluate`` does not take for a method), so that it is complete on its
-    own; the JSON sidecar is a readable copy and the CSV starts with a ``#`` line naming the
-    version and parameters. No timestamp is written: the same inputs give byte-identical files.
-    """
-    descriptors = list(descriptors)
-    if not descriptors:
-        raise ParameterError("no descriptor to save: describe at least one mesh")
-    for d in descriptors:
-        if not isinstance(d, Descriptor):
-            raise ParameterError(f"expected Descriptor objects, got {type(d).__name__}")
-    first = descriptors[0]
-    key = (first.rings, first.samples, first.mapping)
-    for d in descriptors[1:]:
-        if (d.rings, d.samples, d.mapping) != key:
-            raise IncompatibleDescriptorsError(
-                f"descriptor {d.name!r} has (rings, samples, mapping) = "
-                f"{(d.rings, d.samples, d.mapping)}, the first has {key}: describe the whole "
-                "collection with the same parameters"
-            )
-    n = len(descriptors)
-    file_list = [("" if f is None else str(f)) for f in (files or [None] * n)]
-    if len(file_list) != n:
-        raise ParameterError(f"{len(file_list)} files for {n} descriptors: pass one per descriptor")
-    if hashes is None:
-        hash_list = [file_sha256(f) if f and Path(f).is_file() else "" for f in file_list]
-    else:
-        hash_list = [str(h) for h in hashes]
-        if len(hash_list) != n:
-            raise ParameterError(f"{len(hash_list)} hashes for {n} descriptors")
-
-    npz_path = Path(path)
-    if npz_path.suffix.lower() != ".npz":
-        raise ParameterError(
-            f"the descriptor file {npz_path} must end in .npz: name it e.g. "
-            f"{npz_path.with_suffix('.npz').name}"
-        )
-    json_path, csv_path = _sidecar(npz_path, ".json"), _sidecar(npz_path, ".csv")
-    for out in (npz_path, json_path, csv_path):
-        check_output_path(out, inputs=file_list, force=force)
-
-    shared = {
-        "rings": first.rings,
-        "samples": first.samples,
-        "mapping": first.mapping,
-        "signal": first.signal if len({d.signal for d in descriptors}) == 1 else "mixed",
-        "hole_tolerance": first.hole_tolerance
-        if len({d.hole_tolerance for d in descriptors}) == 1
-        else "mixed",
-    }
-    shared.update(parameters or {})
-    sidecar = {
-        "format": COLLECTION_FORMAT,
-        "version": COLLECTION_VERSION,
-        "edgelbp_version": package_version(),
-        "npz": npz_path.name,
-        "method": METHOD_KEY,
-        "parameters": shared,
-        "count": n,
-        "items": [
-            {
-                "name": d.name,
-                "file": f,
-                "sha256": h,
-                "n_vertices": d.n_vertices,
-                "n_admissible": d.n_admissible,
-                "radius": d.radius,
-                "signal": d.signal,
-                "hole_tolerance": d.hole_tolerance,
-            }
-            for d, f, h in zip(descriptors, file_list, hash_list, strict=True)
-        ],
-        "failed": [dict(item) for item in failed],
-    }
-    atomic_write_text(csv_path, _csv_text(descriptors, file_list, shared))
-    atomic_write_text(json_path, json.dumps(sidecar, indent=2, sort_keys=False) + "\n")
-    atomic_save_npz(
-        npz_path,
-        {
-            "names": np.array([d.name for d in descriptors], dtype=str),
-            METHOD_KEY: np.stack([d.matrix for d in descriptors]),
-            METADATA_KEY: np.array(json.dumps(sidecar, sort_keys=True)),
-        },
-    )
-    return npz_path, json_path, csv_path
-
-
-def _read_embedded_metadata(npz_path: Path) -> dict[str, Any] | None:
-    try:
-        with np.load(npz_path, allow_pickle=False) as data:
-            if METADATA_KEY not in data.files:
-                return None
-            meta = json.loads(str(data[METADATA_KEY]))
-    except (OSError, ValueError):
-        return None
-    return meta if isinstance(meta, dict) else None
-
-
-def load_descriptor_collection(path: str | os.PathLike[str]) -> DescriptorCollection:
-    """Read a collection written by :func:`save_descriptor_collection`.
-
-    Parameters
-    ----------
-    path : str or path-like
-        The ``.npz``; its ``.json`` sidecar must be beside it.
-
-    Returns
-    -------
-    DescriptorCollection
-
-    Raises
-    ------
-    ParameterError
-        A missing file or sidecar.
-    EdgeLBPError
-        Files that are not a descriptor collection, or that disagree with each other.
-    """
-    import zipfile
-
-    npz_path = Path(path)
-    json_path = _sidecar(npz_path, ".json")
-    fix = "pass the .npz written by `edgelbp describe`"
-    if not npz_path.is_file():
-        raise ParameterError(f"descriptor file {npz_path} does not exist: {fix}")
-    meta = _read_embedded_metadata(npz_path)
-    if meta is not None:
-        json_path = npz_path  # the metadata is the archive's own; messages name it
-    elif not json_path.is_file():
-        raise ParameterError(
-            f"{npz_path} has no parameters inside (written by an older edgelbp) and no sidecar "
-            f"{json_path.name} beside it: keep the .json next to the .npz, or run `edgelbp "
-            "describe` again"
-        )
-    else:
-        try:
-            meta = json.loads(json_path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise EdgeLBPError(f"{json_path} is not readable JSON ({exc}): {fix}") from None
-    if not isinstance(meta, dict) or meta.get("format") != COLLECTION_FORMAT:
-        raise EdgeLBPError(f"{json_path} is not an edgelbp collection sidecar: {fix}")
-    if meta.get("version") != COLLECTION_VERSION:
-        raise EdgeLBPError(
-            f"{json_path} has collection format version {meta.get('version')!r}; this edgelbp "
-            f"reads version {COLLECTION_VERSION}: run `edgelbp describe` again"
-        )
-    try:
-        with np.load(npz_path, allow_pickle=False) as archive:
-            names = [str(x) for x in archive["names"].tolist()]
-            matrices = np.asarray(archive[METHOD_KEY], dtype=np.float64)
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
-        raise EdgeLBPError(f"{npz_path} is not a descriptor collection ({exc}): {fix}") from None
-    items = meta.get("items", [])
-    params = meta.get("parameters", {})
-    if len(items) != len(names) or [it.get("name") for it in items] != names:
-        raise EdgeLBPError(
-            f"{npz_path} and {json_path.name} list different models: they were not written "
-            "together; run `edgelbp describe` again"
-        )
-    try:
-        descriptors = tuple(
-            Descriptor(
-                matrix=matrix,
-                n_admissible=it["n_admissible"],
-                n_vertices=it["n_vertices"],
-                radius=it["radius"],
-                rings=params["rings"],
-                samples=params["samples"],
-                signal=it["signal"],
-                hole_tolerance=it["hole_tolerance"],
-                mapping=params.get("mapping", "sum"),
-                name=it["name"],
-            )
-            for it, matrix in zip(items, matrices, strict=True)
-        )
-    except (KeyError, TypeError) as exc:
-        raise EdgeLBPError(f"{json_path} lacks the field {exc}: {fix}") from None
-    except EdgeLBPError as exc:
-        raise EdgeLBPError(f"{npz_path} holds an invalid descriptor: {exc}") from None
-    return DescriptorCollection(
-        descriptors=descriptors,
-        files=tuple(str(it.get("file", "")) for it in items),
-        hashes=tuple(str(it.get("sha256", "")) for it in items),
-        parameters=dict(params),
-        failed=tuple(meta.get("failed", [])),
-        edgelbp_version=str(meta.get("edgelbp_version", "")),
-    )
-
-
-def read_descriptor_csv(path: str | os.PathLike[str]) -> tuple[list[str], np.ndarray]:
-    """Read the CSV sidecar back: names and matrices (N, rings, samples + 1).
-
-    Raises
-    ------
-    EdgeLBPError
-        A file that is not an edgelbp descriptor CSV.
-    """
-    with open(path, newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
-    rows = [r for r in rows if not (r and r[0].startswith("#"))]  # the provenance line
-    if not rows or rows[0][:5] != ["name", "file", "n_vertices", "n_admissible", "radius"]:
-        raise EdgeLBPError(f"{path} is not an edgelbp descriptor CSV (unexpected header)")
-    bins = rows[0][5:]
-    rings = len({b.split("_")[0] for b in bins})
-    if rings == 0 or len(bins) % rings:
-        raise EdgeLBPError(f"{path}: cannot tell the rings from the header")
-    names = [r[0] for r in rows[1:]]
-    matrices = np.array([[float(x) for x in r[5:]] for r in rows[1:]], dtype=np.float64)
-    return names, matrices.reshape(len(names), rings, len(bins) // rings)
 
 
 # --- resampling ----------------------------------------------------------------------------

@@ -23,7 +23,7 @@ import numpy as np
 
 from ._files import atomic_write_text
 from .io import package_version
-from .retrieval import RetrievalMetrics
+from .retrieval import MEASURES, RetrievalMetrics
 
 __all__ = [
     "MEASURES",
@@ -36,9 +36,6 @@ __all__ = [
     "plot_tier_image",
     "save_figure",
 ]
-
-#: Column order of the tables, as in the paper.
-MEASURES = ("NN", "FT", "ST", "E", "mAP", "nDCG")
 
 #: The paper's CPP figures (200 models, Bhattacharyya distance), docs/method.md.
 PAPER_CPP = {

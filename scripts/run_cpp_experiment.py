@@ -7,7 +7,7 @@ every model (:mod:`edgelbp.methods`), and writes into the output folder:
 
 - ``descriptors.npz``: ``names`` and one ``(N, ...)`` array per method (what
   ``edgelbp evaluate`` reads), with ``descriptors.json`` (parameters and timings);
-- the report of :func:`edgelbp.retrieval.evaluate_collection`: ``metrics.md`` (with the
+- the report of :func:`edgelbp.evaluation.evaluate_collection`: ``metrics.md`` (with the
   paper's figures beside), ``metrics.json``, ``pr_curves.png``, ``confusion_<method>.png``,
   ``tiers_<method>.png`` and ``results.png`` (the paper's CPP results figure).
 
@@ -35,10 +35,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from edgelbp._files import atomic_save_npz, atomic_write_text  # noqa: E402
+from edgelbp.evaluation import evaluate_collection  # noqa: E402
 from edgelbp.io import load_mesh  # noqa: E402
 from edgelbp.methods import get_method, method_names  # noqa: E402
 from edgelbp.report import PAPER_CPP  # noqa: E402
-from edgelbp.retrieval import evaluate_collection, read_labels  # noqa: E402
+from edgelbp.retrieval import read_labels  # noqa: E402
 
 
 def read_dataset(folder: Path) -> tuple[list[str], dict[str, str], dict]:

@@ -14,9 +14,10 @@ import plyfile
 import pymeshlab
 import pytest
 
+from edgelbp.archive import load_descriptor_collection
 from edgelbp.cli import COMMANDS, EXTERNAL_COMMANDS, main
 from edgelbp.distances import distance, distance_matrix
-from edgelbp.io import compute_codes, load_descriptor_collection, load_mesh
+from edgelbp.io import compute_codes, load_mesh
 from edgelbp.synthetic import icosphere, torus
 
 REPO = Path(__file__).resolve().parent.parent

@@ -10,6 +10,11 @@ import plyfile
 import pymeshlab
 import pytest
 
+from edgelbp.archive import (
+    load_descriptor_collection,
+    read_descriptor_csv,
+    save_descriptor_collection,
+)
 from edgelbp.descriptor import Descriptor
 from edgelbp.errors import (
     IncompatibleDescriptorsError,
@@ -23,11 +28,8 @@ from edgelbp.io import (
     code_colors,
     compute_codes,
     file_sha256,
-    load_descriptor_collection,
     load_mesh,
-    read_descriptor_csv,
     save_codes_ply,
-    save_descriptor_collection,
 )
 from edgelbp.radius import Radius, parse_radius
 from edgelbp.synthetic import icosphere

@@ -10,6 +10,7 @@ from sklearn.metrics import average_precision_score, precision_recall_curve
 from sklearn.metrics import confusion_matrix as sk_confusion
 
 from edgelbp.errors import ParameterError
+from edgelbp.evaluation import evaluate_collection
 from edgelbp.retrieval import (
     TIER_FIRST,
     TIER_NN,
@@ -18,7 +19,6 @@ from edgelbp.retrieval import (
     average_precision,
     confusion_matrix,
     evaluate,
-    evaluate_collection,
     rankings,
     read_labels,
     tier_image,

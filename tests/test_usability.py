@@ -336,7 +336,8 @@ def described(tmp_path) -> Path:
 
 
 def test_collection_npz_is_complete_without_its_json(described, capsys):
-    from edgelbp.io import load_descriptor_collection, package_version
+    from edgelbp.archive import load_descriptor_collection
+    from edgelbp.io import package_version
 
     with_json = load_descriptor_collection(described)
     described.with_suffix(".json").unlink()
@@ -350,7 +351,7 @@ def test_collection_npz_is_complete_without_its_json(described, capsys):
 
 
 def test_old_archives_with_only_the_json_still_read(described):
-    from edgelbp.io import load_descriptor_collection
+    from edgelbp.archive import load_descriptor_collection
 
     expected = load_descriptor_collection(described)
     with np.load(described) as archive:  # as edgelbp wrote it before: the arrays only
@@ -360,7 +361,8 @@ def test_old_archives_with_only_the_json_still_read(described):
 
 
 def test_csv_and_metrics_name_their_parameters(described, tmp_path):
-    from edgelbp.io import package_version, read_descriptor_csv
+    from edgelbp.archive import read_descriptor_csv
+    from edgelbp.io import package_version
 
     first = described.with_suffix(".csv").read_text().splitlines()[0]
     assert first == (
