@@ -7,6 +7,7 @@ colorimetric patterns" (EG 3DOR 2018). Arrays in, arrays out::
     res = edgelbp.edge_lbp(V, F, h, radius=0.05)             # per-vertex codes
     d = edgelbp.describe(V, F, colors=C, radius=0.05)        # per-mesh descriptor
     edgelbp.distance(d, other)                               # Bhattacharyya by default
+    edgelbp.describe_collection(paths, client, radius="2%")    # many files: pool or Dask
 
 PyMeshLab and Open3D stay at the edges: ``edgelbp.io`` (mesh files), ``edgelbp.plugin``
 (PyMeshLab filters) and ``edgelbp.viz`` (pictures) import them only when used.

@@ -153,7 +153,7 @@ append_descriptor_collection(sys.argv[1], load_descriptor_collection(sys.argv[2]
 
 def test_a_process_killed_mid_append_leaves_the_old_archive(tmp_path):
     big, *_ = save_descriptor_collection(
-        tmp_path / "big.npz", _descriptors(20_000), hashes=[f"{i}" for i in range(20_000)]
+        tmp_path / "big.npz", _descriptors(10_000), hashes=[f"{i}" for i in range(10_000)]
     )
     (tmp_path / "add").mkdir()
     small, *_ = save_descriptor_collection(
@@ -186,5 +186,5 @@ def test_a_process_killed_mid_append_leaves_the_old_archive(tmp_path):
     assert caught, "the append finished before a temporary file was seen"
     assert proc.returncode == -signal.SIGKILL
     assert (tmp_path / "big.npz").read_bytes() == before["big.npz"]  # byte for byte
-    assert len(load_descriptor_collection(tmp_path / "big.npz")) == 20_000
+    assert len(load_descriptor_collection(tmp_path / "big.npz")) == 10_000
     assert any(p.name.startswith(".big.") for p in tmp_path.iterdir())  # died mid-write

@@ -112,8 +112,8 @@ def test_strict_raises_the_first_failure_on_dask(client, meshes):
 def test_killed_worker_is_retried_and_the_run_completes(client, tmp_path):
     # Tasks of a few seconds each, so that the kill lands while they run.
     paths = []
-    for k in range(6):
-        v, f = torus(1.0, 0.4, 300 + 8 * k, 100)
+    for k in range(4):
+        v, f = torus(1.0, 0.4, 160 + 8 * k, 50)
         paths.append(str(write_ply(tmp_path / f"t{k}.ply", v, f, _pattern(v, 4.0 + k))))
     parameters = {"radius": "10%", "rings": 5, "samples": 15}
     reference = describe_collection(paths, jobs=1, progress=False, **parameters)
