@@ -194,27 +194,33 @@ def _provenance_line(parameters: dict[str, Any]) -> str:
     return f"edgelbp {package_version()}; " + "; ".join(f"{k} {parameters[k]}" for k in shown)
 
 
-def _csv_text(
-    descriptors: Sequence[Descriptor], files: Sequence[str], parameters: dict[str, Any]
-) -> str:
+def _csv_head(descriptors: Sequence[Descriptor], parameters: dict[str, Any]) -> str:
+    """The provenance line and the header row of the CSV sidecar."""
+    columns = ["name", "file", "n_vertices", "n_admissible", "radius"]
+    return _csv_rows([columns + _bin_labels(descriptors[0].matrix.shape)], parameters)
+
+
+def _csv_rows(rows: Sequence[Sequence[Any]], parameters: dict[str, Any] | None = None) -> str:
     buffer = _stdio.StringIO()
-    buffer.write(f"# {_provenance_line(parameters)}\n")
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(
-        [
-            "name",
-            "file",
-            "n_vertices",
-            "n_admissible",
-            "radius",
-            *_bin_labels(descriptors[0].matrix.shape),
-        ]
-    )
-    for d, f in zip(descriptors, files, strict=True):
-        # repr() of a float round-trips exactly.
-        cells = [repr(float(x)) for x in d.matrix.ravel()]
-        writer.writerow([d.name, f, d.n_vertices, d.n_admissible, repr(d.radius), *cells])
+    if parameters is not None:
+        buffer.write(f"# {_provenance_line(parameters)}\n")
+    csv.writer(buffer, lineterminator="\n").writerows(rows)
     return buffer.getvalue()
+
+
+def _csv_body(descriptors: Sequence[Descriptor], files: Sequence[str]) -> str:
+    # repr() of a float round-trips exactly.
+    return _csv_rows(
+        [
+            d.name,
+            f,
+            d.n_vertices,
+            d.n_admissible,
+            repr(d.radius),
+            *map(repr, d.matrix.ravel().tolist()),
+        ]
+        for d, f in zip(descriptors, files, strict=True)
+    )
 
 
 def save_descriptor_collection(
@@ -226,6 +232,7 @@ def save_descriptor_collection(
     parameters: dict[str, Any] | None = None,
     failed: Sequence[dict[str, str]] = (),
     force: bool = False,
+    _csv_kept: str = "",
 ) -> tuple[Path, Path, Path]:
     """Write the descriptors of a collection: ``.npz``, ``.json`` sidecar and ``.csv``.
 
@@ -322,8 +329,15 @@ def save_descriptor_collection(
         ],
         "failed": [dict(item) for item in failed],
     }
-    atomic_write_text(csv_path, _csv_text(descriptors, file_list, shared))
-    atomic_write_text(json_path, json.dumps(metadata, indent=2, sort_keys=False) + "\n")
+    head = _csv_head(descriptors, shared)
+    # _csv_kept (appending): the old CSV's text, whose rows are the first models' as they are.
+    kept = _csv_kept.count("\n") - head.count("\n") if _csv_kept.startswith(head) else -1
+    if 0 < kept < n:
+        table = _csv_kept + _csv_body(descriptors[kept:], file_list[kept:])
+    else:
+        table = head + _csv_body(descriptors, file_list)
+    atomic_write_text(csv_path, table)
+    atomic_write_text(json_path, _readable_json(metadata))
     atomic_save_npz(
         npz_path,
         {
@@ -333,6 +347,16 @@ def save_descriptor_collection(
         },
     )
     return npz_path, json_path, csv_path
+
+
+def _readable_json(metadata: dict[str, Any]) -> str:
+    """The metadata indented, one model per line (json's C encoder: 10K models in 0.1 s)."""
+    rest = {k: v for k, v in metadata.items() if k not in ("items", "failed")}
+    text = json.dumps(rest, indent=2)[:-2]  # without the closing "\n}"
+    for key in ("items", "failed"):
+        lines = ",\n".join(f"    {json.dumps(item)}" for item in metadata[key])
+        text += f',\n  "{key}": [\n{lines}\n  ]' if lines else f',\n  "{key}": []'
+    return text + "\n}\n"
 
 
 def _read_embedded_metadata(npz_path: Path) -> dict[str, Any] | None:
@@ -554,15 +578,22 @@ def append_descriptor_collection(
     files = archive.files + added
     hashes = archive.hashes + tuple(addition.hashes[i] for i in keep)
     given = {"radius": archive.parameters["radius"]} if "radius" in archive.parameters else {}
+    try:  # the old models' rows are copied, not formatted again
+        old_csv = Path(path).with_suffix(".csv").read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        old_csv = ""
     save_descriptor_collection(
-        path, descriptors, files=files, hashes=hashes, parameters=given, failed=failed, force=True
-    )
-    collection = DescriptorCollection(
+        path,
         descriptors,
-        files,
-        hashes,
-        collection_parameters(descriptors, given),
-        tuple(failed),
-        package_version(),
+        files=files,
+        hashes=hashes,
+        parameters=given,
+        failed=failed,
+        force=True,
+        _csv_kept=old_csv if old_csv.count("\n") - 2 == len(archive) else "",
+    )
+    # The parameters are the archive's: the new models' had to match them.
+    collection = DescriptorCollection(
+        descriptors, files, hashes, dict(archive.parameters), tuple(failed), package_version()
     )
     return AppendResult(collection, added, tuple(duplicates))

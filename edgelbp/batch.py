@@ -67,7 +67,7 @@ def _set_threads(threads: int | None) -> None:
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
 
 
-def _failure(path: str, error: str) -> dict[str, Any]:
+def _failure(error: str) -> dict[str, Any]:
     return {"descriptor": None, "sha256": "", "warnings": [], "error": error}
 
 
@@ -109,11 +109,11 @@ def describe_file(
             "error": None,
         }
     except EdgeLBPError as exc:
-        return _failure(path, str(exc))
+        return _failure(str(exc))
     except OSError as exc:
-        return _failure(path, f"{path}: {exc}")
+        return _failure(f"{path}: {exc}")
     except Exception as exc:  # noqa: BLE001  # one bad mesh must not stop a collection
-        return _failure(path, f"{path}: unexpected {type(exc).__name__}: {exc}")
+        return _failure(f"{path}: unexpected {type(exc).__name__}: {exc}")
 
 
 def _progress(total: int, show: bool) -> Any:
@@ -141,7 +141,6 @@ def _run_serial(paths, parameters, strict, bar) -> list[dict | None]:
 
 
 def _run_pool(paths, parameters, strict, bar, jobs: int) -> list[dict | None]:
-    import importlib
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -154,15 +153,13 @@ def _run_pool(paths, parameters, strict, bar, jobs: int) -> list[dict | None]:
         initializer=_set_threads,
         initargs=(threads,),
     ) as pool:
-        # By its importable name, so that a spawned worker can unpickle it.
-        task = importlib.import_module("edgelbp.batch").describe_file
-        futures = {pool.submit(task, p, parameters): i for i, p in enumerate(paths)}
+        futures = {pool.submit(describe_file, p, parameters): i for i, p in enumerate(paths)}
         for future in as_completed(futures):
             i = futures[future]
             try:
                 results[i] = future.result()
             except Exception as exc:  # noqa: BLE001  # a worker died (e.g. a crash)
-                results[i] = _failure(paths[i], f"{paths[i]}: the worker process failed ({exc})")
+                results[i] = _failure(f"{paths[i]}: the worker process failed ({exc})")
             bar.update()
             if strict and results[i]["error"] is not None:
                 for pending in futures:
@@ -187,7 +184,7 @@ def _run_dask(paths, parameters, strict, bar, client, threads) -> list[dict | No
                 results[i] = future.result()
             except Exception as exc:  # noqa: BLE001  # KilledWorker: died on it too many times
                 results[i] = _failure(
-                    paths[i], f"{paths[i]}: the Dask task failed ({type(exc).__name__}: {exc})"
+                    f"{paths[i]}: the Dask task failed ({type(exc).__name__}: {exc})"
                 )
             bar.update()
             if strict and results[i]["error"] is not None:

@@ -279,7 +279,7 @@ def _new_meshes(archive: Any, paths: Sequence[str]) -> list[str]:
     """The paths whose content is not in ``archive`` (by SHA-256), each content once."""
     from .io import file_sha256
 
-    seen = {h for h in archive.hashes if h}
+    seen = {h: "the archive" for h in archive.hashes if h}
     new = []
     for path in paths:
         try:
@@ -288,9 +288,9 @@ def _new_meshes(archive: Any, paths: Sequence[str]) -> list[str]:
             new.append(path)
             continue
         if digest in seen:
-            _say(f"skipped {path}: already in the archive (same SHA-256)")
+            _say(f"skipped {path}: already in {seen[digest]} (same SHA-256)")
         else:
-            seen.add(digest)
+            seen[digest] = path
             new.append(path)
     return new
 

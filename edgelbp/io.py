@@ -534,11 +534,13 @@ def compute_codes(
 # --- output paths --------------------------------------------------------------------------
 
 
-def _same_file(a: Path, b: Path) -> bool:
+def _file_id(path: Path) -> tuple[int, int] | None:
+    """(device, inode) of an existing file, else None."""
     try:
-        return a.exists() and b.exists() and os.path.samefile(a, b)
+        st = os.stat(path)
     except OSError:
-        return False
+        return None
+    return st.st_dev, st.st_ino
 
 
 def check_output_path(
@@ -572,11 +574,17 @@ def check_output_path(
         ``force``), it is a folder, or it has the wrong extension.
     """
     out = Path(path)
+    # One stat per input (an archive of 10K files is checked in milliseconds): the same inode,
+    # or, for an output that does not exist yet, the same resolved path (a path that does not
+    # exist keeps its last component through resolve(), so only equal names can match).
+    out_id, out_resolved = _file_id(out), out.resolve()
     for item in inputs:
         if item is None:
             continue
         src = Path(item)
-        if _same_file(out, src) or out.resolve() == src.resolve():
+        if (out_id is not None and _file_id(src) == out_id) or (
+            src.name == out.name and src.resolve() == out_resolved
+        ):
             raise ParameterError(
                 f"the output {out} is the input file: choose another output name (inputs are "
                 "never overwritten)"

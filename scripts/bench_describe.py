@@ -58,7 +58,10 @@ def machine() -> str:
         )
     except (OSError, StopIteration):
         model = "unknown CPU"
-    layer = numba.config.THREADING_LAYER
+    try:
+        layer = numba.threading_layer()  # the one in use, once a parallel kernel has run
+    except ValueError:
+        layer = f"{numba.config.THREADING_LAYER} (no kernel run yet)"
     return (
         f"{model}; {os.cpu_count()} cores; Numba target {binding.get_host_cpu_name()}, "
         f"threading layer {layer}, {numba.config.NUMBA_NUM_THREADS} threads"
@@ -97,6 +100,7 @@ def bench_describe(folder: Path, limit: int | None) -> None:
     parameters = {"radius": radius, "rings": 5, "samples": 15, "signal": "lightness"}
     # Kernels compiled (or loaded from the cache) before any timing.
     describe_collection(paths[:1], jobs=1, progress=False, **parameters)
+    print(machine())
     t_serial, serial = timed("serial (this process)", lambda: describe_collection(
         paths, jobs=1, progress=False, **parameters))  # fmt: skip
     t_pool, pooled = timed("process pool, --jobs 2", lambda: describe_collection(
