@@ -343,7 +343,8 @@ def save_descriptor_collection(
         {
             "names": np.array([d.name for d in descriptors], dtype=str),
             METHOD_KEY: np.stack([d.matrix for d in descriptors]),
-            METADATA_KEY: np.array(json.dumps(metadata, sort_keys=True)),
+            # UTF-8 bytes: a str array would be UTF-32, 4 bytes a character (40% of the file).
+            METADATA_KEY: np.array(json.dumps(metadata, sort_keys=True).encode()),
         },
     )
     return npz_path, json_path, csv_path
@@ -364,7 +365,8 @@ def _read_embedded_metadata(npz_path: Path) -> dict[str, Any] | None:
         with np.load(npz_path, allow_pickle=False) as data:
             if METADATA_KEY not in data.files:
                 return None
-            meta = json.loads(str(data[METADATA_KEY]))
+            member = data[METADATA_KEY][()]
+            meta = json.loads(member.decode() if isinstance(member, bytes) else str(member))
     except (OSError, ValueError):
         return None
     return meta if isinstance(meta, dict) else None
