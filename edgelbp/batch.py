@@ -24,7 +24,7 @@ from collections.abc import Iterator, Sequence
 from typing import Any
 
 from .archive import DescriptorCollection, collection_parameters
-from .errors import EdgeLBPError
+from .errors import EdgeLBPError, ParameterError
 
 __all__ = [
     "DescribeWarning",
@@ -239,6 +239,30 @@ def dask_client(
         yield client, max(1, (os.cpu_count() or 1) // n_workers)
 
 
+def _check_parameters(parameters: dict[str, Any]) -> str:
+    """Refuse bad parameters before any file is read (not once per file); the radius as given."""
+    import inspect
+
+    from ._parameters import check_ring_parameters
+    from .io import compute_codes
+    from .radius import DEFAULT_RADIUS, parse_radius
+
+    known = set(inspect.signature(compute_codes).parameters) - {"mesh"}
+    unknown = sorted(set(parameters) - known)
+    if unknown:
+        raise ParameterError(
+            f"unknown parameter {unknown[0]!r} of describe_collection: use "
+            + ", ".join(sorted(known))
+        )
+    parameters.setdefault("radius", str(DEFAULT_RADIUS))
+    given = str(parse_radius(parameters["radius"]))
+    check_ring_parameters(
+        1.0, parameters.get("rings", 5), parameters.get("samples", 15),
+        parameters.get("hole_tolerance", 0.5),
+    )  # fmt: skip
+    return given
+
+
 def describe_collection(
     paths: Sequence[str | os.PathLike[str]],
     client: Any = None,
@@ -292,11 +316,8 @@ def describe_collection(
     >>> with LocalCluster(n_workers=2, threads_per_worker=1) as cluster, Client(cluster) as c:
     ...     collection = edgelbp.describe_collection(paths, c, radius="2%")
     """
-    from .radius import DEFAULT_RADIUS, parse_radius
-
     paths = [os.fspath(p) for p in paths]
-    parameters.setdefault("radius", str(DEFAULT_RADIUS))
-    given = str(parse_radius(parameters["radius"]))  # a bad radius fails here, before any work
+    given = _check_parameters(parameters)
     with _progress(len(paths), progress) as bar:
         if client is not None:
             results = _run_dask(paths, parameters, strict, bar, client, threads)

@@ -194,3 +194,9 @@ def test_without_distributed_the_message_names_the_extra(meshes, tmp_path):
         "edgelbp: error: describing on Dask needs the distributed package: "
         "pip install 'edgelbp[distributed]'"
     )
+
+
+def test_bad_parameters_are_refused_before_any_file_is_read(meshes):
+    for bad, named in (({"rings": 0}, "rings"), ({"radius": "x"}, "radius"), ({"foo": 1}, "foo")):
+        with pytest.raises(lib.errors.ParameterError, match=named):
+            describe_collection(meshes, jobs=1, progress=False, **bad)
