@@ -14,9 +14,9 @@ refuses models described with other parameters (every :attr:`Descriptor.paramete
 not the model's own, plus the radius as given), skips files whose SHA-256 is in the archive
 already, and rewrites the archive atomically (temporary file + ``os.replace``), so a crash
 mid-append leaves the old archive as it was. One ``.npz`` rather than a directory store: every
-reader (``retrieve``, ``evaluate``, ``numpy.load``) keeps reading one file, and rewriting the
-archive of 10,000 5 x 16 descriptors takes well under a second (``scripts/bench_describe.py
---append`` measures it).
+reader (``retrieve``, ``evaluate``, ``numpy.load``) keeps reading one file, at the price of a
+rewrite that grows with the archive (``scripts/bench_describe.py --append`` measures it: seconds
+at 10K models, minutes at 100K, where the CSV sidecar is most of it).
 
 Nothing here assumes 2-D matrices: they are stored as (N, \\*matrix.shape).
 """
@@ -44,6 +44,7 @@ __all__ = [
     "DescriptorCollection",
     "PER_MODEL",
     "append_descriptor_collection",
+    "check_appendable",
     "collection_parameters",
     "load_descriptor_collection",
     "parameter_mismatches",
