@@ -7,6 +7,7 @@ colorimetric patterns" (EG 3DOR 2018). Arrays in, arrays out::
     res = edgelbp.edge_lbp(V, F, h, radius=0.05)             # per-vertex codes
     d = edgelbp.describe(V, F, colors=C, radius=0.05)        # per-mesh descriptor
     edgelbp.distance(d, other)                               # Bhattacharyya by default
+    edgelbp.describe_collection(paths, client, radius="2%")    # many files: pool or Dask
 
 PyMeshLab and Open3D stay at the edges: ``edgelbp.io`` (mesh files), ``edgelbp.plugin``
 (PyMeshLab filters) and ``edgelbp.viz`` (pictures) import them only when used.
@@ -16,6 +17,7 @@ from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as _version
 
 from . import errors
+from .batch import describe_collection
 from .descriptor import Descriptor, describe, histogram_matrix
 from .distances import METRICS, distance, distance_matrix
 from .locate import LocateResult, locate
@@ -39,6 +41,7 @@ __all__ = [
     "Topology",
     "compute_signal",
     "describe",
+    "describe_collection",
     "distance",
     "distance_matrix",
     "edge_lbp",

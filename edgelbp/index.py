@@ -151,7 +151,7 @@ class _Archive:
 
 def _archive(source: Any) -> _Archive:
     """A DescriptorCollection, a sequence of Descriptors or an (N, rings, samples + 1) stack."""
-    from .io import DescriptorCollection
+    from .archive import DescriptorCollection
 
     if isinstance(source, DescriptorCollection):
         if len(source) == 0:

@@ -180,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(0)
     queries = rng.dirichlet(np.ones(16), size=(args.queries, 5))
     if args.real is not None:
-        from edgelbp.io import load_descriptor_collection
+        from edgelbp.archive import load_descriptor_collection
 
         real = load_descriptor_collection(args.real).matrices
         n = len(real)

@@ -20,6 +20,7 @@ import numpy as np
 import pymeshlab
 import pytest
 
+from edgelbp.archive import load_descriptor_collection, save_descriptor_collection
 from edgelbp.distances import distance_matrix
 from edgelbp.errors import IncompatibleDescriptorsError, ParameterError
 from edgelbp.index import (
@@ -29,12 +30,7 @@ from edgelbp.index import (
     default_index_path,
     nearest,
 )
-from edgelbp.io import (
-    compute_codes,
-    load_descriptor_collection,
-    load_mesh,
-    save_descriptor_collection,
-)
+from edgelbp.io import compute_codes, load_mesh
 
 REPO = Path(__file__).resolve().parent.parent
 SAMPLES = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes"
