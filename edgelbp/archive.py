@@ -62,7 +62,7 @@ METADATA_KEY = "metadata"
 #: :attr:`Descriptor.parameters` must agree for models to share an archive. ``radius`` is the
 #: absolute radius (2% of each model's own diagonal differs per model); the radius *as given*
 #: is compared instead.
-PER_MODEL = ("name", "n_vertices", "n_admissible", "radius")
+PER_MODEL = ("name", "n_vertices", "n_admissible", "radius", "radii")
 _MIXED = "mixed"
 
 

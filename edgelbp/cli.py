@@ -163,11 +163,10 @@ def _parameters(args: argparse.Namespace) -> dict[str, Any]:
 
 def _check_parameters(args: argparse.Namespace) -> None:
     """Reject bad parameters before any mesh is read."""
-    from .radius import parse_radius
+    from .radius import parse_radii
 
     if args.radius is not None:
-        for radius in str(args.radius).split(","):
-            parse_radius(radius)
+        parse_radii(str(args.radius))
     if args.rings < 1:
         raise ParameterError(f"--rings must be at least 1, got {args.rings}")
     if args.samples < 3:
@@ -329,7 +328,7 @@ def _describe_run(args: argparse.Namespace) -> int:
     )
     from .batch import dask_client, describe_collection
     from .io import check_output_path
-    from .radius import parse_radius
+    from .radius import parse_radii
 
     _check_parameters(args)
     if args.jobs is not None and args.jobs < 0:
@@ -341,7 +340,8 @@ def _describe_run(args: argparse.Namespace) -> int:
         out = Path(args.append)
         archive = load_descriptor_collection(out)
         # Refused before any mesh is read; the descriptors are checked again before writing.
-        check_appendable(archive, parameters | {"radius": str(parse_radius(args.radius))}, out)
+        given = ",".join(str(r) for r in parse_radii(args.radius))
+        check_appendable(archive, parameters | {"radius": given}, out)
         paths = _new_meshes(archive, paths)
         if not paths:
             print(f"{out} holds every one of these meshes already: nothing to add")

@@ -148,3 +148,14 @@ def parse_radius(radius: Any) -> Radius:
     raise ParameterError(
         f"radius must be a number or a string, got {type(radius).__name__}: {_FIX}"
     )
+
+
+def parse_radii(radius: Any) -> list[Radius]:
+    """One radius or several: a list/tuple of radii, or a comma-separated string ('2%,4%').
+
+    Each item is read by :func:`parse_radius`; ``",".join(map(str, parse_radii(r)))`` is how
+    ``describe`` records the radius as given.
+    """
+    if isinstance(radius, str) and "," in radius:
+        radius = radius.split(",")
+    return [parse_radius(r) for r in (radius if isinstance(radius, list | tuple) else [radius])]

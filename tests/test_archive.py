@@ -103,6 +103,26 @@ def test_append_refuses_other_parameters(folder, option, value, named):
     assert (folder / "a.npz").read_bytes() == blob
 
 
+def test_append_with_several_radii(folder):
+    # Absolute radii differ per mesh (each is a share of its diagonal): they are per model, and
+    # the radius list as given ('5%,10%') is what must match.
+    args = [*ARGS]
+    args[args.index("-r") + 1] = "5%,10%"
+    for paths, out in (
+        (["old/bone.ply"], ["-o", "a.npz"]),
+        (["new/cow.obj"], ["--append", "a.npz"]),
+    ):
+        proc = edgelbp("describe", *paths, *out, *args, cwd=folder)
+        assert proc.returncode == 0, proc.stderr
+    collection = load_descriptor_collection(folder / "a.npz")
+    assert collection.parameters["radius"] == "5%,10%"
+    assert collection.matrices.shape == (2, 6, 9)  # 2 radii x 3 rings, 8 samples
+    blob = (folder / "a.npz").read_bytes()
+    proc = edgelbp("describe", "new/airplane.obj", "--append", "a.npz", *ARGS, cwd=folder)
+    assert proc.returncode == 2 and "radius 5%,10% in the archive, 10% here" in proc.stderr
+    assert (folder / "a.npz").read_bytes() == blob
+
+
 def _descriptors(n: int, seed: int = 0, **fields) -> list[Descriptor]:
     rng = np.random.default_rng(seed)
     matrices = rng.dirichlet(np.ones(16), size=(n, 5))
