@@ -628,7 +628,9 @@ def describe(
         values = compute_signal(h, v, f)[:, None]
         label = "custom" if signal == "lightness" else signal
     else:
-        values = compute_channels(signal, v, f, colors=colors, quality=quality)
+        values = compute_channels(
+            signal, v, f, colors=colors, quality=quality, radius=float(radii[-1])
+        )
         label = signal if isinstance(signal, str) else "custom"
     channels = CHANNEL_SIGNALS.get(label, ()) if h is None else ()
 

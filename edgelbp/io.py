@@ -481,7 +481,12 @@ def compute_codes(
         radii = as_radii([s.resolve(mesh.vertices) for s in specs])
         absolute = radii[-1]
         channels_h = compute_channels(
-            signal, mesh.vertices, mesh.faces, colors=mesh.colors, quality=mesh.quality
+            signal,
+            mesh.vertices,
+            mesh.faces,
+            colors=mesh.colors,
+            quality=mesh.quality,
+            radius=float(absolute),
         )
         topo = topology(mesh.vertices, mesh.faces)
         results = ring_codes(topo, channels_h, radii, rings, samples, hole_tolerance)

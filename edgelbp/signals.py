@@ -434,6 +434,7 @@ def compute_signal(
     faces: ArrayLike,
     colors: ArrayLike | None = None,
     quality: ArrayLike | None = None,
+    radius: float | None = None,
 ) -> np.ndarray:
     """The scalar h on the vertices, by name or from an array.
 
@@ -450,6 +451,9 @@ def compute_signal(
         Vertex colours, floats in [0, 1] or uint8.
     quality : array_like, shape (n,), optional
         The mesh's per-vertex quality.
+    radius : float, optional
+        edgeLBP's R_max in model units, for ``'relief'``: it is fitted at ``RELIEF_SCALE *
+        radius`` (default: at its own default scale). The other signals do not read it.
 
     Returns
     -------
@@ -507,7 +511,7 @@ def compute_signal(
             )
         return _per_vertex(quality, n, "the vertex quality")
     if signal == "relief":
-        return relief(v, faces)
+        return relief(v, faces, None if radius is None else RELIEF_SCALE * radius)
     h = mean_curvature(v, faces) if signal == "mean_curvature" else shape_index(v, faces)
     return h
 
@@ -518,6 +522,7 @@ def compute_channels(
     faces: ArrayLike,
     colors: ArrayLike | None = None,
     quality: ArrayLike | None = None,
+    radius: float | None = None,
 ) -> np.ndarray:
     """The signal's channels on the vertices: (n, 3) for ``'lab'``, else (n, 1).
 
@@ -529,7 +534,8 @@ def compute_channels(
     numpy.ndarray, shape (n, channels), float64
     """
     if not (isinstance(signal, str) and signal in CHANNEL_SIGNALS):
-        return compute_signal(signal, vertices, faces, colors=colors, quality=quality)[:, None]
+        h = compute_signal(signal, vertices, faces, colors=colors, quality=quality, radius=radius)
+        return h[:, None]
     n = len(np.asarray(vertices))
     if colors is None or len(np.asarray(colors)) != n:
         # compute_signal's own message for a colour signal without (enough) colours.
@@ -575,8 +581,8 @@ def relief(
         Consistently oriented triangles (the sign follows the face orientation).
     scale : float, optional
         Radius of the fit in model units. Default ``RELIEF_SCALE`` (1.0) times edgeLBP's default
-        R_max, 4% of the bounding-box diagonal; when edgeLBP runs at another radius R, pass
-        ``scale=RELIEF_SCALE * R``. It should span a few edges: below two, the fit sees only the
+        R_max, 4% of the bounding-box diagonal; :func:`compute_signal` (and so ``describe``
+        and the filters) passes ``scale=RELIEF_SCALE * R`` for edgeLBP's radius R. It should span a few edges: below two, the fit sees only the
         one ring and is as noisy as :func:`mean_curvature`.
     fit : {'quadric', 'plane', 'normal'}
         Default ``RELIEF_FIT`` ('quadric'), the held-out choice with ``RELIEF_SCALE``.

@@ -140,6 +140,18 @@ def test_describe_with_the_relief_signal(bunny):
     assert d.n_admissible > 0.5 * len(v)
 
 
+def test_relief_is_fitted_at_the_descriptors_radius(bunny):
+    # describe(signal='relief', radius=R) fits at RELIEF_SCALE * R, whatever R is: at a radius
+    # other than the default it is not the default-scale signal.
+    v, f = bunny
+    radius = 0.02 * np.linalg.norm(np.ptp(v, axis=0))
+    d = edgelbp.describe(v, f, signal="relief", radius=radius)
+    own = edgelbp.describe(v, f, h=relief(v, f, scale=RELIEF_SCALE * radius), radius=radius)
+    default = edgelbp.describe(v, f, h=relief(v, f), radius=radius)
+    assert np.array_equal(d.matrix, own.matrix)
+    assert not np.array_equal(d.matrix, default.matrix)
+
+
 def test_cli_signal_relief(tmp_path):
     out = tmp_path / "codes.ply"
     run = subprocess.run(
