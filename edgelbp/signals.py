@@ -582,7 +582,8 @@ def relief(
     scale : float, optional
         Radius of the fit in model units. Default ``RELIEF_SCALE`` (1.0) times edgeLBP's default
         R_max, 4% of the bounding-box diagonal; :func:`compute_signal` (and so ``describe``
-        and the filters) passes ``scale=RELIEF_SCALE * R`` for edgeLBP's radius R. It should span a few edges: below two, the fit sees only the
+        and the filters) passes ``scale=RELIEF_SCALE * R`` for edgeLBP's radius R.
+        It should span a few edges: below two, the fit sees only the
         one ring and is as noisy as :func:`mean_curvature`.
     fit : {'quadric', 'plane', 'normal'}
         Default ``RELIEF_FIT`` ('quadric'), the held-out choice with ``RELIEF_SCALE``.
