@@ -483,11 +483,17 @@ def _locate_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--metric", "-m", choices=_METRICS, default="bhattacharyya")
     parser.add_argument(
+        "--rule",
+        choices=("background", "otsu"),
+        default="background",
+        help="the region: windows nearer the query than the mesh's background (default), or "
+        "Otsu's threshold of the distances",
+    )
+    parser.add_argument(
         "--threshold",
         type=float,
         default=None,
-        help="distance at or below which a vertex is in the region (default: Otsu's threshold "
-        "of the distances)",
+        help="a fixed distance at or below which a vertex is in the region (instead of --rule)",
     )
     from .radius import DEFAULT_RADIUS
 
@@ -550,7 +556,8 @@ def _locate_run(args: argparse.Namespace) -> int:
                 rings=args.rings,
                 samples=args.samples,
                 metric=args.metric,
-                threshold="otsu" if args.threshold is None else args.threshold,
+                rule=args.rule,
+                threshold=args.threshold,
                 quality=mesh.quality,
             )
         except ParameterError as exc:
@@ -572,9 +579,11 @@ def _locate_run(args: argparse.Namespace) -> int:
         bar.update()
     n = mesh.n_vertices
     undefined = int((~(result.window_count >= result.min_vertices)).sum())
+    background = result.threshold_rule == "background"
+    cut = "score < 0" if background else f"distance <= {result.threshold:.4g}"
     print(
-        f"wrote {out}: {int(result.region.sum()):,} of {n:,} vertices in the region (distance "
-        f"<= {result.threshold:.4g}, {result.threshold_rule}); radius {result.radius:.6g}, "
+        f"wrote {out}: {int(result.region.sum()):,} of {n:,} vertices in the region ({cut}, "
+        f"{result.threshold_rule}); radius {result.radius:.6g}, "
         f"window {result.window:.6g}; {undefined:,} vertices with too few admissible "
         f"neighbours (< {result.min_vertices}) have no distance"
     )

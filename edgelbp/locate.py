@@ -52,7 +52,10 @@ from .rings import EdgeLBPResult, edge_lbp
 from .signals import compute_signal
 
 __all__ = [
+    "RULES",
     "LocateResult",
+    "background_score",
+    "code_histogram",
     "locate",
     "otsu_threshold",
     "pool_windows",
@@ -63,6 +66,9 @@ __all__ = [
 _CHUNK = 1 << 16  # vertices pooled per kernel call: bounds the (chunk, rings * bins) counts
 _OTSU_BINS = 256
 _RADIUS_TOLERANCE = 1e-6  # relative: a radius read back from a file or a percentage
+#: The region rules of :func:`locate` (module docstring).
+RULES = ("background", "otsu")
+_ITERATIONS = 10  # two-class reassignments; they settle in 2-5 on the two-pattern sets
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,10 +81,19 @@ class LocateResult:
         Distance, under ``metric``, between the query descriptor and the descriptor matrix
         pooled over the window of each vertex; NaN where the window has fewer than
         ``min_vertices`` admissible vertices.
+    score : ndarray of float64, shape (n,)
+        The per-vertex score the region thresholds (lower: more likely in the region; NaN
+        where the distance is). Rule 'background': ``distance - d(w_v, background)``; rules
+        'otsu' and 'fixed': ``distance`` itself. Rank vertices by it (e.g. for a ROC AUC).
     region : ndarray of bool, shape (n,)
-        ``distance <= threshold`` (False where the distance is NaN).
+        ``score < 0`` (rule 'background') or ``distance <= threshold`` ('otsu', 'fixed');
+        False where the distance is NaN.
     threshold : float
-        The distance threshold of the region (Otsu's, unless one was given).
+        The cut on ``score``: 0 for 'background', Otsu's distance for 'otsu', the given
+        distance for 'fixed'.
+    background : ndarray of float64, shape (rings, samples + 1), or None
+        Rule 'background': the background model b, the per-ring code histogram of the
+        admissible vertices outside the region; None for the other rules.
     window_count : ndarray of int32, shape (n,)
         Admissible vertices in each window.
     codes : EdgeLBPResult
@@ -89,14 +104,16 @@ class LocateResult:
     signal, metric : str
     min_vertices : int
     threshold_rule : str
-        'otsu' or 'fixed'.
+        'background', 'otsu' or 'fixed' (module docstring).
     query : str
         The query descriptor's name.
     """
 
     distance: np.ndarray
+    score: np.ndarray
     region: np.ndarray
     threshold: float
+    background: np.ndarray | None
     window_count: np.ndarray
     codes: EdgeLBPResult
     radius: float
@@ -269,6 +286,84 @@ def threshold_region(distance: np.ndarray, threshold: float | str) -> tuple[np.n
         return np.nan_to_num(distance, nan=np.inf) <= t, t
 
 
+def code_histogram(labels: np.ndarray, mask: np.ndarray, nbins: int) -> np.ndarray | None:
+    """Per-ring histogram (rows summing to 1) of ``labels[mask]``; None when mask is empty."""
+    n = int(np.count_nonzero(mask))
+    if n == 0:
+        return None
+    chosen = np.asarray(labels)[mask].astype(np.int64)
+    rows = [np.bincount(chosen[:, k], minlength=nbins) for k in range(chosen.shape[1])]
+    return np.stack(rows) / float(n)
+
+
+def background_score(
+    counts: np.ndarray,
+    window_count: np.ndarray,
+    labels: np.ndarray,
+    admissible: np.ndarray,
+    query: Descriptor | ArrayLike,
+    metric: str,
+    min_vertices: int,
+    distance: np.ndarray | None = None,
+    iterations: int = _ITERATIONS,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The two-model score d(w_v, q) - d(w_v, b) and its region {score < 0}.
+
+    Parameters
+    ----------
+    counts, window_count : ndarray
+        As :func:`pool_windows` returns them.
+    labels, admissible : ndarray
+        The per-vertex labels that were pooled (``EdgeLBPResult.values``) and which count.
+    query : Descriptor or (rings, bins) array
+    metric : str
+    min_vertices : int
+        Windows with fewer admissible vertices get a NaN score and stay outside.
+    distance : ndarray, optional
+        :func:`window_distance` to ``query``, if already computed.
+    iterations : int
+        Most reassignments (it stops earlier when the region no longer changes).
+
+    Returns
+    -------
+    score : ndarray of float64, shape (n,)
+        Negative where the window is nearer the query than the background.
+    region : ndarray of bool, shape (n,)
+        ``score < 0``.
+    background : ndarray of float64, shape (rings, bins), or None
+        The background model b: the per-ring histogram of the labels of the admissible
+        vertices outside the region (None if the region holds them all).
+
+    Notes
+    -----
+    b starts as the histogram of the whole mesh; each step puts each window with the nearer
+    model (a two-class nearest-model assignment, k-means with one centre fixed to the query)
+    and recomputes b from the vertices left outside. Each model is compared with windows of
+    the same size, so the part of the distance that comes from a window's small sample (and
+    from the mesh's own sampling and palette, which the query does not share) is common to both
+    terms and cancels from the score.
+    """
+    if distance is None:
+        distance = window_distance(counts, window_count, query, metric, min_vertices)
+    nbins = counts.shape[2]
+    adm = np.asarray(admissible, dtype=bool)
+    background = code_histogram(labels, adm, nbins)
+    if background is None:  # no admissible vertex: no window has a distance either
+        return distance.copy(), np.zeros(len(distance), dtype=bool), None
+    region = None
+    for step in range(max(1, iterations)):
+        score = distance - window_distance(counts, window_count, background, metric, min_vertices)
+        new = np.nan_to_num(score, nan=np.inf) < 0
+        if region is not None and np.array_equal(new, region):
+            break
+        region = new
+        outside = code_histogram(labels, adm & ~region, nbins)
+        if outside is None or step == iterations - 1:  # keep the b that gave the score
+            break
+        background = outside
+    return score, region, background
+
+
 def _check_query(query: Any, radius: Any, rings: int, samples: int) -> float:
     if not isinstance(query, Descriptor):
         raise ParameterError(
@@ -306,7 +401,8 @@ def locate(
     samples: int = 15,
     metric: str = "bhattacharyya",
     min_vertices: int | None = None,
-    threshold: float | str = "otsu",
+    rule: str = "background",
+    threshold: float | None = None,
     quality: ArrayLike | None = None,
     progress: bool = False,
 ) -> LocateResult:
@@ -337,8 +433,12 @@ def locate(
     min_vertices : int, optional
         Fewest admissible vertices a window needs for a distance; default 4 (samples + 1)
         (module docstring).
-    threshold : 'otsu' or float
-        The region's rule: Otsu's threshold on the finite distances, or a fixed distance.
+    rule : {'background', 'otsu'}
+        The region's rule (module docstring): 'background', the windows nearer the query than
+        a background model of the same mesh (``score < 0``); 'otsu', Otsu's threshold on the
+        finite distances (the rule before the two-model score).
+    threshold : float, optional
+        A fixed distance instead of the rule: the region is ``distance <= threshold``.
     quality : array_like, shape (n,), optional
         Per-vertex quality, for ``signal='quality'``.
     progress : bool
@@ -351,8 +451,8 @@ def locate(
     Raises
     ------
     ParameterError
-        A query of other rings / samples / radius / signal, a bad window, metric, threshold or
-        min_vertices.
+        A query of other rings / samples / radius / signal, a bad window, metric, rule,
+        threshold or min_vertices.
     SignalError, MeshError
         As :func:`~edgelbp.edge_lbp`.
 
@@ -372,11 +472,16 @@ def locate(
     min_vertices = check_int(
         "min_vertices", min_vertices, 1, "a few hundred admissible vertices make a steady histogram"
     )
-    if isinstance(threshold, str):
-        if threshold != "otsu":
-            raise ParameterError(f"threshold must be 'otsu' or a distance, got {threshold!r}")
-    elif not isinstance(threshold, numbers.Real) or not math.isfinite(threshold):
-        raise ParameterError(f"threshold must be 'otsu' or a finite distance, got {threshold!r}")
+    if rule not in RULES:
+        raise ParameterError(f"rule must be one of {', '.join(map(repr, RULES))}, got {rule!r}")
+    if threshold is not None and (
+        isinstance(threshold, bool)
+        or not isinstance(threshold, numbers.Real)
+        or not math.isfinite(threshold)
+    ):
+        raise ParameterError(
+            f"threshold must be a finite distance (or None for the rule), got {threshold!r}"
+        )
     topo = topology(vertices, faces)
     if h is not None:
         values = compute_signal(h, topo.vertices, topo.faces)
@@ -400,11 +505,22 @@ def locate(
         topo, None, codes.values, codes.admissible, samples + 1, window, progress=progress
     )
     distance = window_distance(counts, window_count, query, metric, min_vertices)
-    region, t = threshold_region(distance, threshold)
+    background = None
+    if threshold is not None or rule == "otsu":
+        score = distance
+        region, t = threshold_region(distance, "otsu" if threshold is None else threshold)
+    else:
+        score, region, background = background_score(
+            counts, window_count, codes.values, codes.admissible, query, metric, min_vertices,
+            distance=distance,
+        )  # fmt: skip
+        t = 0.0
     return LocateResult(
         distance=distance,
+        score=score,
         region=region,
         threshold=t,
+        background=background,
         window_count=window_count,
         codes=codes,
         radius=radius,
@@ -414,6 +530,6 @@ def locate(
         signal=query.signal if h is None else "custom",
         metric=metric,
         min_vertices=min_vertices,
-        threshold_rule="otsu" if isinstance(threshold, str) else "fixed",
+        threshold_rule=rule if threshold is None else "fixed",
         query=query.name,
     )

@@ -3,19 +3,25 @@
 
 For each model: its query (``queries/<model>.ply``, another model carrying the inner pattern,
 whole or a hand-cut fragment) is described at the radius, :func:`edgelbp.locate` gives the
-per-vertex distance and the region, and they are scored against the PLY's ``truth``:
+per-vertex distance, score and region, and they are scored against the PLY's ``truth``:
 
-- ROC AUC of -distance as a per-vertex score of being in the region (vertices with a NaN
+- ROC AUC of -score as a per-vertex score of being in the region (vertices with a NaN
   distance, too few admissible vertices in their window, are left out of the AUC and counted
   outside the region for the IoU);
 - IoU of ``region`` with the truth.
+
+Two rules of edgeLBP are scored from the one :func:`edgelbp.locate` call: ``edgelbp``, the
+default two-model rule (score = d(w, query) - d(w, background), region score < 0), and
+``edgelbp_otsu``, the earlier rule (score = the distance to the query, region by Otsu's
+threshold), which is ``rule="otsu"``.
 
 The baseline is a colour-histogram localisation on the same windows (the same pooling kernel,
 :func:`edgelbp.locate.pool_windows`): the 16-bin histogram of CIELab L* over each window, its
 Bhattacharyya distance to the L* histogram of the query, the region by Otsu's threshold.
 
-Writes ``<out>/<tag>-metrics.json`` and ``.md`` (a row per model, means overall and per query
-kind) and ``<out>/<tag>-*.png`` (mesh, distance, region, truth side by side) for ``--pictures``
+Writes ``<out>/<tag>-metrics.json`` and ``.md`` (a row per model, means overall, per query
+kind and per half of the base shapes, the halves of scripts/select_radius.py: the window and the
+rule were chosen on the pick half) and ``<out>/<tag>-*.png`` (mesh, distance, region, truth side by side) for ``--pictures``
 models.
 
 Usage::
@@ -39,6 +45,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from run_cpp_experiment import default_radius, read_dataset  # noqa: E402
+from select_radius import split_shapes  # noqa: E402
 
 import edgelbp  # noqa: E402
 from edgelbp._files import atomic_write_text  # noqa: E402
@@ -48,6 +55,8 @@ from edgelbp.signals import lightness  # noqa: E402
 
 L_BINS = 16
 WINDOW_RADII = 2.5  # default window, in radii
+METHODS = ("edgelbp", "edgelbp_otsu", "baseline")
+LABELS = {"edgelbp": "edgeLBP", "edgelbp_otsu": "edgeLBP, Otsu", "baseline": "L* histogram"}
 
 
 def roc_auc(score: np.ndarray, truth: np.ndarray) -> float:
@@ -80,10 +89,11 @@ def l_labels(colors: np.ndarray) -> np.ndarray:
     return np.clip((lightness(colors) / 100.0 * L_BINS).astype(np.int64), 0, L_BINS - 1)
 
 
-def score(truth: np.ndarray, distance: np.ndarray, region: np.ndarray) -> dict:
-    ok = np.isfinite(distance)
+def score(truth: np.ndarray, value: np.ndarray, region: np.ndarray) -> dict:
+    """AUC of -value (low: in the region) over the finite values, IoU of region."""
+    ok = np.isfinite(value)
     return {
-        "auc": roc_auc(-distance[ok], truth[ok]),
+        "auc": roc_auc(-value[ok], truth[ok]),
         "iou": iou(region, truth),
         "finite": float(ok.mean()),
     }
@@ -125,7 +135,8 @@ def run_model(folder: Path, entry: dict, radius: float, window: float, metric: s
         "query_kind": entry["query_kind"],
         "region_fraction": entry["region_fraction"],
         "n_vertices": mesh.n_vertices,
-        "edgelbp": score(truth, res.distance, res.region),
+        "edgelbp": score(truth, res.score, res.region),
+        "edgelbp_otsu": score(truth, res.distance, threshold_region(res.distance, "otsu")[0]),
         "baseline": score(truth, base_d, base_region),
         "threshold": res.threshold,
         "seconds": round(seconds, 3),
@@ -141,11 +152,12 @@ def summary(rows: list[dict]) -> dict:
     groups = {"all": rows}
     for kind in sorted({r["query_kind"] for r in rows}):
         groups[f"query: {kind}"] = [r for r in rows if r["query_kind"] == kind]
+    pick, test = split_shapes(rows)
+    if pick and test:
+        groups["pick half"] = [r for r in rows if r["shape"] in pick]
+        groups["test half"] = [r for r in rows if r["shape"] in test]
     return {
-        name: {
-            m: {k: _mean(g, m, k) for k in ("auc", "iou")} | {"n": len(g)}
-            for m in ("edgelbp", "baseline")
-        }
+        name: {m: {k: _mean(g, m, k) for k in ("auc", "iou")} | {"n": len(g)} for m in METHODS}
         for name, g in groups.items()
     }
 
@@ -156,37 +168,38 @@ def markdown(rows: list[dict], means: dict, params: dict, pictures: list[str]) -
         "",
         f"Dataset `{params['dataset']}` ({params['variant']} patterns, {len(rows)} models, "
         f"about {params['target_vertices']:,} vertices). edgeLBP radius {params['radius']:g}, "
-        f"window {params['window']:g} (model units), {params['metric']} distance, region by "
-        f"Otsu's threshold. Baseline: {L_BINS}-bin L* histograms of the same windows, "
-        "Bhattacharyya distance to the query's L* histogram, Otsu's threshold. "
+        f"window {params['window']:g} (model units), {params['metric']} distance. edgeLBP: "
+        "the default rule (score d(w, query) - d(w, background), region score < 0); edgeLBP, "
+        "Otsu: the distance to the query, region by Otsu's threshold (`rule='otsu'`). "
+        f"Baseline: {L_BINS}-bin L* histograms of the same windows, Bhattacharyya distance to "
+        "the query's L* histogram, Otsu's threshold. "
         f"{params['seconds']:.0f} s in all on {params['cpu']} ({params['threads']} Numba "
         f"threads, {params['numba_target']}).",
         "",
-        "| models | edgeLBP AUC | edgeLBP IoU | L* histogram AUC | L* histogram IoU |",
-        "|---|---|---|---|---|",
+        "| models | " + " | ".join(f"{LABELS[m]} AUC | {LABELS[m]} IoU" for m in METHODS) + " |",
+        "|---|" + "---|---|" * len(METHODS),
     ]
     for name, m in means.items():
-        e, b = m["edgelbp"], m["baseline"]
-        lines.append(
-            f"| {name} ({e['n']}) | {e['auc']:.3f} | {e['iou']:.3f} | {b['auc']:.3f} | "
-            f"{b['iou']:.3f} |"
-        )
+        cells = " | ".join(f"{m[k]['auc']:.3f} | {m[k]['iou']:.3f}" for k in METHODS)
+        lines.append(f"| {name} ({m['edgelbp']['n']}) | {cells} |")
     lines += [
         "",
         "Per model (region fraction: of the surface area; finite: vertices whose window has "
         "enough admissible vertices):",
         "",
-        "| model | query | region | edgeLBP AUC | IoU | finite | L* AUC | IoU |",
-        "|---|---|---|---|---|---|---|---|",
+        "| model | query | region | finite | "
+        + " | ".join(f"{LABELS[m]} AUC | IoU" for m in METHODS)
+        + " |",
+        "|---|---|---|---|" + "---|---|" * len(METHODS),
     ]
     for r in rows:
-        e, b = r["edgelbp"], r["baseline"]
+        cells = " | ".join(f"{r[k]['auc']:.3f} | {r[k]['iou']:.3f}" for k in METHODS)
         lines.append(
-            f"| {r['name']} | {r['query_kind']} | {r['region_fraction']:.2f} | {e['auc']:.3f} | "
-            f"{e['iou']:.3f} | {e['finite']:.3f} | {b['auc']:.3f} | {b['iou']:.3f} |"
+            f"| {r['name']} | {r['query_kind']} | {r['region_fraction']:.2f} | "
+            f"{r['edgelbp']['finite']:.3f} | {cells} |"
         )
     if pictures:
-        lines += ["", "Mesh, distance to the query (bright: near), region, ground truth:", ""]
+        lines += ["", "Mesh, score (bright: in the region), region, ground truth:", ""]
         lines += [f"![{p}]({p})" for p in pictures]
     return "\n".join(lines) + "\n"
 
@@ -241,8 +254,9 @@ def main(argv: list[str] | None = None) -> int:
             mesh, truth, res = r["_arrays"]
             name = f"{args.tag}-{r['name']}.png"
             render_locate(
-                mesh.vertices, mesh.faces, res.distance, res.region, truth=truth,
+                mesh.vertices, mesh.faces, res.score, res.region, truth=truth,
                 colors=mesh.colors, panel_size=(280, 280),
+                captions=("mesh", "score (bright: in)", "region", "ground truth"),
             ).save(args.output / name, force=True)  # fmt: skip
             pictures.append(name)
     for r in rows:
@@ -265,11 +279,11 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_text(
         args.output / f"{args.tag}-metrics.md", markdown(rows, means, params, pictures)
     )
-    e, b = means["all"]["edgelbp"], means["all"]["baseline"]
-    print(
-        f"{len(rows)} models: edgeLBP AUC {e['auc']:.3f} IoU {e['iou']:.3f}; "
-        f"L* histogram AUC {b['auc']:.3f} IoU {b['iou']:.3f} ({params['seconds']:.0f} s)"
+    cells = "; ".join(
+        f"{LABELS[m]} AUC {means['all'][m]['auc']:.3f} IoU {means['all'][m]['iou']:.3f}"
+        for m in METHODS
     )
+    print(f"{len(rows)} models: {cells} ({params['seconds']:.0f} s)")
     return 0
 
 

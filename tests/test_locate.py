@@ -96,14 +96,33 @@ def cap_sphere():
 
 def test_locate_finds_a_cap_of_another_pattern(cap_sphere):
     v, f, h, cap, query = cap_sphere
+    for rule in ("background", "otsu"):
+        res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, rule=rule)
+        ok = np.isfinite(res.distance)
+        assert ok.all()
+        assert _auc(-res.score, cap) > 0.95
+        iou = (res.region & cap).sum() / (res.region | cap).sum()
+        assert iou > 0.7
+        assert res.parameters["window"] == 0.25 and res.radius == 0.1
+    assert res.threshold == otsu_threshold(res.distance) and res.background is None
+    assert np.array_equal(res.score, res.distance)
+
+
+def test_background_rule_is_the_nearer_of_query_and_background(cap_sphere):
+    # By definition: score = d(w, q) - d(w, b), b the code histogram of the vertices outside
+    # the region, region = score < 0 (a fixed point of the reassignment).
+    v, f, h, cap, query = cap_sphere
     res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25)
-    ok = np.isfinite(res.distance)
-    assert ok.all()
-    assert _auc(-res.distance, cap) > 0.95
-    iou = (res.region & cap).sum() / (res.region | cap).sum()
-    assert iou > 0.7
-    assert res.threshold == otsu_threshold(res.distance)
-    assert res.parameters["window"] == 0.25 and res.radius == 0.1
+    assert res.threshold_rule == "background" and res.threshold == 0.0
+    outside = res.codes.admissible & ~res.region
+    b = np.stack([np.bincount(res.codes.values[outside, k], minlength=16) for k in range(5)])
+    np.testing.assert_allclose(res.background, b / outside.sum(), atol=1e-12)
+    counts, n_in = pool_windows(v, f, res.codes.values, res.codes.admissible, 16, 0.25)
+    pooled = counts / n_in[:, None, None]
+    to_b = edgelbp.distance_matrix(pooled, others=[res.background])[:, 0]
+    np.testing.assert_allclose(res.score, res.distance - to_b, atol=1e-9)
+    np.testing.assert_array_equal(res.region, res.score < 0)
+    assert not res.region[~cap].all() and res.region[cap].mean() > 0.9
 
 
 def test_distance_is_the_descriptor_distance_of_the_window(cap_sphere):
@@ -151,6 +170,10 @@ def test_queries_of_other_parameters_are_refused(cap_sphere):
         edgelbp.locate(v, f, query.matrix, h=h, radius=0.1, window=0.25)
     with pytest.raises(ParameterError, match="window"):
         edgelbp.locate(v, f, query, h=h, radius=0.1, window=-1)
+    with pytest.raises(ParameterError, match="rule must be one of"):
+        edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, rule="kmeans")
+    with pytest.raises(ParameterError, match="threshold must be a finite distance"):
+        edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, threshold="otsu")
 
 
 def test_otsu_splits_two_modes():
@@ -177,7 +200,13 @@ def test_pymeshlab_bunny_half_and_half():
     res = edgelbp.locate(v, f, query, h=h, radius=0.03 * scale, window=0.08 * scale)
     ok = np.isfinite(res.distance)
     assert ok.mean() > 0.9
-    assert _auc(-res.distance[ok], inside[ok]) > 0.9
+    assert _auc(-res.score[ok], inside[ok]) > 0.9
+    old = edgelbp.locate(v, f, query, h=h, radius=0.03 * scale, window=0.08 * scale, rule="otsu")
+    assert _auc(-old.distance[ok], inside[ok]) > 0.9
+    # The two-model region is the half the query describes, and no worse than Otsu's.
+    iou = (res.region & inside).sum() / (res.region | inside).sum()
+    assert iou > 0.8
+    assert iou >= (old.region & inside).sum() / (old.region | inside).sum() - 0.02
 
 
 def _generator():

@@ -537,6 +537,7 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
     samples: int = 15,
     signal: str = "lightness",
     metric: str = "bhattacharyya",
+    rule: str = "background",
     threshold: float = -1.0,
     holetolerance: float = 0.5,
 ) -> dict[str, Any]:
@@ -547,8 +548,8 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
     connected piece of surface about it, are pooled into a descriptor and compared with the
     query's (:func:`edgelbp.locate`). The distance is stored in the vertex **quality** and in
     the custom scalar attribute ``edgelbp_pattern_distance`` (-1 where the window has too few
-    admissible vertices); the vertices judged to carry the pattern (distance at most the
-    threshold) get 1 in ``edgelbp_pattern_region``, the others 0. The mesh keeps its id, name
+    admissible vertices); the vertices judged to carry the pattern (by ``rule``, or distance
+    at most ``threshold``) get 1 in ``edgelbp_pattern_region``, the others 0. The mesh keeps its id, name
     and colours.
 
     Parameters
@@ -571,16 +572,19 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
         *Signal*: as in *compute_scalar_by_edgelbp_per_vertex* (the query's).
     metric : str = 'bhattacharyya'
         *Distance*: 'bhattacharyya', 'euclidean' or 'emd'.
+    rule : str = 'background'
+        *Region rule*: 'background', the windows nearer the query than a background model of
+        the mesh (:func:`edgelbp.locate`); 'otsu', Otsu's threshold of the distances.
     threshold : float = -1
-        *Threshold*: distance at or below which a vertex is in the region; -1 is Otsu's
-        threshold of the distances.
+        *Threshold*: a fixed distance at or below which a vertex is in the region; -1 uses
+        ``rule``.
     holetolerance : float = 0.5
         *Hole tolerance*: for a mesh-id query (a file or Descriptor query brings its own).
 
     Returns
     -------
     dict
-        ``threshold``, ``threshold_rule`` ('otsu' or 'fixed'), ``n_region``, ``n_vertices``,
+        ``threshold``, ``threshold_rule`` ('background', 'otsu' or 'fixed'), ``n_region``, ``n_vertices``,
         ``n_undefined`` (vertices without a distance), ``distance_range`` (min, max of the
         defined distances), and the parameters ``radius`` and ``window`` (absolute),
         ``rings``, ``samples``, ``signal``, ``metric``, ``min_vertices``, ``query``.
@@ -611,7 +615,8 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
             rings=rings,
             samples=samples,
             metric=metric,
-            threshold="otsu" if threshold == -1 else float(threshold),
+            rule=rule,
+            threshold=None if threshold == -1 else float(threshold),
             quality=data.quality,
         )
     except EdgeLBPError as exc:
