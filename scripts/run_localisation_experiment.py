@@ -20,9 +20,9 @@ The baseline is a colour-histogram localisation on the same windows (the same po
 Bhattacharyya distance to the L* histogram of the query, the region by Otsu's threshold.
 
 Writes ``<out>/<tag>-metrics.json`` and ``.md`` (a row per model, means overall, per query
-kind and per half of the base shapes, the halves of scripts/select_radius.py: the window and the
-rule were chosen on the pick half) and ``<out>/<tag>-*.png`` (mesh, distance, region, truth side by side) for ``--pictures``
-models.
+kind and per half of the base shapes, the halves of scripts/select_radius.py: the window and
+the rule were chosen on the pick half) and ``<out>/<tag>-*.png`` (mesh, score, region, truth
+side by side) for ``--pictures`` models.
 
 Usage::
 

@@ -549,8 +549,8 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
     query's (:func:`edgelbp.locate`). The distance is stored in the vertex **quality** and in
     the custom scalar attribute ``edgelbp_pattern_distance`` (-1 where the window has too few
     admissible vertices); the vertices judged to carry the pattern (by ``rule``, or distance
-    at most ``threshold``) get 1 in ``edgelbp_pattern_region``, the others 0. The mesh keeps its id, name
-    and colours.
+    at most ``threshold``) get 1 in ``edgelbp_pattern_region``, the others 0. The mesh keeps
+    its id, name and colours.
 
     Parameters
     ----------
@@ -584,9 +584,9 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
     Returns
     -------
     dict
-        ``threshold``, ``threshold_rule`` ('background', 'otsu' or 'fixed'), ``n_region``, ``n_vertices``,
-        ``n_undefined`` (vertices without a distance), ``distance_range`` (min, max of the
-        defined distances), and the parameters ``radius`` and ``window`` (absolute),
+        ``threshold``, ``threshold_rule`` ('background', 'otsu' or 'fixed'), ``n_region``,
+        ``n_vertices``, ``n_undefined`` (vertices without a distance), ``distance_range`` (min,
+        max of the defined distances), and the parameters ``radius`` and ``window`` (absolute),
         ``rings``, ``samples``, ``signal``, ``metric``, ``min_vertices``, ``query``.
     """
     from edgelbp.locate import locate
