@@ -580,7 +580,7 @@ def _locate_run(args: argparse.Namespace) -> int:
     n = mesh.n_vertices
     undefined = int((~(result.window_count >= result.min_vertices)).sum())
     background = result.threshold_rule == "background"
-    cut = "score < 0" if background else f"distance <= {result.threshold:.4g}"
+    cut = f"{'score' if background else 'distance'} <= {result.threshold:.4g}"
     print(
         f"wrote {out}: {int(result.region.sum()):,} of {n:,} vertices in the region ({cut}, "
         f"{result.threshold_rule}); radius {result.radius:.6g}, "

@@ -86,11 +86,10 @@ class LocateResult:
         where the distance is). Rule 'background': ``distance - d(w_v, background)``; rules
         'otsu' and 'fixed': ``distance`` itself. Rank vertices by it (e.g. for a ROC AUC).
     region : ndarray of bool, shape (n,)
-        ``score < 0`` (rule 'background') or ``distance <= threshold`` ('otsu', 'fixed');
-        False where the distance is NaN.
+        ``score <= threshold``; False where the distance is NaN.
     threshold : float
-        The cut on ``score``: 0 for 'background', Otsu's distance for 'otsu', the given
-        distance for 'fixed'.
+        The cut on ``score``: Otsu's threshold of the scores for 'background' and of the
+        distances for 'otsu', the given distance for 'fixed'.
     background : ndarray of float64, shape (rings, samples + 1), or None
         Rule 'background': the background model b, the per-ring code histogram of the
         admissible vertices outside the region; None for the other rules.
@@ -306,8 +305,8 @@ def background_score(
     min_vertices: int,
     distance: np.ndarray | None = None,
     iterations: int = _ITERATIONS,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """The two-model score d(w_v, q) - d(w_v, b) and its region {score < 0}.
+) -> tuple[np.ndarray, np.ndarray, float, np.ndarray | None]:
+    """The two-model score d(w_v, q) - d(w_v, b) and its region, by Otsu's threshold.
 
     Parameters
     ----------
@@ -329,19 +328,24 @@ def background_score(
     score : ndarray of float64, shape (n,)
         Negative where the window is nearer the query than the background.
     region : ndarray of bool, shape (n,)
-        ``score < 0``.
+        ``score <= threshold``.
+    threshold : float
+        Otsu's threshold of the finite scores.
     background : ndarray of float64, shape (rings, bins), or None
         The background model b: the per-ring histogram of the labels of the admissible
         vertices outside the region (None if the region holds them all).
 
     Notes
     -----
-    b starts as the histogram of the whole mesh; each step puts each window with the nearer
-    model (a two-class nearest-model assignment, k-means with one centre fixed to the query)
-    and recomputes b from the vertices left outside. Each model is compared with windows of
-    the same size, so the part of the distance that comes from a window's small sample (and
-    from the mesh's own sampling and palette, which the query does not share) is common to both
-    terms and cancels from the score.
+    b starts as the histogram of the whole mesh; each step splits the scores by Otsu's
+    threshold and recomputes b from the vertices left outside, until the region no longer
+    changes or flips back (a two-class assignment, k-means-like, with one centre fixed to the query). Both
+    models are compared with the same window, so what the window's small sample adds to a
+    distance is common to both terms and cancels from the score; and b shares the mesh's own
+    sampling and palette, which the query (another model) does not. The cut is Otsu's rather
+    than 0: the query's distance to its own pattern on another mesh is not 0, so ``score < 0``
+    shrinks the region as the window grows (IoU 0.46, 0.36, 0.23 at window 2.5, 3.75, 5 R_max
+    on the photograph two-pattern set, against 0.53, 0.55, 0.51 with Otsu's cut).
     """
     if distance is None:
         distance = window_distance(counts, window_count, query, metric, min_vertices)
@@ -349,19 +353,21 @@ def background_score(
     adm = np.asarray(admissible, dtype=bool)
     background = code_histogram(labels, adm, nbins)
     if background is None:  # no admissible vertex: no window has a distance either
-        return distance.copy(), np.zeros(len(distance), dtype=bool), None
-    region = None
+        return distance.copy(), np.zeros(len(distance), dtype=bool), math.nan, None
+    region = before = None
     for step in range(max(1, iterations)):
         score = distance - window_distance(counts, window_count, background, metric, min_vertices)
-        new = np.nan_to_num(score, nan=np.inf) < 0
-        if region is not None and np.array_equal(new, region):
+        new, t = threshold_region(score, "otsu")
+        # A fixed point, or a 2-cycle (Otsu's cut is a bin edge: it can flip a few vertices).
+        if any(r is not None and np.array_equal(new, r) for r in (region, before)):
+            region = new
             break
-        region = new
+        before, region = region, new
         outside = code_histogram(labels, adm & ~region, nbins)
         if outside is None or step == iterations - 1:  # keep the b that gave the score
             break
         background = outside
-    return score, region, background
+    return score, region, t, background
 
 
 def _check_query(query: Any, radius: Any, rings: int, samples: int) -> float:
@@ -434,9 +440,9 @@ def locate(
         Fewest admissible vertices a window needs for a distance; default 4 (samples + 1)
         (module docstring).
     rule : {'background', 'otsu'}
-        The region's rule (module docstring): 'background', the windows nearer the query than
-        a background model of the same mesh (``score < 0``); 'otsu', Otsu's threshold on the
-        finite distances (the rule before the two-model score).
+        The region's rule (module docstring): 'background', Otsu's cut of the two-model score
+        (distance to the query minus distance to a background model of the same mesh);
+        'otsu', Otsu's cut of the distances (the rule before the two-model score).
     threshold : float, optional
         A fixed distance instead of the rule: the region is ``distance <= threshold``.
     quality : array_like, shape (n,), optional
@@ -510,11 +516,10 @@ def locate(
         score = distance
         region, t = threshold_region(distance, "otsu" if threshold is None else threshold)
     else:
-        score, region, background = background_score(
+        score, region, t, background = background_score(
             counts, window_count, codes.values, codes.admissible, query, metric, min_vertices,
             distance=distance,
         )  # fmt: skip
-        t = 0.0
     return LocateResult(
         distance=distance,
         score=score,

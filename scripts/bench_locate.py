@@ -3,10 +3,12 @@
 
 On a 100K-vertex torus (noisy stripes, R_max = 6 mean edge lengths), best of a few rounds with
 the steps alternating in one process: ``edge_lbp``, then the window pooling
-(:func:`edgelbp.locate.pool_windows`) and the distances to a query
-(:func:`edgelbp.locate.window_distance`) at window = 2, 3 and 4 x R_max. The target is pooling
-+ distances at most 3x ``edge_lbp`` at window = 2 R_max, i.e. the whole of ``locate`` at most
-4x ``edge_lbp``. Prints the CPU model (lscpu) and Numba's threading layer and thread count.
+(:func:`edgelbp.locate.pool_windows`), the distances to a query
+(:func:`edgelbp.locate.window_distance`) and the default rule's two-model score
+(:func:`edgelbp.locate.background_score`, its reassignments included) at window = 2, 3 and
+4 x R_max. The target is pooling + distances + score at most 3x ``edge_lbp`` at window =
+2 R_max, i.e. the whole of ``locate`` at most 4x ``edge_lbp``. Prints the CPU model (lscpu)
+and Numba's threading layer and thread count.
 
 Usage::
 
@@ -38,7 +40,7 @@ def main() -> None:
     import numba
 
     import edgelbp
-    from edgelbp.locate import pool_windows, window_distance
+    from edgelbp.locate import background_score, pool_windows, window_distance
     from edgelbp.synthetic import torus
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -63,7 +65,10 @@ def main() -> None:
         for k in factors:
             t = time.perf_counter()
             counts, n_in = pool_windows(topo, None, codes.values, codes.admissible, 16, k * radius)
-            window_distance(counts, n_in, query, "bhattacharyya", 64)
+            d = window_distance(counts, n_in, query, "bhattacharyya", 64)
+            background_score(
+                counts, n_in, codes.values, codes.admissible, query, "bhattacharyya", 64, d
+            )
             best[k] = min(best[k], time.perf_counter() - t)
             sizes[k] = float(n_in.mean())
     layer = numba.threading_layer()
@@ -74,10 +79,11 @@ def main() -> None:
     for k in factors:
         ratio = best[k] / best["edge_lbp"]
         print(
-            f"  pooling + distances, window {k:g} R: {best[k]:.3f} s = {ratio:.2f}x edge_lbp "
+            f"  pooling + distances + score, window {k:g} R: {best[k]:.3f} s = {ratio:.2f}x "
+            "edge_lbp "
             f"(mean window {sizes[k]:,.0f} vertices)"
         )
-    print("  target: pooling + distances <= 3x edge_lbp at window 2 R")
+    print("  target: pooling + distances + score <= 3x edge_lbp at window 2 R")
 
 
 if __name__ == "__main__":

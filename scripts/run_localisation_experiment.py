@@ -11,7 +11,8 @@ per-vertex distance, score and region, and they are scored against the PLY's ``t
 - IoU of ``region`` with the truth.
 
 Two rules of edgeLBP are scored from the one :func:`edgelbp.locate` call: ``edgelbp``, the
-default two-model rule (score = d(w, query) - d(w, background), region score < 0), and
+default two-model rule (score = d(w, query) - d(w, background), region by Otsu's threshold of
+the score), and
 ``edgelbp_otsu``, the earlier rule (score = the distance to the query, region by Otsu's
 threshold), which is ``rule="otsu"``.
 
@@ -54,7 +55,7 @@ from edgelbp.locate import pool_windows, threshold_region, window_distance  # no
 from edgelbp.signals import lightness  # noqa: E402
 
 L_BINS = 16
-WINDOW_RADII = 2.5  # default window, in radii
+WINDOW_RADII = 3.75  # default window, in radii: chosen on the pick half (docs/results)
 METHODS = ("edgelbp", "edgelbp_otsu", "baseline")
 LABELS = {"edgelbp": "edgeLBP", "edgelbp_otsu": "edgeLBP, Otsu", "baseline": "L* histogram"}
 
@@ -169,7 +170,8 @@ def markdown(rows: list[dict], means: dict, params: dict, pictures: list[str]) -
         f"Dataset `{params['dataset']}` ({params['variant']} patterns, {len(rows)} models, "
         f"about {params['target_vertices']:,} vertices). edgeLBP radius {params['radius']:g}, "
         f"window {params['window']:g} (model units), {params['metric']} distance. edgeLBP: "
-        "the default rule (score d(w, query) - d(w, background), region score < 0); edgeLBP, "
+        "the default rule (score d(w, query) - d(w, background), region by Otsu's threshold of "
+        "the score); edgeLBP, "
         "Otsu: the distance to the query, region by Otsu's threshold (`rule='otsu'`). "
         f"Baseline: {L_BINS}-bin L* histograms of the same windows, Bhattacharyya distance to "
         "the query's L* histogram, Otsu's threshold. "
@@ -226,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("-o", "--output", type=Path, required=True, help="output folder")
     parser.add_argument("--tag", default="localisation")
     parser.add_argument("--radius", type=float, default=None, help="default 0.4 period")
-    parser.add_argument("--window", type=float, default=None, help="default 2.5 radius")
+    parser.add_argument("--window", type=float, default=None, help="default 3.75 radius")
     parser.add_argument("--metric", default="bhattacharyya", choices=edgelbp.METRICS)
     parser.add_argument("--pictures", type=int, default=4, help="models pictured (default 4)")
     parser.add_argument("--quiet", action="store_true")

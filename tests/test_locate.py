@@ -110,18 +110,21 @@ def test_locate_finds_a_cap_of_another_pattern(cap_sphere):
 
 def test_background_rule_is_the_nearer_of_query_and_background(cap_sphere):
     # By definition: score = d(w, q) - d(w, b), b the code histogram of the vertices outside
-    # the region, region = score < 0 (a fixed point of the reassignment).
+    # the region, region = score <= Otsu's threshold of the score (a fixed point).
     v, f, h, cap, query = cap_sphere
     res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25)
-    assert res.threshold_rule == "background" and res.threshold == 0.0
+    assert res.threshold_rule == "background"
     outside = res.codes.admissible & ~res.region
     b = np.stack([np.bincount(res.codes.values[outside, k], minlength=16) for k in range(5)])
-    np.testing.assert_allclose(res.background, b / outside.sum(), atol=1e-12)
+    # A fixed point up to a 2-cycle of Otsu's cut: b is the histogram outside the region, to
+    # within the few vertices the cut flips (the whole mesh's histogram is 0.2 away).
+    assert np.abs(res.background - b / outside.sum()).sum(axis=1).max() < 0.01
     counts, n_in = pool_windows(v, f, res.codes.values, res.codes.admissible, 16, 0.25)
     pooled = counts / n_in[:, None, None]
     to_b = edgelbp.distance_matrix(pooled, others=[res.background])[:, 0]
     np.testing.assert_allclose(res.score, res.distance - to_b, atol=1e-9)
-    np.testing.assert_array_equal(res.region, res.score < 0)
+    assert res.threshold == otsu_threshold(res.score)
+    np.testing.assert_array_equal(res.region, res.score <= res.threshold)
     assert not res.region[~cap].all() and res.region[cap].mean() > 0.9
 
 
