@@ -339,13 +339,14 @@ def background_score(
     -----
     b starts as the histogram of the whole mesh; each step splits the scores by Otsu's
     threshold and recomputes b from the vertices left outside, until the region no longer
-    changes or flips back (a two-class assignment, k-means-like, with one centre fixed to the query). Both
-    models are compared with the same window, so what the window's small sample adds to a
-    distance is common to both terms and cancels from the score; and b shares the mesh's own
-    sampling and palette, which the query (another model) does not. The cut is Otsu's rather
-    than 0: the query's distance to its own pattern on another mesh is not 0, so ``score < 0``
-    shrinks the region as the window grows (IoU 0.46, 0.36, 0.23 at window 2.5, 3.75, 5 R_max
-    on the photograph two-pattern set, against 0.53, 0.55, 0.51 with Otsu's cut).
+    changes or flips back (a two-class assignment, k-means-like, with one centre fixed to the
+    query). Both models are compared with the same window, so what the window's small sample
+    adds to a distance is common to both terms and cancels from the score; and b shares the
+    mesh's own sampling and palette, which the query (another model) does not. The cut is
+    Otsu's rather than 0: the query's distance to its own pattern on another mesh is not 0,
+    so ``score < 0`` shrinks the region as the window grows (IoU 0.46, 0.36, 0.23 at window
+    2.5, 3.75, 5 R_max on the photograph two-pattern set, against 0.53, 0.55, 0.51 with
+    Otsu's cut).
     """
     if distance is None:
         distance = window_distance(counts, window_count, query, metric, min_vertices)
