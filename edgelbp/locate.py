@@ -23,11 +23,25 @@ photographs lie around 0.05-0.15. So the minimum only rules out meaningless wind
 ``window`` so that windows hold a few hundred vertices. Vertices below the minimum get
 distance NaN and are never in the region.
 
-The region. By default, Otsu's threshold on the finite distances (the split of their
-histogram into two classes of least within-class variance): the vertices whose distance is at
-most the threshold carry the query's pattern. Otsu assumes the mesh carries the pattern *and*
-something else; on a mesh covered by one pattern it still splits the distances in two, so pass
-a fixed ``threshold`` there (a distance, e.g. one measured between two samples of the pattern).
+The region. Two rules (``rule=``), both cutting a per-vertex score by Otsu's threshold (the
+split of the scores' histogram into two classes of least within-class variance):
+
+- ``'background'`` (the default): score(v) = d(w_v, q) - d(w_v, b), the distance of v's
+  window to the query q minus its distance to a background model b of the same mesh, the code
+  histogram of the admissible vertices currently judged outside the region; b starts as the
+  whole mesh's histogram and is re-estimated until the region settles
+  (:func:`background_score`). A window's distance to q also carries what q does not share
+  with this mesh (its own sampling, palette and fragment) and the noise of the window's small
+  sample; both terms carry the small-sample part, and only b shares the mesh, so the
+  difference ranks windows by pattern rather than by those.
+- ``'otsu'``: score = distance, the region its Otsu cut (the rule before the two-model score).
+
+On the photograph two-pattern set (``docs/results/localisation-metrics.md``, window 3.75
+R_max, chosen on half of its base shapes) the background rule lifts the mean ROC AUC from 0.78
+to about 0.86 and the IoU from 0.40 to about 0.55. Both rules assume the mesh carries the
+pattern *and* something else; on a mesh covered by one pattern they still split it in two, so
+pass a fixed ``threshold`` there (a distance, e.g. one measured between two samples of the
+pattern).
 """
 
 from __future__ import annotations

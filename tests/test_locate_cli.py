@@ -37,11 +37,11 @@ def files(tmp_path_factory):
     return folder, mesh, sample, cap
 
 
-def _library(mesh_path, sample_path):
+def _library(mesh_path, sample_path, **kwargs):
     mesh, sample = load_mesh(mesh_path), load_mesh(sample_path)
     q = edgelbp.describe(sample.vertices, sample.faces, colors=sample.colors, radius=RADIUS)
     return edgelbp.locate(
-        mesh.vertices, mesh.faces, q, colors=mesh.colors, radius=RADIUS, window=WINDOW
+        mesh.vertices, mesh.faces, q, colors=mesh.colors, radius=RADIUS, window=WINDOW, **kwargs
     )
 
 
@@ -65,6 +65,29 @@ def test_cli_writes_distance_and_region(files, capsys):
     assert out.read_bytes() == before
     assert main([*args, "--radius", str(RADIUS), "--window", "0.3", "--force"]) == 0
     assert out.read_bytes() != before
+
+
+def test_cli_rules_and_fixed_threshold(files, capsys):
+    folder, mesh, sample, cap = files
+    base = ["locate", str(mesh), "--query", str(sample), "--radius", str(RADIUS), "-w", str(WINDOW)]
+    for extra, kwargs, rule in (
+        (["--rule", "otsu"], {"rule": "otsu"}, "otsu"),
+        (["--threshold", "0.3"], {"threshold": 0.3}, "fixed"),
+    ):
+        out = folder / f"{rule}.ply"
+        assert main([*base, "-o", str(out), *extra]) == 0
+        assert f", {rule})" in capsys.readouterr().out
+        data = plyfile.PlyData.read(str(out))
+        expected = _library(mesh, sample, **kwargs)
+        assert expected.threshold_rule == rule
+        np.testing.assert_array_equal(data["vertex"]["edgelbp_region"] == 1, expected.region)
+        assert f"({rule})" in " ".join(data.comments)
+    # The fixed threshold is a distance cut, the background region is not.
+    fixed = _library(mesh, sample, threshold=0.3)
+    np.testing.assert_array_equal(fixed.region, fixed.distance <= 0.3)
+    assert not np.array_equal(fixed.region, _library(mesh, sample).region)
+    assert main([*base, "-o", str(folder / "never.ply"), "--rule", "kmeans"]) == 2
+    assert "--rule" in capsys.readouterr().err and not (folder / "never.ply").exists()
 
 
 def test_cli_descriptor_query_and_bad_queries(files, capsys):
@@ -119,7 +142,13 @@ def test_plugin_filter_on_a_real_meshset(files):
     np.testing.assert_array_equal(region, expected.region)
     assert out["n_region"] == int(expected.region.sum())
     assert out["threshold"] == pytest.approx(expected.threshold, rel=1e-6)
-    assert out["threshold_rule"] == "otsu" and out["n_undefined"] == 0
+    assert out["threshold_rule"] == "background" and out["n_undefined"] == 0
+    old = ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(
+        query=0, window=pymeshlab.PureValue(WINDOW), radius=pymeshlab.PureValue(RADIUS),
+        rule="otsu",
+    )  # fmt: skip
+    assert old["threshold_rule"] == "otsu"
+    assert old["threshold"] == pytest.approx(_library(mesh, sample, rule="otsu").threshold)
     with pytest.raises(pymeshlab.PyMeshLabException, match="query mesh id 5"):
         ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(query=5)
     other = edgelbp.describe(*icosphere(3), h=np.arange(642.0), radius=RADIUS, rings=4)
