@@ -443,7 +443,8 @@ def locate(
     radius : float or None
         R_max (model units); must be the query's (``None`` takes the query's).
     window : float
-        Radius of each vertex's window (model units); 2-3 x radius is a good start. A larger
+        Radius of each vertex's window (model units); 2.5-4 x radius is a good start (3.75 x
+        was chosen on half of the photograph two-pattern set, docs/results). A larger
         window gives steadier distances and blurs the region's border by about ``window``.
     signal : str
         As in :func:`~edgelbp.describe`; must be the query's.
@@ -481,7 +482,8 @@ def locate(
     -----
     Cost: one :func:`~edgelbp.edge_lbp` call plus one walk per window
     (``scripts/bench_locate.py``: the pooling and distances cost 1.2x ``edge_lbp`` at
-    window = 2 radius on a 100K-vertex torus, 2.3x at 3 radius, 2 threads). Each window's
+    window = 2 radius on a 100K-vertex torus, 2.3x at 3 radius, 2 threads; the background
+    rule adds one distance pass per reassignment, a few in all). Each window's
     histogram is normalised per ring by its admissible count, as :class:`~edgelbp.Descriptor`
     is.
     """
