@@ -37,8 +37,9 @@ split of the scores' histogram into two classes of least within-class variance):
 - ``'otsu'``: score = distance, the region its Otsu cut (the rule before the two-model score).
 
 On the photograph two-pattern set (``docs/results/localisation-metrics.md``, window 3.75
-R_max, chosen on half of its base shapes) the background rule lifts the mean ROC AUC from 0.78
-to about 0.86 and the IoU from 0.40 to about 0.55. Both rules assume the mesh carries the
+R_max, chosen on half of its base shapes) the background rule lifts the mean ROC AUC from
+0.782 to 0.861 and the IoU from 0.404 to 0.546 (0.709 to 0.825 and 0.394 to 0.530 on the
+held-out half). Both rules assume the mesh carries the
 pattern *and* something else; on a mesh covered by one pattern they still split it in two, so
 pass a fixed ``threshold`` there (a distance, e.g. one measured between two samples of the
 pattern).
@@ -82,7 +83,7 @@ _OTSU_BINS = 256
 _RADIUS_TOLERANCE = 1e-6  # relative: a radius read back from a file or a percentage
 #: The region rules of :func:`locate` (module docstring).
 RULES = ("background", "otsu")
-_ITERATIONS = 10  # two-class reassignments; they settle in 2-5 on the two-pattern sets
+_ITERATIONS = 10  # most two-class reassignments (one distance pass each)
 
 
 @dataclass(frozen=True, eq=False)
@@ -346,8 +347,9 @@ def background_score(
     threshold : float
         Otsu's threshold of the finite scores.
     background : ndarray of float64, shape (rings, bins), or None
-        The background model b: the per-ring histogram of the labels of the admissible
-        vertices outside the region (None if the region holds them all).
+        The background model b that gave the score: the per-ring histogram of the labels of
+        the admissible vertices outside the region of the step before (the same region at a
+        fixed point); None when no vertex is admissible.
 
     Notes
     -----
