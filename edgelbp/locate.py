@@ -23,11 +23,26 @@ photographs lie around 0.05-0.15. So the minimum only rules out meaningless wind
 ``window`` so that windows hold a few hundred vertices. Vertices below the minimum get
 distance NaN and are never in the region.
 
-The region. By default, Otsu's threshold on the finite distances (the split of their
-histogram into two classes of least within-class variance): the vertices whose distance is at
-most the threshold carry the query's pattern. Otsu assumes the mesh carries the pattern *and*
-something else; on a mesh covered by one pattern it still splits the distances in two, so pass
-a fixed ``threshold`` there (a distance, e.g. one measured between two samples of the pattern).
+The region. Two rules (``rule=``), both cutting a per-vertex score by Otsu's threshold (the
+split of the scores' histogram into two classes of least within-class variance):
+
+- ``'background'`` (the default): score(v) = d(w_v, q) - d(w_v, b), the distance of v's
+  window to the query q minus its distance to a background model b of the same mesh, the code
+  histogram of the admissible vertices currently judged outside the region; b starts as the
+  whole mesh's histogram and is re-estimated until the region settles
+  (:func:`background_score`). A window's distance to q also carries what q does not share
+  with this mesh (its own sampling, palette and fragment) and the noise of the window's small
+  sample; both terms carry the small-sample part, and only b shares the mesh, so the
+  difference ranks windows by pattern rather than by those.
+- ``'otsu'``: score = distance, the region its Otsu cut (the rule before the two-model score).
+
+On the photograph two-pattern set (``docs/results/localisation-metrics.md``, window 3.75
+R_max, chosen on half of its base shapes) the background rule lifts the mean ROC AUC from
+0.782 to 0.861 and the IoU from 0.404 to 0.546 (0.709 to 0.825 and 0.394 to 0.530 on the
+held-out half). Both rules assume the mesh carries the
+pattern *and* something else; on a mesh covered by one pattern they still split it in two, so
+pass a fixed ``threshold`` there (a distance, e.g. one measured between two samples of the
+pattern).
 """
 
 from __future__ import annotations
@@ -52,7 +67,10 @@ from .rings import EdgeLBPResult, edge_lbp
 from .signals import compute_signal
 
 __all__ = [
+    "RULES",
     "LocateResult",
+    "background_score",
+    "code_histogram",
     "locate",
     "otsu_threshold",
     "pool_windows",
@@ -63,6 +81,9 @@ __all__ = [
 _CHUNK = 1 << 16  # vertices pooled per kernel call: bounds the (chunk, rings * bins) counts
 _OTSU_BINS = 256
 _RADIUS_TOLERANCE = 1e-6  # relative: a radius read back from a file or a percentage
+#: The region rules of :func:`locate` (module docstring).
+RULES = ("background", "otsu")
+_ITERATIONS = 10  # most two-class reassignments (one distance pass each)
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,10 +96,18 @@ class LocateResult:
         Distance, under ``metric``, between the query descriptor and the descriptor matrix
         pooled over the window of each vertex; NaN where the window has fewer than
         ``min_vertices`` admissible vertices.
+    score : ndarray of float64, shape (n,)
+        The per-vertex score the region thresholds (lower: more likely in the region; NaN
+        where the distance is). Rule 'background': ``distance - d(w_v, background)``; rules
+        'otsu' and 'fixed': ``distance`` itself. Rank vertices by it (e.g. for a ROC AUC).
     region : ndarray of bool, shape (n,)
-        ``distance <= threshold`` (False where the distance is NaN).
+        ``score <= threshold``; False where the distance is NaN.
     threshold : float
-        The distance threshold of the region (Otsu's, unless one was given).
+        The cut on ``score``: Otsu's threshold of the scores for 'background' and of the
+        distances for 'otsu', the given distance for 'fixed'.
+    background : ndarray of float64, shape (rings, samples + 1), or None
+        Rule 'background': the background model b, the per-ring code histogram of the
+        admissible vertices outside the region; None for the other rules.
     window_count : ndarray of int32, shape (n,)
         Admissible vertices in each window.
     codes : EdgeLBPResult
@@ -89,14 +118,16 @@ class LocateResult:
     signal, metric : str
     min_vertices : int
     threshold_rule : str
-        'otsu' or 'fixed'.
+        'background', 'otsu' or 'fixed' (module docstring).
     query : str
         The query descriptor's name.
     """
 
     distance: np.ndarray
+    score: np.ndarray
     region: np.ndarray
     threshold: float
+    background: np.ndarray | None
     window_count: np.ndarray
     codes: EdgeLBPResult
     radius: float
@@ -269,6 +300,93 @@ def threshold_region(distance: np.ndarray, threshold: float | str) -> tuple[np.n
         return np.nan_to_num(distance, nan=np.inf) <= t, t
 
 
+def code_histogram(labels: np.ndarray, mask: np.ndarray, nbins: int) -> np.ndarray | None:
+    """Per-ring histogram (rows summing to 1) of ``labels[mask]``; None when mask is empty."""
+    n = int(np.count_nonzero(mask))
+    if n == 0:
+        return None
+    chosen = np.asarray(labels)[mask].astype(np.int64)
+    rows = [np.bincount(chosen[:, k], minlength=nbins) for k in range(chosen.shape[1])]
+    return np.stack(rows) / float(n)
+
+
+def background_score(
+    counts: np.ndarray,
+    window_count: np.ndarray,
+    labels: np.ndarray,
+    admissible: np.ndarray,
+    query: Descriptor | ArrayLike,
+    metric: str,
+    min_vertices: int,
+    distance: np.ndarray | None = None,
+    iterations: int = _ITERATIONS,
+) -> tuple[np.ndarray, np.ndarray, float, np.ndarray | None]:
+    """The two-model score d(w_v, q) - d(w_v, b) and its region, by Otsu's threshold.
+
+    Parameters
+    ----------
+    counts, window_count : ndarray
+        As :func:`pool_windows` returns them.
+    labels, admissible : ndarray
+        The per-vertex labels that were pooled (``EdgeLBPResult.values``) and which count.
+    query : Descriptor or (rings, bins) array
+    metric : str
+    min_vertices : int
+        Windows with fewer admissible vertices get a NaN score and stay outside.
+    distance : ndarray, optional
+        :func:`window_distance` to ``query``, if already computed.
+    iterations : int
+        Most reassignments (it stops earlier when the region no longer changes).
+
+    Returns
+    -------
+    score : ndarray of float64, shape (n,)
+        Negative where the window is nearer the query than the background.
+    region : ndarray of bool, shape (n,)
+        ``score <= threshold``.
+    threshold : float
+        Otsu's threshold of the finite scores.
+    background : ndarray of float64, shape (rings, bins), or None
+        The background model b that gave the score: the per-ring histogram of the labels of
+        the admissible vertices outside the region of the step before (the same region at a
+        fixed point); None when no vertex is admissible.
+
+    Notes
+    -----
+    b starts as the histogram of the whole mesh; each step splits the scores by Otsu's
+    threshold and recomputes b from the vertices left outside, until the region no longer
+    changes or flips back (a two-class assignment, k-means-like, with one centre fixed to the
+    query). Both models are compared with the same window, so what the window's small sample
+    adds to a distance is common to both terms and cancels from the score; and b shares the
+    mesh's own sampling and palette, which the query (another model) does not. The cut is
+    Otsu's rather than 0: the query's distance to its own pattern on another mesh is not 0,
+    so ``score < 0`` shrinks the region as the window grows (IoU 0.46, 0.36, 0.23 at window
+    2.5, 3.75, 5 R_max on the photograph two-pattern set, against 0.53, 0.55, 0.51 with
+    Otsu's cut).
+    """
+    if distance is None:
+        distance = window_distance(counts, window_count, query, metric, min_vertices)
+    nbins = counts.shape[2]
+    adm = np.asarray(admissible, dtype=bool)
+    background = code_histogram(labels, adm, nbins)
+    if background is None:  # no admissible vertex: no window has a distance either
+        return distance.copy(), np.zeros(len(distance), dtype=bool), math.nan, None
+    region = before = None
+    for step in range(max(1, iterations)):
+        score = distance - window_distance(counts, window_count, background, metric, min_vertices)
+        new, t = threshold_region(score, "otsu")
+        # A fixed point, or a 2-cycle (Otsu's cut is a bin edge: it can flip a few vertices).
+        if any(r is not None and np.array_equal(new, r) for r in (region, before)):
+            region = new
+            break
+        before, region = region, new
+        outside = code_histogram(labels, adm & ~region, nbins)
+        if outside is None or step == iterations - 1:  # keep the b that gave the score
+            break
+        background = outside
+    return score, region, t, background
+
+
 def _check_query(query: Any, radius: Any, rings: int, samples: int) -> float:
     if not isinstance(query, Descriptor):
         raise ParameterError(
@@ -306,7 +424,8 @@ def locate(
     samples: int = 15,
     metric: str = "bhattacharyya",
     min_vertices: int | None = None,
-    threshold: float | str = "otsu",
+    rule: str = "background",
+    threshold: float | None = None,
     quality: ArrayLike | None = None,
     progress: bool = False,
 ) -> LocateResult:
@@ -326,7 +445,8 @@ def locate(
     radius : float or None
         R_max (model units); must be the query's (``None`` takes the query's).
     window : float
-        Radius of each vertex's window (model units); 2-3 x radius is a good start. A larger
+        Radius of each vertex's window (model units); 2.5-4 x radius is a good start (3.75 x
+        was chosen on half of the photograph two-pattern set, docs/results). A larger
         window gives steadier distances and blurs the region's border by about ``window``.
     signal : str
         As in :func:`~edgelbp.describe`; must be the query's.
@@ -337,8 +457,12 @@ def locate(
     min_vertices : int, optional
         Fewest admissible vertices a window needs for a distance; default 4 (samples + 1)
         (module docstring).
-    threshold : 'otsu' or float
-        The region's rule: Otsu's threshold on the finite distances, or a fixed distance.
+    rule : {'background', 'otsu'}
+        The region's rule (module docstring): 'background', Otsu's cut of the two-model score
+        (distance to the query minus distance to a background model of the same mesh);
+        'otsu', Otsu's cut of the distances (the rule before the two-model score).
+    threshold : float, optional
+        A fixed distance instead of the rule: the region is ``distance <= threshold``.
     quality : array_like, shape (n,), optional
         Per-vertex quality, for ``signal='quality'``.
     progress : bool
@@ -351,8 +475,8 @@ def locate(
     Raises
     ------
     ParameterError
-        A query of other rings / samples / radius / signal, a bad window, metric, threshold or
-        min_vertices.
+        A query of other rings / samples / radius / signal, a bad window, metric, rule,
+        threshold or min_vertices.
     SignalError, MeshError
         As :func:`~edgelbp.edge_lbp`.
 
@@ -360,7 +484,8 @@ def locate(
     -----
     Cost: one :func:`~edgelbp.edge_lbp` call plus one walk per window
     (``scripts/bench_locate.py``: the pooling and distances cost 1.2x ``edge_lbp`` at
-    window = 2 radius on a 100K-vertex torus, 2.3x at 3 radius, 2 threads). Each window's
+    window = 2 radius on a 100K-vertex torus, 2.3x at 3 radius, 2 threads; the background
+    rule adds one distance pass per reassignment, a few in all). Each window's
     histogram is normalised per ring by its admissible count, as :class:`~edgelbp.Descriptor`
     is.
     """
@@ -372,11 +497,16 @@ def locate(
     min_vertices = check_int(
         "min_vertices", min_vertices, 1, "a few hundred admissible vertices make a steady histogram"
     )
-    if isinstance(threshold, str):
-        if threshold != "otsu":
-            raise ParameterError(f"threshold must be 'otsu' or a distance, got {threshold!r}")
-    elif not isinstance(threshold, numbers.Real) or not math.isfinite(threshold):
-        raise ParameterError(f"threshold must be 'otsu' or a finite distance, got {threshold!r}")
+    if rule not in RULES:
+        raise ParameterError(f"rule must be one of {', '.join(map(repr, RULES))}, got {rule!r}")
+    if threshold is not None and (
+        isinstance(threshold, bool)
+        or not isinstance(threshold, numbers.Real)
+        or not math.isfinite(threshold)
+    ):
+        raise ParameterError(
+            f"threshold must be a finite distance (or None for the rule), got {threshold!r}"
+        )
     topo = topology(vertices, faces)
     if h is not None:
         values = compute_signal(h, topo.vertices, topo.faces)
@@ -400,11 +530,21 @@ def locate(
         topo, None, codes.values, codes.admissible, samples + 1, window, progress=progress
     )
     distance = window_distance(counts, window_count, query, metric, min_vertices)
-    region, t = threshold_region(distance, threshold)
+    background = None
+    if threshold is not None or rule == "otsu":
+        score = distance
+        region, t = threshold_region(distance, "otsu" if threshold is None else threshold)
+    else:
+        score, region, t, background = background_score(
+            counts, window_count, codes.values, codes.admissible, query, metric, min_vertices,
+            distance=distance,
+        )  # fmt: skip
     return LocateResult(
         distance=distance,
+        score=score,
         region=region,
         threshold=t,
+        background=background,
         window_count=window_count,
         codes=codes,
         radius=radius,
@@ -414,6 +554,6 @@ def locate(
         signal=query.signal if h is None else "custom",
         metric=metric,
         min_vertices=min_vertices,
-        threshold_rule="otsu" if isinstance(threshold, str) else "fixed",
+        threshold_rule=rule if threshold is None else "fixed",
         query=query.name,
     )

@@ -96,14 +96,36 @@ def cap_sphere():
 
 def test_locate_finds_a_cap_of_another_pattern(cap_sphere):
     v, f, h, cap, query = cap_sphere
+    for rule in ("background", "otsu"):
+        res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, rule=rule)
+        ok = np.isfinite(res.distance)
+        assert ok.all()
+        assert _auc(-res.score, cap) > 0.95
+        iou = (res.region & cap).sum() / (res.region | cap).sum()
+        assert iou > 0.7
+        assert res.parameters["window"] == 0.25 and res.radius == 0.1
+    assert res.threshold == otsu_threshold(res.distance) and res.background is None
+    assert np.array_equal(res.score, res.distance)
+
+
+def test_background_rule_is_the_nearer_of_query_and_background(cap_sphere):
+    # By definition: score = d(w, q) - d(w, b), b the code histogram of the vertices outside
+    # the region, region = score <= Otsu's threshold of the score (a fixed point).
+    v, f, h, cap, query = cap_sphere
     res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25)
-    ok = np.isfinite(res.distance)
-    assert ok.all()
-    assert _auc(-res.distance, cap) > 0.95
-    iou = (res.region & cap).sum() / (res.region | cap).sum()
-    assert iou > 0.7
-    assert res.threshold == otsu_threshold(res.distance)
-    assert res.parameters["window"] == 0.25 and res.radius == 0.1
+    assert res.threshold_rule == "background"
+    outside = res.codes.admissible & ~res.region
+    b = np.stack([np.bincount(res.codes.values[outside, k], minlength=16) for k in range(5)])
+    # A fixed point up to a 2-cycle of Otsu's cut: b is the histogram outside the region, to
+    # within the few vertices the cut flips (the whole mesh's histogram is 0.2 away).
+    assert np.abs(res.background - b / outside.sum()).sum(axis=1).max() < 0.01
+    counts, n_in = pool_windows(v, f, res.codes.values, res.codes.admissible, 16, 0.25)
+    pooled = counts / n_in[:, None, None]
+    to_b = edgelbp.distance_matrix(pooled, others=[res.background])[:, 0]
+    np.testing.assert_allclose(res.score, res.distance - to_b, atol=1e-9)
+    assert res.threshold == otsu_threshold(res.score)
+    np.testing.assert_array_equal(res.region, res.score <= res.threshold)
+    assert not res.region[~cap].all() and res.region[cap].mean() > 0.9
 
 
 def test_distance_is_the_descriptor_distance_of_the_window(cap_sphere):
@@ -151,6 +173,10 @@ def test_queries_of_other_parameters_are_refused(cap_sphere):
         edgelbp.locate(v, f, query.matrix, h=h, radius=0.1, window=0.25)
     with pytest.raises(ParameterError, match="window"):
         edgelbp.locate(v, f, query, h=h, radius=0.1, window=-1)
+    with pytest.raises(ParameterError, match="rule must be one of"):
+        edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, rule="kmeans")
+    with pytest.raises(ParameterError, match="threshold must be a finite distance"):
+        edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, threshold="otsu")
 
 
 def test_otsu_splits_two_modes():
@@ -177,7 +203,13 @@ def test_pymeshlab_bunny_half_and_half():
     res = edgelbp.locate(v, f, query, h=h, radius=0.03 * scale, window=0.08 * scale)
     ok = np.isfinite(res.distance)
     assert ok.mean() > 0.9
-    assert _auc(-res.distance[ok], inside[ok]) > 0.9
+    assert _auc(-res.score[ok], inside[ok]) > 0.9
+    old = edgelbp.locate(v, f, query, h=h, radius=0.03 * scale, window=0.08 * scale, rule="otsu")
+    assert _auc(-old.distance[ok], inside[ok]) > 0.9
+    # The two-model region is the half the query describes, and no worse than Otsu's.
+    iou = (res.region & inside).sum() / (res.region | inside).sum()
+    assert iou > 0.8
+    assert iou >= (old.region & inside).sum() / (old.region | inside).sum() - 0.02
 
 
 def _generator():
@@ -244,10 +276,15 @@ def test_experiment_script_on_the_tiny_set(two_tiny, tmp_path):
     result = json.loads((tmp_path / "t-metrics.json").read_text())
     assert len(result["models"]) == 4
     for row in result["models"]:
-        for method in ("edgelbp", "baseline"):
+        for method in ("edgelbp", "edgelbp_otsu", "baseline"):
             assert 0.0 <= row[method]["auc"] <= 1.0 and 0.0 <= row[method]["iou"] <= 1.0
     assert (tmp_path / f"t-{result['models'][0]['name']}.png").stat().st_size > 1000
     # On black-and-white patterns edgeLBP finds the region, and better than L* histograms.
     means = result["means"]["all"]
     assert means["edgelbp"]["auc"] > 0.7
     assert means["edgelbp"]["auc"] > means["baseline"]["auc"] + 0.1
+    # The two-model rule (the default) ranks and cuts better than Otsu on the distance alone
+    # (measured 0.92 / 0.61 against 0.86 / 0.53 on this set).
+    assert means["edgelbp"]["auc"] > means["edgelbp_otsu"]["auc"] + 0.03
+    assert means["edgelbp"]["iou"] > means["edgelbp_otsu"]["iou"] + 0.03
+    assert {"pick half", "test half"} <= set(result["means"])
