@@ -472,7 +472,7 @@ def _locate_arguments(parser: argparse.ArgumentParser) -> None:
         "-w",
         required=True,
         help="radius of each vertex's window: a length or a percentage of the bounding-box "
-        "diagonal (5%%); 2-3 x the radius is a good start",
+        "diagonal (15%%); 2.5-4 x the radius (3.75 x chose best on held-out models)",
     )
     parser.add_argument("--metric", "-m", choices=_METRICS, default="bhattacharyya")
     parser.add_argument(

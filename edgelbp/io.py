@@ -843,7 +843,8 @@ def save_located_ply(
 
     Vertex properties: ``x y z``, the mesh's colours if any, ``quality`` (the distance, -1
     where it is undefined, so that MeshLab's colour ramps work), ``edgelbp_distance`` (NaN
-    where undefined) and ``edgelbp_region`` (uchar 1 in the region).
+    where undefined), ``edgelbp_score`` (what the region cuts, :attr:`LocateResult.score`) and
+    ``edgelbp_region`` (uchar 1 in the region).
     """
     import plyfile
 
@@ -851,7 +852,8 @@ def save_located_ply(
     dtype = [("x", "f8"), ("y", "f8"), ("z", "f8")]
     if mesh.colors is not None:
         dtype += [(c, "u1") for c in ("red", "green", "blue", "alpha")]
-    dtype += [("quality", "f4"), ("edgelbp_distance", "f4"), ("edgelbp_region", "u1")]
+    dtype += [("quality", "f4"), ("edgelbp_distance", "f4"), ("edgelbp_score", "f4")]
+    dtype += [("edgelbp_region", "u1")]
     vertex = np.empty(n, dtype=dtype)
     vertex["x"], vertex["y"], vertex["z"] = mesh.vertices.T
     if mesh.colors is not None:
@@ -862,6 +864,7 @@ def save_located_ply(
             vertex[channel] = rgba[:, j]
     vertex["quality"] = np.nan_to_num(result.distance, nan=-1.0)
     vertex["edgelbp_distance"] = result.distance
+    vertex["edgelbp_score"] = result.score
     vertex["edgelbp_region"] = result.region
     face = np.empty(mesh.n_faces, dtype=[("vertex_indices", "i4", (3,))])
     face["vertex_indices"] = mesh.faces

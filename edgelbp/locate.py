@@ -393,6 +393,13 @@ def _check_query(query: Any, radius: Any, rings: int, samples: int) -> float:
             f"query must be an edgelbp Descriptor, got {type(query).__name__}: describe a "
             "sample mesh with edgelbp.describe, or load one with Descriptor.load"
         )
+    if query.channels or len(query.radii) > 1 or query.mapping != "sum":
+        raise ParameterError(
+            "locate pools one channel's codes at one radius with the paper's 'sum' codes, but "
+            f"the query has channels={list(query.channels)}, {max(len(query.radii), 1)} "
+            f"radii, codes={query.mapping!r}: describe the query with one radius, codes='sum' "
+            "and a one-channel signal (e.g. 'lightness')"
+        )
     if (query.rings, query.samples) != (rings, samples):
         raise ParameterError(
             f"the query was described with rings={query.rings}, samples={query.samples} but "
@@ -516,7 +523,9 @@ def locate(
                 f"the query was described on signal {query.signal!r} but {signal!r} was asked: "
                 "use the query's signal"
             )
-        values = compute_signal(signal, topo.vertices, topo.faces, colors=colors, quality=quality)
+        values = compute_signal(
+            signal, topo.vertices, topo.faces, colors=colors, quality=quality, radius=radius
+        )
     codes = edge_lbp(
         topo,
         None,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import re
 import sys
 from pathlib import Path
 
@@ -177,6 +178,17 @@ def test_queries_of_other_parameters_are_refused(cap_sphere):
         edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, rule="kmeans")
     with pytest.raises(ParameterError, match="threshold must be a finite distance"):
         edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, threshold="otsu")
+    # Descriptors locate cannot pool: several radii, riu2 codes, three channels.
+    whole = _two_patterns(v, np.ones(len(v), bool), 0.25)
+    rgb = np.random.default_rng(0).random((len(v), 3))
+    for kwargs, named in (
+        ({"h": whole, "radius": [0.05, 0.1]}, "2 radii"),
+        ({"h": whole, "radius": 0.1, "codes": "riu2"}, "codes='riu2'"),
+        ({"colors": rgb, "radius": 0.1, "signal": "lab"}, "channels=['L', 'a', 'b']"),
+    ):
+        other = edgelbp.describe(v, f, **kwargs)
+        with pytest.raises(ParameterError, match=re.escape(named)):
+            edgelbp.locate(v, f, other, h=h, radius=0.1, window=0.25)
 
 
 def test_otsu_splits_two_modes():

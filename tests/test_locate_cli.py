@@ -55,6 +55,7 @@ def test_cli_writes_distance_and_region(files, capsys):
     expected = _library(mesh, sample)
     np.testing.assert_allclose(vertex["edgelbp_distance"], expected.distance, rtol=1e-6)
     np.testing.assert_array_equal(vertex["edgelbp_region"] == 1, expected.region)
+    np.testing.assert_allclose(vertex["edgelbp_score"], expected.score, rtol=1e-6, atol=1e-7)
     np.testing.assert_allclose(vertex["quality"], vertex["edgelbp_distance"])
     iou = (expected.region & cap).sum() / (expected.region | cap).sum()
     assert iou > 0.7

@@ -36,6 +36,7 @@ from .filters import (
     FILTERS,
     FilterError,
     compute_color_by_edgelbp_per_vertex,
+    compute_scalar_by_edgelbp_pattern_distance_per_vertex,
     compute_scalar_by_edgelbp_per_vertex,
     get_edgelbp_distance_matrix,
     save,
@@ -44,6 +45,7 @@ from .filters import (
 __all__ = [
     "FilterError",
     "compute_color_by_edgelbp_per_vertex",
+    "compute_scalar_by_edgelbp_pattern_distance_per_vertex",
     "compute_scalar_by_edgelbp_per_vertex",
     "get_edgelbp_distance_matrix",
     "save",

@@ -561,8 +561,9 @@ def save(ms: pymeshlab.MeshSet, path: str | os.PathLike[str], **kwargs: Any) -> 
 #: Per-vertex custom scalar attributes of the localisation filter.
 DISTANCE_ATTRIBUTE = "edgelbp_pattern_distance"
 REGION_ATTRIBUTE = "edgelbp_pattern_region"
-#: Default window of the localisation filter: 5% of the bounding-box diagonal.
-DEFAULT_WINDOW = pymeshlab.PercentageValue(5.0)
+#: Default window of the localisation filter: 15% of the bounding-box diagonal, 3.75 times the
+#: default radius (4%), the held-out choice of scripts/run_localisation_experiment.py.
+DEFAULT_WINDOW = pymeshlab.PercentageValue(15.0)
 
 
 def _query_descriptor(ms: Any, query: Any, radius: Any, rings, samples, signal, tol) -> Any:
@@ -619,9 +620,9 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
         *Query*: the pattern sought: the id of another mesh of the MeshSet (a sample or a
         hand-cut fragment, described here with the same parameters), a descriptor ``.npz``
         file (``Descriptor.save``, ``edgelbp describe``) or a Descriptor.
-    window : PercentageValue | PureValue | float = 5%
+    window : PercentageValue | PureValue | float = 15%
         *Window*: radius of each vertex's window, a percentage of the current mesh's
-        bounding-box diagonal or a length; 2-3 times the radius is a good start.
+        bounding-box diagonal or a length; 2.5-4 times the radius (3.75 by default).
     radius : PercentageValue | PureValue | float = 4%
         *Radius*: radius of the largest ring, of the current mesh's bounding-box diagonal; a
         file or Descriptor query must have been described at the same absolute radius.
