@@ -9,8 +9,9 @@ from __future__ import annotations
 import sys
 
 # Measured by scripts/bench_kernel.py (cold compile of topology and ring kernels, fresh cache):
-# 18.7 s of CPU on a 2-vCPU AMD EPYC (Zen 1), compiling is single-threaded.
-COLD_COMPILE = "about 20 s"
+# 18.7 s of CPU on a 2-vCPU AMD EPYC (Zen 1) in one run, 24.3 s in another (idle machine);
+# compiling is single-threaded.
+COLD_COMPILE = "about 20-25 s"
 _announced = False
 
 

@@ -23,6 +23,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from .windows import ball_walk
+
 
 @njit(cache=True, error_model="numpy")
 def _solve6(a, b):
@@ -69,25 +71,7 @@ def _fit_one(v, V, N, adj_ptr, adj_idx, r, stamp, queue, out):
     nv = N[v]
     if nv[0] == 0.0 and nv[1] == 0.0 and nv[2] == 0.0:
         return  # a vertex in no face: no normal, no relief
-    r2 = r * r
-    tag = np.int32(v + 1)
-    stamp[v] = tag
-    queue[0] = v
-    head, tail = 0, 1
-    while head < tail:
-        u = queue[head]
-        head += 1
-        for e in range(adj_ptr[u], adj_ptr[u + 1]):
-            w = adj_idx[e]
-            if stamp[w] == tag:
-                continue
-            dx = V[w, 0] - vx
-            dy = V[w, 1] - vy
-            dz = V[w, 2] - vz
-            if dx * dx + dy * dy + dz * dz < r2:
-                stamp[w] = tag
-                queue[tail] = w
-                tail += 1
+    tail = ball_walk(v, V, adj_ptr, adj_idx, r * r, stamp, queue)
     # Weighted centroid and covariance, in units of r about v.
     wsum = 0.0
     c = np.zeros(3)

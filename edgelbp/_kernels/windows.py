@@ -8,7 +8,7 @@ the open ball of radius ``window`` about v: the connected part of the surface's 
 inside the ball that contains v. So a window never jumps a thin gap between two sheets (their
 vertices are in the ball but not connected to v inside it). Each window is grown by a
 breadth-first walk from v, so its cost is proportional to its size (never to the mesh), and
-its code histogram is accumulated as the walk goes: an integer count per (ring, value), so the
+its code histogram is counted over the vertices reached: an integer count per (ring, value), so the
 result does not depend on the visiting order, the block split or the thread count.
 """
 
@@ -19,22 +19,20 @@ from numba import njit, prange
 
 
 @njit(cache=True, error_model="numpy")
-def _pool_one(v, V, adj_ptr, adj_idx, codes, admissible, w2, nbins, stamp, queue, out):
-    # Breadth-first walk from v inside the ball; stamp[u] == v + 1 marks u as reached.
+def ball_walk(v, V, adj_ptr, adj_idx, r2, stamp, queue):
+    """Breadth-first walk from v over mesh edges inside the open ball of squared radius r2.
+
+    Fills ``queue[:n]`` with the vertices reached, in walk order, and returns n; marks them
+    ``stamp[u] = v + 1`` (so ``stamp`` is reused across vertices without clearing).
+    """
     vx, vy, vz = V[v, 0], V[v, 1], V[v, 2]
-    rings = codes.shape[1]
     tag = np.int32(v + 1)
     stamp[v] = tag
     queue[0] = v
     head, tail = 0, 1
-    count = 0
     while head < tail:
         u = queue[head]
         head += 1
-        if admissible[u]:
-            count += 1
-            for k in range(rings):
-                out[k * nbins + codes[u, k]] += 1
         for e in range(adj_ptr[u], adj_ptr[u + 1]):
             w = adj_idx[e]
             if stamp[w] == tag:
@@ -42,10 +40,24 @@ def _pool_one(v, V, adj_ptr, adj_idx, codes, admissible, w2, nbins, stamp, queue
             dx = V[w, 0] - vx
             dy = V[w, 1] - vy
             dz = V[w, 2] - vz
-            if dx * dx + dy * dy + dz * dz < w2:
+            if dx * dx + dy * dy + dz * dz < r2:
                 stamp[w] = tag
                 queue[tail] = w
                 tail += 1
+    return tail
+
+
+@njit(cache=True, error_model="numpy")
+def _pool_one(v, V, adj_ptr, adj_idx, codes, admissible, w2, nbins, stamp, queue, out):
+    # Integer counts: the same histogram whatever the order the walk visits the window in.
+    rings = codes.shape[1]
+    count = 0
+    for i in range(ball_walk(v, V, adj_ptr, adj_idx, w2, stamp, queue)):
+        u = queue[i]
+        if admissible[u]:
+            count += 1
+            for k in range(rings):
+                out[k * nbins + codes[u, k]] += 1
     return count
 
 
