@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _machine import machine  # noqa: E402
 from run_cpp_experiment import read_dataset  # noqa: E402
-from select_radius import _scores, split_shapes  # noqa: E402
+from select_radius import _scores, pick_best, score_cells, split_shapes  # noqa: E402
 
 from edgelbp._files import atomic_write_text  # noqa: E402
 from edgelbp.descriptor import ring_codes, stacked_matrix  # noqa: E402
@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         key: {half: _scores(np.stack(stack), classes, idx) for half, idx in halves.items()}
         for key, stack in features.items()
     }
-    chosen = max(table, key=lambda k: (table[k]["pick"]["first_tier"], table[k]["pick"]["map"]))
+    chosen = pick_best(table)
     where = machine()
     lines = [
         f"# riu2 / sum codes and one / two radii: {', '.join(d.name for d in args.data)} "
@@ -122,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for key, row in table.items():
-        cells = [f"{row[h][m]:.3f}" for h in halves for m in ("nn", "first_tier", "map")]
+        cells = score_cells(row, halves)
         mark = " (picked)" if key == chosen else ""
         lines.append(f"| {key}{mark} | " + " | ".join(cells) + " |")
     lines += [

@@ -51,6 +51,16 @@ def _scores(features: np.ndarray, classes: np.ndarray, idx: np.ndarray) -> dict[
     return {"nn": m.nn, "first_tier": m.first_tier, "map": m.map}
 
 
+def pick_best(table: dict) -> str:
+    """The candidate best on the pick half: first tier, then mAP (rows of ``_scores`` per half)."""
+    return max(table, key=lambda k: (table[k]["pick"]["first_tier"], table[k]["pick"]["map"]))
+
+
+def score_cells(row: dict, halves) -> list[str]:
+    """NN, first tier and mAP of each half, as table cells."""
+    return [f"{row[h][m]:.3f}" for h in halves for m in ("nn", "first_tier", "map")]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("data", type=Path, help="dataset folder (make_pattern_dataset.py)")
@@ -107,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
             "radius": r,
             **{h: _scores(stacks[key], classes, i) for h, i in halves.items()},
         }
-    chosen = max(table, key=lambda k: (table[k]["pick"]["first_tier"], table[k]["pick"]["map"]))
+    chosen = pick_best(table)
     result = {
         "data": str(args.data),
         "period": period,
@@ -128,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for key, row in table.items():
-        cells = [f"{row[h][m]:.3f}" for h in halves for m in ("nn", "first_tier", "map")]
+        cells = score_cells(row, halves)
         mark = " (picked)" if key == chosen else ""
         lines.append(f"| {key[1:]}{mark} | {row['radius']:.4g} | " + " | ".join(cells) + " |")
     markdown = "\n".join(lines) + "\n"
