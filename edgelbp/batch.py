@@ -245,7 +245,7 @@ def _check_parameters(parameters: dict[str, Any]) -> str:
 
     from ._parameters import check_ring_parameters
     from .io import compute_codes
-    from .radius import DEFAULT_RADIUS, parse_radii
+    from .radius import DEFAULT_RADIUS, radius_text
 
     known = set(inspect.signature(compute_codes).parameters) - {"mesh"}
     unknown = sorted(set(parameters) - known)
@@ -255,7 +255,7 @@ def _check_parameters(parameters: dict[str, Any]) -> str:
             + ", ".join(sorted(known))
         )
     parameters.setdefault("radius", str(DEFAULT_RADIUS))
-    given = ",".join(str(r) for r in parse_radii(parameters["radius"]))
+    given = radius_text(parameters["radius"])
     check_ring_parameters(
         1.0, parameters.get("rings", 5), parameters.get("samples", 15),
         parameters.get("hole_tolerance", 0.5),

@@ -328,7 +328,7 @@ def _describe_run(args: argparse.Namespace) -> int:
     )
     from .batch import dask_client, describe_collection
     from .io import check_output_path
-    from .radius import parse_radii
+    from .radius import radius_text
 
     _check_parameters(args)
     if args.jobs is not None and args.jobs < 0:
@@ -340,8 +340,7 @@ def _describe_run(args: argparse.Namespace) -> int:
         out = Path(args.append)
         archive = load_descriptor_collection(out)
         # Refused before any mesh is read; the descriptors are checked again before writing.
-        given = ",".join(str(r) for r in parse_radii(args.radius))
-        check_appendable(archive, parameters | {"radius": given}, out)
+        check_appendable(archive, parameters | {"radius": radius_text(args.radius)}, out)
         paths = _new_meshes(archive, paths)
         if not paths:
             print(f"{out} holds every one of these meshes already: nothing to add")

@@ -469,12 +469,12 @@ def compute_codes(
     """
     from .descriptor import as_radii, check_codes, ring_codes, stack_results, stacked_matrix
     from .mesh import mean_edge_length, topology
-    from .radius import parse_radii
+    from .radius import parse_radii, radius_text
     from .signals import CHANNEL_SIGNALS, compute_channels
 
     label = mesh.name or (mesh.path.name if mesh.path else "the mesh")
     specs = parse_radii(radius)
-    spec = ",".join(str(s) for s in specs)
+    spec = radius_text(specs)
     channels = CHANNEL_SIGNALS.get(signal, ()) if isinstance(signal, str) else ()
     _check_signal_source(label, "lightness" if channels else signal, mesh)
     try:

@@ -153,9 +153,14 @@ def parse_radius(radius: Any) -> Radius:
 def parse_radii(radius: Any) -> list[Radius]:
     """One radius or several: a list/tuple of radii, or a comma-separated string ('2%,4%').
 
-    Each item is read by :func:`parse_radius`; ``",".join(map(str, parse_radii(r)))`` is how
-    ``describe`` records the radius as given.
+    Each item is read by :func:`parse_radius`; :func:`radius_text` is how ``describe``
+    records them.
     """
     if isinstance(radius, str) and "," in radius:
         radius = radius.split(",")
     return [parse_radius(r) for r in (radius if isinstance(radius, list | tuple) else [radius])]
+
+
+def radius_text(radius: Any) -> str:
+    """The radius (or radii) as ``describe`` records it: ``'2%'``, ``'0.05'``, ``'2%,4%'``."""
+    return ",".join(str(r) for r in parse_radii(radius))
