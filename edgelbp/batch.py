@@ -168,8 +168,30 @@ def _run_pool(paths, parameters, strict, bar, jobs: int) -> list[dict | None]:
     return results
 
 
+def _import_pymeshlab_plugin() -> Any:
+    """A worker plugin that imports PyMeshLab in each worker's main thread, now and on workers
+    that join later.
+
+    Tasks run in a worker's executor thread. When PyMeshLab is first imported there, not in the
+    main thread, and Numba is loaded too, glibc finds the heap corrupted when the process exits
+    (``malloc_consolidate(): unaligned fastbin chunk detected``, SIGABRT; reproduced without
+    Dask by importing both in a ``threading.Thread``). Importing it in the main thread first
+    avoids that.
+    """
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class ImportPyMeshLab(WorkerPlugin):
+        name = "edgelbp-import-pymeshlab"
+
+        def setup(self, worker: Any) -> None:
+            import pymeshlab  # noqa: F401
+
+    return ImportPyMeshLab()
+
+
 def _run_dask(paths, parameters, strict, bar, client, threads) -> list[dict | None]:
     distributed = require_distributed()
+    client.register_plugin(_import_pymeshlab_plugin())
     results: list[dict | None] = [None] * len(paths)
     # pure=False: a file's content may change between runs while its path stays the same.
     futures = [

@@ -10,14 +10,16 @@ three ways, each timed from the call to the returned collection:
 - a ``distributed.LocalCluster`` of 2 worker processes, one thread each, Numba on
   cores / 2 threads each (``describe --dask``); its start-up is timed apart.
 
-It checks that the three give bit-identical descriptors, and prints the CPU model (``lscpu``),
+``--chunks N`` splits the models into N chunks and runs each chunk the three ways in a
+rotating order, so that a shared machine's changing load falls on all three alike. It checks
+that the three give bit-identical descriptors, and prints the CPU model (``lscpu``),
 Numba's target CPU and threading layer, and the load average before and after (the machine
 may be shared). ``--append`` also times appending one model to archives of 10K (and 100K)
 random 5 x 16 descriptors, with their file sizes: the cost of rewriting one ``.npz``.
 
 Usage::
 
-    python scripts/bench_describe.py data/cpp-full
+    python scripts/bench_describe.py data/cpp-full --chunks 10
     python scripts/bench_describe.py data/cpp-small --append
 """
 
@@ -89,7 +91,7 @@ def same(a: DescriptorCollection, b: DescriptorCollection) -> bool:
     )
 
 
-def bench_describe(folder: Path, limit: int | None) -> None:
+def bench_describe(folder: Path, limit: int | None, chunks: int, pool: bool) -> None:
     meta_path = folder / "meta.json"
     meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
     radius = float(meta.get("period", 0.1)) / 2.5  # run_cpp_experiment.py's 0.4 period
@@ -101,20 +103,40 @@ def bench_describe(folder: Path, limit: int | None) -> None:
     # Kernels compiled (or loaded from the cache) before any timing.
     describe_collection(paths[:1], jobs=1, progress=False, **parameters)
     print(machine())
-    t_serial, serial = timed("serial (this process)", lambda: describe_collection(
-        paths, jobs=1, progress=False, **parameters))  # fmt: skip
-    t_pool, pooled = timed("process pool, --jobs 2", lambda: describe_collection(
-        paths, jobs=2, progress=False, **parameters))  # fmt: skip
     start = time.perf_counter()
     with dask_client(None, 2) as (client, threads):
         client.run(lambda: None)
         print(f"  {'LocalCluster start (2 workers)':<34} {time.perf_counter() - start:8.1f} s")
-        t_dask, on_dask = timed("Dask LocalCluster, 2 workers", lambda: describe_collection(
-            paths, client, threads=threads, progress=False, **parameters))  # fmt: skip
-    print(
-        f"  bit-identical to serial: pool {same(pooled, serial)}, Dask {same(on_dask, serial)}; "
-        f"Dask / serial {t_dask / t_serial:.2f}, pool / serial {t_pool / t_serial:.2f}"
-    )
+        ways = {
+            "serial (this process)": lambda part: describe_collection(
+                part, jobs=1, progress=False, **parameters),
+            "process pool, --jobs 2": lambda part: describe_collection(
+                part, jobs=2, progress=False, **parameters),
+            "Dask LocalCluster, 2 workers": lambda part: describe_collection(
+                part, client, threads=threads, progress=False, **parameters),
+        }  # fmt: skip
+        if not pool:
+            del ways["process pool, --jobs 2"]
+        # On a shared machine the load moves more than the method does: the models go in
+        # chunks, each run every way in a rotating order, so the load falls on all of them.
+        seconds = dict.fromkeys(ways, 0.0)
+        parts: dict[str, list[DescriptorCollection]] = {way: [] for way in ways}
+        for c, part in enumerate(np.array_split(np.array(paths), chunks)):
+            order = list(ways)[c % len(ways) :] + list(ways)[: c % len(ways)]
+            if chunks > 1:
+                print(f" chunk {c + 1}/{chunks}: {len(part)} models")
+            for way in order:
+                t, collection = timed(way, lambda way=way, part=list(part): ways[way](part))
+                seconds[way] += t
+                parts[way].append(collection)
+    serial = parts.pop("serial (this process)")
+    t_serial = seconds.pop("serial (this process)")
+    print(f"  total: serial {t_serial:.1f} s")
+    for way, collections in parts.items():
+        print(
+            f"  total: {way} {seconds[way]:.1f} s, {seconds[way] / t_serial:.2f} x serial, "
+            f"bit-identical to serial: {all(map(same, collections, serial))}"
+        )
 
 
 def random_descriptors(n: int, seed: int) -> list[Descriptor]:
@@ -152,13 +174,17 @@ def main(argv: list[str] | None = None) -> int:
         "data", type=Path, nargs="?", help="dataset folder (make_pattern_dataset.py)"
     )
     parser.add_argument("--limit", type=int, default=None, help="the first N models only")
+    parser.add_argument(
+        "--chunks", type=int, default=1, help="run the ways in turn on N chunks of the models"
+    )
+    parser.add_argument("--no-pool", action="store_true", help="serial and Dask only")
     parser.add_argument("--append", action="store_true", help="time appending too")
     parser.add_argument("--append-sizes", type=int, nargs="+", default=[10_000, 100_000])
     args = parser.parse_args(argv)
     print(machine())
     print(f"before: {load()}")
     if args.data is not None:
-        bench_describe(args.data, args.limit)
+        bench_describe(args.data, args.limit, args.chunks, not args.no_pool)
     if args.append:
         bench_append(args.append_sizes)
     print(f"after: {load()}")

@@ -150,6 +150,8 @@ def test_describe_on_dask_from_the_command_line(meshes, tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "4 descriptors, 1 skipped" in proc.stdout
     assert "broken.ply" in proc.stderr and "Traceback" not in proc.stderr
+    # Workers that first import PyMeshLab in their task thread abort at exit on a heap check.
+    assert "malloc" not in proc.stderr, proc.stderr
     serial = edgelbp(
         "describe", *meshes, "-o", "a.npz", "-r", "8%", "--rings", "3",
         "--samples", "8", cwd=serial_dir,
