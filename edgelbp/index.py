@@ -63,6 +63,7 @@ __all__ = [
     "HNSW_EF_CONSTRUCTION",
     "HNSW_EF_SEARCH",
     "HNSW_M",
+    "PQ_K_FACTOR",
     "INSTALL_HINT",
     "DescriptorIndex",
     "IndexUnavailableError",
@@ -92,7 +93,16 @@ HNSW_EF_CONSTRUCTION = 200
 HNSW_EF_SEARCH = 2048
 #: Metrics with an index (EMD is an L1 distance: brute force).
 INDEXED_METRICS = ("bhattacharyya", "euclidean")
-MODES = ("auto", "exact", "hnsw")
+MODES = ("auto", "exact", "pq", "hnsw")
+#: PQ mode: candidates re-ranked in float64 per neighbour asked for (k x PQ_K_FACTOR).
+PQ_K_FACTOR = 60
+# PQ training sample: at most this many descriptors (a fixed random choice), at least
+# _PQ_MIN_TRAIN rows (a smaller archive is repeated: faiss's k-means wants 39 points a centroid).
+_PQ_TRAIN = 65_536
+_PQ_MIN_TRAIN = 1024
+# float64 values gathered per re-rank block (1 MB, to stay in cache: a PQ candidate list is
+# k x 60 long, and blocks of 32 MB made the re-rank 2x slower).
+_RERANK_VALUES = 1 << 17
 # Rows per faiss add call: bounds the float32 copy made at build and paces the progress bar.
 _ADD_CHUNK = 50_000
 # Queries searched at once (bounds the gathered candidates: 2,048 x 27 x 80 float64, 35 MB).
@@ -213,14 +223,17 @@ class DescriptorIndex:
     Attributes
     ----------
     metric : {'bhattacharyya', 'euclidean'}
-    mode : {'exact', 'hnsw'}
+    mode : {'exact', 'pq', 'hnsw'}
     parameters : dict
         The archive's descriptor parameters (rings, samples, mapping and, for a collection,
         signal, radius, hole_tolerance).
     fingerprint : str
         SHA-256 of the archive's parameters, names and descriptors.
     hnsw : dict
-        ``M``, ``ef_construction``, ``ef_search`` (empty in exact mode).
+        ``M``, ``ef_construction``, ``ef_search`` (empty in the other modes).
+    pq : dict
+        ``m`` (sub-quantisers of 2 dimensions, 4 bits each), ``k_factor``, ``nlist``, ``nprobe``
+        (empty in the other modes).
     """
 
     metric: str
@@ -228,6 +241,7 @@ class DescriptorIndex:
     parameters: dict[str, Any]
     fingerprint: str
     hnsw: dict[str, int]
+    pq: dict[str, int]
     _archive: _Archive = field(repr=False)
     _faiss: Any = field(repr=False)
     _norm2: float | None = field(default=None, init=False, repr=False)
@@ -251,6 +265,9 @@ class DescriptorIndex:
         m: int = HNSW_M,
         ef_construction: int = HNSW_EF_CONSTRUCTION,
         ef_search: int = HNSW_EF_SEARCH,
+        k_factor: int = PQ_K_FACTOR,
+        nlist: int = 0,
+        nprobe: int = 1,
         threads: int | None = None,
         progress: Callable[..., Any] | None = None,
     ) -> DescriptorIndex:
@@ -262,10 +279,15 @@ class DescriptorIndex:
             Raw arrays must be descriptor matrices (finite, non-negative, rows summing to 1).
         metric : {'bhattacharyya', 'euclidean'}
             'emd' is refused: it has no Euclidean embedding, and retrieval uses brute force.
-        mode : {'auto', 'exact', 'hnsw'}
-            'auto': exact up to :data:`EXACT_UP_TO` descriptors, HNSW above.
+        mode : {'auto', 'exact', 'pq', 'hnsw'}
+            'auto': exact up to :data:`EXACT_UP_TO` descriptors, PQ above.
         m, ef_construction, ef_search : int
-            HNSW's neighbours per node and candidate list lengths (ignored in exact mode).
+            HNSW's neighbours per node and candidate list lengths (HNSW mode only).
+        k_factor : int
+            PQ mode: ``k x k_factor`` candidates of the PQ scan are re-ranked in float64.
+        nlist, nprobe : int
+            PQ mode: an inverted file of ``nlist`` k-means cells of which ``nprobe`` are
+            scanned per query (0, the default: no inverted file, every code is scanned).
         threads : int, optional
             faiss's OpenMP threads (default: all). ``1`` makes an HNSW graph reproducible.
         progress : callable, optional
@@ -290,10 +312,11 @@ class DescriptorIndex:
             )
         if mode not in MODES:
             raise ParameterError(f"unknown index mode {mode!r}: use one of {', '.join(MODES)}")
-        for name, value, low in (("m", m, 2), ("ef_construction", ef_construction, 1)):
-            if not isinstance(value, int | np.integer) or value < low:
-                raise ParameterError(f"{name} must be an integer of at least {low}, got {value!r}")
-        _check_ef(ef_search)
+        for name, value, low in (
+            ("m", m, 2), ("ef_construction", ef_construction, 1), ("ef_search", ef_search, 1),
+            ("k_factor", k_factor, 1), ("nlist", nlist, 0), ("nprobe", nprobe, 1),
+        ):  # fmt: skip
+            _check_count(name, value, low)
         faiss = require_faiss()
         archive = _archive(source)
         n = len(archive.stack)
@@ -301,8 +324,15 @@ class DescriptorIndex:
             mode = "exact" if n <= EXACT_UP_TO else "hnsw"
         dim = archive.stack.shape[1] * archive.stack.shape[2]
         hnsw: dict[str, int] = {}
+        pq: dict[str, int] = {}
         if mode == "exact":
             index = faiss.IndexFlatL2(dim)
+        elif mode == "pq":
+            if nlist > n:
+                raise ParameterError(f"nlist must be at most the archive's size {n}, got {nlist}")
+            index = _train_pq(faiss, archive.stack, metric, int(nlist), threads)
+            pq = {"m": index.d // 2, "k_factor": int(k_factor), "nlist": int(nlist)}
+            pq["nprobe"] = min(int(nprobe), int(nlist)) if nlist else 0
         else:
             index = faiss.IndexHNSWFlat(dim, int(m))
             index.hnsw.efConstruction = int(ef_construction)
@@ -312,13 +342,13 @@ class DescriptorIndex:
             try:
                 for start in range(0, n, _ADD_CHUNK):
                     chunk = archive.stack[start : start + _ADD_CHUNK]
-                    index.add(np.ascontiguousarray(_embedding(chunk, metric), dtype=np.float32))
+                    index.add(_float32(_embedding(chunk, metric), index.d))
                     if bar is not None:
                         bar.update(len(chunk))
             finally:
                 if bar is not None:
                     bar.close()
-        return cls(metric, mode, archive.parameters, archive.fingerprint, hnsw, archive, index)
+        return cls(metric, mode, archive.parameters, archive.fingerprint, hnsw, pq, archive, index)
 
     # --- files -------------------------------------------------------------------------------
 
@@ -334,6 +364,7 @@ class DescriptorIndex:
             "metric": self.metric,
             "mode": self.mode,
             "hnsw": self.hnsw,
+            "pq": self.pq,
             "count": len(self),
             "parameters": self.parameters,
             "names_sha256": hashlib.sha256(json.dumps(self.names).encode()).hexdigest(),
@@ -427,7 +458,7 @@ class DescriptorIndex:
             raise StaleIndexError(f"{path} is damaged: build it again with `edgelbp index build`")
         return cls(
             meta["metric"], meta["mode"], archive.parameters, meta["fingerprint"],
-            dict(meta.get("hnsw", {})), archive, index,
+            dict(meta.get("hnsw", {})), dict(meta.get("pq", {})), archive, index,
         )  # fmt: skip
 
     # --- queries -----------------------------------------------------------------------------
@@ -439,6 +470,8 @@ class DescriptorIndex:
         *,
         exclude: Iterable[int] | int | None = None,
         ef_search: int | None = None,
+        k_factor: int | None = None,
+        nprobe: int | None = None,
         threads: int | None = None,
     ) -> Neighbours:
         """The k nearest descriptors of each query, nearest first, ties by archive position.
@@ -452,6 +485,9 @@ class DescriptorIndex:
             Per query, an archive position to leave out (the query itself; -1: none).
         ef_search : int, optional
             HNSW's search list (default: the index's own); at least k.
+        k_factor, nprobe : int, optional
+            PQ mode: candidates re-ranked per neighbour, inverted-file cells scanned (default:
+            the index's own).
         threads : int, optional
             faiss's threads for this call (default: all).
 
@@ -484,6 +520,10 @@ class DescriptorIndex:
         if not isinstance(k, int | np.integer) or not 1 <= k <= room:
             raise ParameterError(f"k must lie in 1..{room} (the archive's size), got {k!r}")
         ef = self.hnsw.get("ef_search", 0) if ef_search is None else _check_ef(ef_search)
+        pq = dict(self.pq)
+        for name, value in (("k_factor", k_factor), ("nprobe", nprobe)):
+            if value is not None and pq:
+                pq[name] = _check_count(name, value, 1)
         indices = np.full((q, k), -1, dtype=np.int64)
         distances = np.full((q, k), np.nan)
         if q == 0:
@@ -492,20 +532,26 @@ class DescriptorIndex:
         with _threads(faiss, threads):
             for start in range(0, q, _QUERY_CHUNK):
                 rows = np.arange(start, min(q, start + _QUERY_CHUNK))
-                self._search_rows(faiss, stack[rows], skip[rows], k, ef, indices, distances, rows)
+                self._search_rows(faiss, stack[rows], skip[rows], k, ef, pq, indices, distances, rows)
         return Neighbours(indices, distances)
 
-    def _search_rows(self, faiss, stack, skip, k, ef, indices, distances, rows) -> None:  # noqa: ANN001
+    def _search_rows(self, faiss, stack, skip, k, ef, pq, indices, distances, rows) -> None:  # noqa: ANN001
         """Search a chunk of queries into the given output rows."""
         n = len(self)
         xq = _embedding(stack, self.metric)
-        x32 = np.ascontiguousarray(xq, dtype=np.float32)
-        width = min(n, k + 1 + _EXTRA_CANDIDATES) if self.mode == "exact" else k + 1
+        x32 = _float32(xq, self._faiss.d)
+        width = {
+            "exact": k + 1 + _EXTRA_CANDIDATES,
+            "pq": k * pq.get("k_factor", 1) + 1,
+        }.get(self.mode, k + 1)
+        width = min(n, width)
         todo = np.arange(len(stack))
         while todo.size:
             params = None
             if self.mode == "hnsw":
                 params = faiss.SearchParametersHNSW(efSearch=max(ef, width))
+            elif pq.get("nlist"):
+                params = faiss.SearchParametersIVF(nprobe=pq["nprobe"])
             approx, found = self._faiss.search(x32[todo], width, params=params)
             top_i, top_d = self._rerank(xq[todo], found, skip[todo], k)
             indices[rows[todo]], distances[rows[todo]] = top_i, top_d
@@ -526,11 +572,25 @@ class DescriptorIndex:
         """faiss's candidates in float64 (as :func:`exact_distances`), nearest first, ties by
         position; the k first of each row (-1 and NaN where there are fewer)."""
         q, w = found.shape
+        step = max(1, _RERANK_VALUES // (w * xq.shape[1]))
+        if q > step:  # blocks of rows: the gathered candidates stay small
+            parts = [
+                self._rerank(xq[s : s + step], found[s : s + step], skip[s : s + step], k)
+                for s in range(0, q, step)
+            ]
+            return np.concatenate([a for a, _ in parts]), np.concatenate([b for _, b in parts])
         valid = (found >= 0) & (found != skip[:, None])
-        picked = self._archive.stack[np.where(found >= 0, found, 0).ravel()]
-        d = _difference_norms(_embedding(picked, self.metric), np.repeat(xq, w, axis=0))
-        d = d.reshape(q, w)
+        picked = np.take(self._archive.stack, np.where(found >= 0, found, 0).ravel(), axis=0)
+        diff = _embedding(picked, self.metric).reshape(q, w, -1) - xq[:, None, :]
+        diff = diff.reshape(q * w, -1)  # |x - y| as _difference_norms forms it, bit for bit
+        d = np.sqrt(np.einsum("ij,ij->i", diff, diff)).reshape(q, w)
         d[~valid] = np.inf
+        if w > 2 * k:
+            # Only the candidates up to each row's k-th distance can be among its k first (all
+            # of them, when that distance is tied): sorting those alone is 5x faster at w = 600.
+            near = d <= np.partition(d, k - 1, axis=1)[:, k - 1 : k]
+            keep = np.argsort(~near, axis=1, kind="stable")[:, : int(near.sum(1).max())]
+            d, found = np.take_along_axis(d, keep, 1), np.take_along_axis(found, keep, 1)
         order = np.lexsort((found, d), axis=-1)[:, :k]
         top_d = np.take_along_axis(d, order, 1)
         top_i = np.take_along_axis(found, order, 1).astype(np.int64)
@@ -607,9 +667,40 @@ def brute_force(
 
 
 def _check_ef(value: Any) -> int:
-    if not isinstance(value, int | np.integer) or value < 1:
-        raise ParameterError(f"ef_search must be a positive integer, got {value!r}")
+    return _check_count("ef_search", value, 1)
+
+
+def _check_count(name: str, value: Any, low: int) -> int:
+    if not isinstance(value, int | np.integer) or isinstance(value, bool) or value < low:
+        raise ParameterError(f"{name} must be an integer of at least {low}, got {value!r}")
     return int(value)
+
+
+def _float32(x: np.ndarray, width: int) -> np.ndarray:
+    """Embedded rows as faiss takes them: float32, zero-padded to the index's dimension (a PQ
+    index has an even one; zeros change no distance)."""
+    out = np.zeros((len(x), width), dtype=np.float32)
+    out[:, : x.shape[1]] = x
+    return out
+
+
+def _train_pq(faiss: Any, stack: np.ndarray, metric: str, nlist: int, threads: int | None) -> Any:
+    """An empty, trained 4-bit fast-scan PQ index (inverted file of ``nlist`` cells when > 0)
+    over the embedding, 2 dimensions per sub-quantiser, trained on a fixed random sample."""
+    n, dim = len(stack), stack.shape[1] * stack.shape[2]
+    width = dim + dim % 2
+    if nlist:
+        index = faiss.IndexIVFPQFastScan(faiss.IndexFlatL2(width), width, nlist, width // 2, 4)
+    else:
+        index = faiss.IndexPQFastScan(width, width // 2, 4)
+    size = min(n, max(_PQ_TRAIN, 64 * nlist))
+    rows = np.sort(np.random.default_rng(0).choice(n, size=size, replace=False))
+    sample = _float32(_embedding(stack[rows], metric), width)
+    if len(sample) < _PQ_MIN_TRAIN:
+        sample = np.resize(sample, (_PQ_MIN_TRAIN, width))
+    with _threads(faiss, threads):
+        index.train(sample)
+    return index
 
 
 class _threads:

@@ -1,28 +1,42 @@
 #!/usr/bin/env python3
-"""The nearest-neighbour index (edgelbp.index) against the distance matrix.
+"""The nearest-neighbour index (edgelbp.index) against the distance matrix, on two kinds of data.
 
-For each archive: random descriptors of 5 rings x 16 bins (each ring a Dirichlet(1) draw, i.e.
-uniform on the simplex) at 10K, 100K and 1M descriptors, and the real descriptors of a
-``describe`` collection (``--real``, e.g. the CPP-like set of make_pattern_dataset.py), it
-prints, for the exact index and for HNSW:
+Archives of 5 rings x 16 bins:
 
-- build time, memory (RSS after the build minus before, and the serialised index's size);
-- queries per second over a batch of queries, faiss on ``--threads`` threads (default 2);
-- recall@10 against the exact ranking; the exact index's own top 10 is checked against
-  ``edgelbp.index.brute_force`` and against the stable ranking of ``distance_matrix`` on a
-  sample of the queries (brute force in chunks), and then serves as the reference for all;
-- the speed-up over the distance matrix (``distance_matrix`` rows of the same queries against the
-  whole archive, plus the top-10 selection, at the same thread count).
+- ``dirichlet``: each ring a Dirichlet(1) draw, uniform on the simplex. The hardest case for any
+  index: nothing is clustered, and the 75 free dimensions are all used.
+- ``fragments`` (``--dataset DIR``, a folder of make_pattern_dataset.py): what an archive of
+  many fragments of few decorations looks like. The per-vertex edgeLBP codes of every model are
+  computed once (``compute_codes``, ``--radius``; cached in ``DIR/codes-r<radius>.npz``); a
+  fragment is a patch grown breadth-first on a model's mesh from a random vertex, of a size
+  log-uniform in 500-20,000 vertices (capped by the mesh), and its descriptor the per-ring
+  histogram of the codes of its admissible vertices, as ``describe`` pools them. Queries are
+  fresh fragments. (Codes near a real cut would see the cut; here they are those of the whole
+  model, as for a fragment of an unbroken surface.)
+- ``--real PATH``: the descriptors of a ``describe`` collection, each model querying the others.
 
-HNSW is measured at several efSearch values (``--ef``) on one graph. Every figure is printed
-with the CPU model (lscpu), the thread count and the machine's load average. The queries are
-fresh draws (not archive members); for ``--real``, every model queries the others.
+For each archive and index it prints build time, memory (RSS after the build minus before; the
+serialised index's size), queries per second, recall@10 against the exact index (itself checked
+against ``edgelbp.index.brute_force`` and the stable ranking of ``distance_matrix`` on a sample),
+and the speed-up over ``distance_matrix`` (the rows of the same queries against the archive plus
+the top-10 selection). Queries per second are measured two ways:
+
+- batched: all ``--queries`` queries in one ``search`` call, faiss parallelising the batch over
+  ``--threads`` OpenMP threads (numpy's BLAS as the environment sets it), as a user retrieving
+  many fragments runs it;
+- one at a time: ``--single`` queries, one ``search`` call each, on 1 thread (faiss splitting
+  one query over threads is slower than 1 thread whenever other jobs hold the cores).
+
+Beside each rate the CPU time it took is given as queries per CPU-second (process time: what
+the rate would be on one idle core; other jobs' load does not enter it). Every figure is printed
+with the CPU model (lscpu), the faiss version, the thread count and the load average.
 
 Usage::
 
-    python scripts/bench_index.py                       # 10K, 100K, 1M (long: the 1M HNSW build)
-    python scripts/bench_index.py --quick               # 10K only, a few efSearch values
-    python scripts/bench_index.py --real report/cpp/archive.npz --sizes
+    python scripts/bench_index.py --quick                       # 10K Dirichlet, a few settings
+    python scripts/bench_index.py --data dirichlet --sizes 100000 1000000
+    python scripts/bench_index.py --data fragments --dataset data/cpp30k --sizes 1000000
+    python scripts/bench_index.py --data fragments --dataset D --index pq:30,60 hnsw:16:40:64,128
 """
 
 from __future__ import annotations
@@ -40,26 +54,26 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench_locate import cpu_model  # noqa: E402  # scripts/ is on the path of a script
 
 from edgelbp.distances import distance_matrix  # noqa: E402
-from edgelbp.index import (  # noqa: E402
-    HNSW_EF_CONSTRUCTION,
-    HNSW_M,
-    DescriptorIndex,
-    brute_force,
-    require_faiss,
-)
+from edgelbp.index import DescriptorIndex, brute_force, require_faiss  # noqa: E402
 
 K = 10
+BINS = 16
+# The index settings measured by default: the PQ scan at several candidate factors, the PQ scan
+# behind an inverted file of 1,024 cells at several nprobe, and HNSW (M 16, efConstruction 40:
+# a graph that builds at 1M in minutes) at several efSearch.
+DEFAULT_INDEXES = ("pq:10,30,60,100", "ivfpq:1024:16,64,256:60", "hnsw:16:40:64,256,1024")
 
 
 class Tag:
-    """What every figure is printed beside: CPU, threads, load."""
+    """What every figure is printed beside: CPU, faiss, threads, load."""
 
     def __init__(self, threads: int) -> None:
         self.cpu, self.threads = cpu_model(), threads
+        self.faiss = require_faiss().__version__
 
     def __str__(self) -> str:
         load = os.getloadavg()[0]
-        return f"[{self.cpu}, {self.threads} threads, load {load:.1f}]"
+        return f"[{self.cpu}, faiss {self.faiss}, {self.threads} threads, load {load:.1f}]"
 
 
 def rss() -> int:
@@ -71,6 +85,83 @@ def rss() -> int:
 def recall(found: np.ndarray, truth: np.ndarray) -> float:
     hits = [len(set(a[a >= 0]) & set(b)) for a, b in zip(found, truth, strict=True)]
     return float(np.sum(hits) / truth.size)
+
+
+# --- data ------------------------------------------------------------------------------------
+
+
+def dirichlet(n: int, seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).dirichlet(np.ones(BINS), size=(n, 5))
+
+
+def code_fields(dataset: Path, radius: float) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per model: edgeLBP values (n, rings), admissibility (n,), edges (e, 2); cached."""
+    cache = dataset / f"codes-r{radius:g}.npz"
+    if not cache.is_file():
+        from edgelbp._files import atomic_save_npz
+        from edgelbp.io import compute_codes, load_mesh
+
+        paths = sorted((dataset / "models").glob("*.ply"))
+        if not paths:
+            raise SystemExit(f"{dataset}/models holds no .ply: make it with make_pattern_dataset.py")
+        arrays: dict[str, np.ndarray] = {"count": np.array(len(paths))}
+        for i, path in enumerate(paths):
+            mesh = load_mesh(path)
+            result = compute_codes(mesh, radius=radius).result
+            f = mesh.faces
+            edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+            arrays[f"values{i}"] = result.values.astype(np.int8)
+            arrays[f"admissible{i}"] = result.admissible
+            arrays[f"edges{i}"] = np.unique(edges, axis=0).astype(np.int32)
+            print(f"  codes of {path.name}: {len(mesh.vertices):,} vertices", flush=True)
+        atomic_save_npz(cache, arrays)
+    with np.load(cache) as z:
+        return [
+            (z[f"values{i}"], z[f"admissible{i}"], z[f"edges{i}"]) for i in range(int(z["count"]))
+        ]
+
+
+def fragments(
+    fields: list, n: int, seed: int, low: int = 500, high: int = 20_000, per_seed: int = 50
+) -> np.ndarray:
+    """n fragment descriptors (n, rings, 16): patches grown breadth-first from random vertices,
+    ``per_seed`` nested sizes per start vertex (one traversal), sizes log-uniform in [low, high]."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import breadth_first_order
+
+    rng = np.random.default_rng(seed)
+    graphs = []
+    for values, _, edges in fields:
+        m = len(values)
+        g = sp.coo_matrix((np.ones(len(edges), np.int8), (edges[:, 0], edges[:, 1])), (m, m))
+        graphs.append((g + g.T).tocsr())
+    rings = fields[0][0].shape[1]
+    offsets = np.arange(rings) * BINS
+    out = np.empty((n, rings, BINS))
+    made = 0
+    while made < n:
+        i = int(rng.integers(len(fields)))
+        values, admissible, _ = fields[i]
+        order = breadth_first_order(graphs[i], int(rng.integers(len(values))), directed=True,
+                                    return_predecessors=False)  # symmetric: no transpose  # fmt: skip
+        count = min(per_seed, n - made)
+        top = min(high, len(order))
+        sizes = np.sort(np.exp(rng.uniform(np.log(min(low, top)), np.log(top), count)))
+        # admissible vertices among the first `size` of the traversal, then per-size histograms
+        # as cumulative sums of the histograms of the segments between consecutive sizes
+        kept = admissible[order]
+        cuts = np.cumsum(kept)[sizes.astype(int) - 1]
+        codes = values[order[kept]][: cuts[-1]].astype(np.int64) + offsets
+        segment = np.searchsorted(cuts, np.arange(cuts[-1]), side="right")
+        flat = (segment[:, None] * rings * BINS + codes).ravel()
+        hist = np.bincount(flat, minlength=count * rings * BINS).reshape(count, rings, BINS)
+        hist = np.cumsum(hist, axis=0)[cuts > 0]
+        out[made : made + len(hist)] = hist / cuts[cuts > 0, None, None]
+        made += len(hist)
+    return out
+
+
+# --- measurements ----------------------------------------------------------------------------
 
 
 def distance_matrix_rate(queries: np.ndarray, archive: np.ndarray, metric: str) -> float:
@@ -105,90 +196,126 @@ def check_exact(index, queries, archive, metric, sample: int, exclude=None) -> t
     return same_bf, same_dm
 
 
-def timed_search(index, queries, exclude=None, **kw) -> tuple[float, object]:
-    start = time.perf_counter()
-    res = index.search(queries, K, exclude=exclude, **kw)
-    return len(queries) / (time.perf_counter() - start), res
+def rates(index, queries, exclude, single: int, threads: int, **kw) -> tuple[float, str, object]:
+    """The batched rate, 'batched X q/s (Y/CPU-s), one at a time ...' and the batch's result."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    res = index.search(queries, K, exclude=exclude, threads=threads, **kw)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    text = f"batched {len(queries) / wall:,.0f} q/s ({len(queries) / cpu:,.0f}/CPU-s)"
+    if single:
+        wall1, cpu1 = time.perf_counter(), time.process_time()
+        for i in range(single):
+            index.search(queries[i], K, exclude=None if exclude is None else exclude[i],
+                         threads=1, **kw)  # fmt: skip
+        wall1, cpu1 = time.perf_counter() - wall1, time.process_time() - cpu1
+        text += f", one at a time {single / wall1:,.0f} q/s ({single / cpu1:,.0f}/CPU-s)"
+    return len(queries) / wall, text, res
+
+
+def built(make) -> tuple[object, str]:  # noqa: ANN001
+    faiss = require_faiss()
+    before, wall, cpu = rss(), time.perf_counter(), time.process_time()
+    index = make()
+    wall, cpu, grown = time.perf_counter() - wall, time.process_time() - cpu, rss() - before
+    size = len(faiss.serialize_index(index._faiss))
+    return index, (f"build {wall:,.1f} s ({cpu:,.1f} CPU-s), RSS +{grown / 2**20:,.0f} MiB, "
+                   f"file {size / 2**20:,.0f} MiB")  # fmt: skip
 
 
 def bench(name, archive, queries, metric, args, tag, exclude=None) -> None:
-    faiss = require_faiss()
-    n = len(archive)
+    n, t = len(archive), args.threads
     print(f"\n== {name}: {n:,} descriptors of {archive.shape[1]} x {archive.shape[2]}, {metric}, "
           f"{len(queries):,} queries {tag}", flush=True)  # fmt: skip
     dm_rate = distance_matrix_rate(queries, archive, metric)
     print(f"  distance_matrix brute force: {dm_rate:,.1f} queries/s {tag}", flush=True)
 
-    before = rss()
-    start = time.perf_counter()
-    exact = DescriptorIndex.build(archive, metric, mode="exact", threads=args.threads)
-    built = time.perf_counter() - start
-    grown = rss() - before
-    size = len(faiss.serialize_index(exact._faiss))
-    rate, truth = timed_search(exact, queries, exclude, threads=args.threads)
+    exact, how = built(lambda: DescriptorIndex.build(archive, metric, mode="exact", threads=t))
+    rate, text, truth = rates(exact, queries, exclude, args.single, t)
     sample = min(len(queries), args.sample)
     same_bf, same_dm = check_exact(exact, queries, archive, metric, sample, exclude)
-    print(f"  exact: build {built:.2f} s, RSS +{grown / 2**20:,.0f} MiB, index {size / 2**20:,.0f} "
-          f"MiB; {rate:,.1f} queries/s = {rate / dm_rate:.1f}x distance_matrix; top {K} equal "
-          f"to brute_force on {same_bf}/{sample} sampled queries, to distance_matrix's stable "
-          f"ranking on {same_dm}/{sample} {tag}", flush=True)  # fmt: skip
-    if args.no_hnsw:
-        return
-    before = rss()
-    start = time.perf_counter()
-    hnsw = DescriptorIndex.build(
-        archive, metric, mode="hnsw", m=args.m, ef_construction=args.ef_construction,
-        threads=args.threads,
-    )  # fmt: skip
-    built = time.perf_counter() - start
-    grown = rss() - before
-    size = len(faiss.serialize_index(hnsw._faiss))
-    print(f"  hnsw M={args.m} efConstruction={args.ef_construction}: build {built:.1f} s, "
-          f"RSS +{grown / 2**20:,.0f} MiB, index {size / 2**20:,.0f} MiB {tag}",
+    print(f"  exact: {how}; {text}, batched = {rate / dm_rate:,.1f}x distance_matrix; top {K} equal to brute_force on {same_bf}/{sample} sampled "
+          f"queries, to distance_matrix's stable ranking on {same_dm}/{sample} {tag}",
           flush=True)  # fmt: skip
-    for ef in args.ef:
-        rate, res = timed_search(hnsw, queries, exclude, ef_search=ef, threads=args.threads)
-        print(f"    efSearch {ef:>4}: recall@{K} {recall(res.indices, truth.indices):.4f}, "
-              f"{rate:,.1f} queries/s = {rate / dm_rate:.1f}x distance_matrix {tag}",
-              flush=True)  # fmt: skip
-    del hnsw
+    del exact
+    for spec in args.index:
+        kind, *fields = spec.split(":")
+        lists = [[int(v) for v in f.split(",")] for f in fields]
+        if kind == "pq":
+            make = {"mode": "pq"}
+            sweep = [("k_factor", v, {"k_factor": v}) for v in lists[0]]
+        elif kind == "ivfpq":
+            make = {"mode": "pq", "nlist": lists[0][0]}
+            kf = lists[2][0] if len(lists) > 2 else 60
+            sweep = [("nprobe", v, {"nprobe": v, "k_factor": kf}) for v in lists[1]]
+            kind = f"ivfpq nlist {lists[0][0]} k_factor {kf}"
+        elif kind == "hnsw":
+            make = {"mode": "hnsw", "m": lists[0][0], "ef_construction": lists[1][0]}
+            sweep = [("efSearch", v, {"ef_search": v}) for v in lists[2]]
+            kind = f"hnsw M {lists[0][0]} efConstruction {lists[1][0]}"
+        else:
+            raise SystemExit(f"unknown index {spec!r}: pq:KF,.. ivfpq:NLIST:NPROBE,..[:KF] "
+                             "hnsw:M:EFC:EF,..")  # fmt: skip
+        index, how = built(lambda make=make: DescriptorIndex.build(archive, metric, threads=t,
+                                                                    **make))  # fmt: skip
+        print(f"  {kind}: {how} {tag}", flush=True)
+        for label, value, kw in sweep:
+            rate, text, res = rates(index, queries, exclude, args.single, t, **kw)
+            print(f"    {label} {value:>4}: recall@{K} {recall(res.indices, truth.indices):.4f}; "
+                  f"{text}; batched = {rate / dm_rate:,.1f}x distance_matrix {tag}",
+                  flush=True)  # fmt: skip
+        del index
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--data", nargs="+", default=["dirichlet"],
+                        choices=("dirichlet", "fragments"))  # fmt: skip
     parser.add_argument("--sizes", type=int, nargs="*", default=[10_000, 100_000, 1_000_000])
+    parser.add_argument("--dataset", type=Path, help="a make_pattern_dataset.py folder")
+    parser.add_argument("--radius", type=float, default=0.04, help="R_max of the fragments' codes")
     parser.add_argument("--queries", type=int, default=1000, help="queries per batch")
-    parser.add_argument("--sample", type=int, default=100, help="queries checked by brute force")
+    parser.add_argument("--single", type=int, default=100, help="queries searched one at a time")
+    parser.add_argument("--sample", type=int, default=50, help="queries checked by brute force")
     parser.add_argument("--metric", default="bhattacharyya", choices=("bhattacharyya", "euclidean"))
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--m", type=int, default=HNSW_M)
-    parser.add_argument("--ef-construction", type=int, default=HNSW_EF_CONSTRUCTION)
-    parser.add_argument("--ef", type=int, nargs="+", default=[64, 128, 256, 512, 1024])
+    parser.add_argument("--index", nargs="*", default=list(DEFAULT_INDEXES),
+                        help="pq:KF,.. ivfpq:NLIST:NPROBE,..[:KF] hnsw:M:EFC:EF,..")  # fmt: skip
     parser.add_argument("--real", type=Path, default=None, help="a describe collection .npz")
-    parser.add_argument("--no-hnsw", action="store_true", help="the exact index only")
-    parser.add_argument("--quick", action="store_true", help="10K descriptors, efSearch 64/256")
+    parser.add_argument("--quick", action="store_true", help="10K Dirichlet, few settings")
     args = parser.parse_args(argv)
     if args.quick:
-        args.sizes, args.ef, args.queries, args.sample = [10_000], [64, 256], 300, 30
+        args.sizes, args.queries, args.sample, args.single = [10_000], 300, 20, 30
+        args.index = ["pq:10,60", "ivfpq:64:8,32", "hnsw:16:40:64,256"]
+    if "fragments" in args.data and args.dataset is None:
+        parser.error("--data fragments needs --dataset DIR (make_pattern_dataset.py's output)")
     tag = Tag(args.threads)
     faiss = require_faiss()
-    # numpy's BLAS (distance_matrix) takes its threads from the environment; say what it has.
     print(f"CPU: {tag.cpu}; {os.cpu_count()} logical CPUs; faiss {faiss.__version__} "
           f"({faiss.get_compile_options().strip()}), {args.threads} threads; "
+          f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', 'unset')}, "
           f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}; "
           f"load average {os.getloadavg()[0]:.1f}", flush=True)  # fmt: skip
-    rng = np.random.default_rng(0)
-    queries = rng.dirichlet(np.ones(16), size=(args.queries, 5))
     if args.real is not None:
         from edgelbp.archive import load_descriptor_collection
 
         real = load_descriptor_collection(args.real).matrices
-        n = len(real)
-        bench(f"real ({args.real.name})", real, real, args.metric, args, tag, np.arange(n))
-    for n in args.sizes:
-        archive = np.random.default_rng(n).dirichlet(np.ones(16), size=(n, 5))
-        bench("Dirichlet(1)", archive, queries, args.metric, args, tag)
-        del archive
+        bench(f"real ({args.real.name})", real, real, args.metric, args, tag, np.arange(len(real)))
+    fields = code_fields(args.dataset, args.radius) if "fragments" in args.data else None
+    for data in args.data:
+        if data == "dirichlet":
+            queries = dirichlet(args.queries, 0)
+        else:
+            queries = fragments(fields, args.queries, seed=0)
+        for n in args.sizes:
+            start = time.perf_counter()
+            if data == "dirichlet":
+                archive, name = dirichlet(n, n), "Dirichlet(1)"
+            else:
+                archive = fragments(fields, n, seed=n)
+                name = (f"fragments of {args.dataset.name} ({len(fields)} models, R_max "
+                        f"{args.radius:g}, made in {time.perf_counter() - start:.0f} s)")  # fmt: skip
+            bench(name, archive, queries, args.metric, args, tag)
+            del archive
     return 0
 
 
