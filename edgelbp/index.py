@@ -37,6 +37,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,9 +62,10 @@ from .errors import EdgeLBPError, ParameterError
 __all__ = [
     "EXACT_UP_TO",
     "HNSW_EF_CONSTRUCTION",
-    "HNSW_EF_SEARCH",
     "HNSW_M",
-    "PQ_K_FACTOR",
+    "HNSW_EF_LADDER",
+    "PQ_K_FACTOR_LADDER",
+    "TARGET_RECALL",
     "INSTALL_HINT",
     "DescriptorIndex",
     "IndexUnavailableError",
@@ -73,6 +75,7 @@ __all__ = [
     "default_index_path",
     "exact_distances",
     "nearest",
+    "recall_at",
     "require_faiss",
 ]
 
@@ -80,22 +83,33 @@ INDEX_FORMAT = "edgelbp.DescriptorIndex"
 INDEX_VERSION = 1
 #: What to install for the index, as printed when faiss cannot be imported.
 INSTALL_HINT = "pip install 'edgelbp[index]'"
-#: Archives of up to this many descriptors get an exact index, larger ones HNSW. On 2 cores
-#: (scripts/bench_index.py, Dirichlet descriptors) HNSW at recall@10 >= 0.99 is slower than
-#: exact search at 10K (725 against 1,591 queries/s), level at 100K (205 against 184), and at
-#: 1M short of 0.99 (0.963 at efSearch 2048, 17 against 27 queries/s): exact is the better
-#: choice up to the largest archive measured.
-EXACT_UP_TO = 1_000_000
-#: HNSW parameters: neighbours per node, candidate lists at build and at search (efSearch 2048:
-#: the highest recall measured at 1M, 0.963 with efConstruction 80; 512 gives 0.994 at 100K).
-HNSW_M = 32
-HNSW_EF_CONSTRUCTION = 200
-HNSW_EF_SEARCH = 2048
+#: Archives of up to this many descriptors get an exact index; larger ones an approximate one
+#: (HNSW, or the PQ scan where HNSW cannot reach :data:`TARGET_RECALL`). scripts/bench_index.py
+#: and the README's table: at 100K an exact batch costs 2 ms of CPU a query and is the brute
+#: force ranking bit for bit; at 1M it is 10x that, while HNSW on fragment archives is 13x
+#: faster already at 100K.
+EXACT_UP_TO = 100_000
+#: HNSW parameters: neighbours per node and the build's candidate list (M 16 / 40 build a 1M
+#: graph in minutes on 2 cores, M 32 / 80 took 34 min; on fragment archives they reach recall@10
+#: 0.998 at 100K). efSearch is calibrated at build (below) unless given.
+HNSW_M = 16
+HNSW_EF_CONSTRUCTION = 40
+#: efSearch values tried by the calibration, smallest first.
+HNSW_EF_LADDER = (16, 32, 64, 128, 256, 512, 1024, 2048)
+#: The recall@10 that an approximate index is calibrated to reach on held-out archive members.
+TARGET_RECALL = 0.99
+#: Archive members that the calibration queries (each leaving itself out).
+CALIBRATION_QUERIES = 300
+#: 'auto' keeps an HNSW index calibrated to at most this efSearch; beyond, it also builds the PQ
+#: scan and keeps the one that reaches the recall at less CPU a query (on 100K fragments HNSW at
+#: efSearch 256 is 6x faster than the PQ scan, at 1024 level with it).
+AUTO_HNSW_EF = 256
 #: Metrics with an index (EMD is an L1 distance: brute force).
 INDEXED_METRICS = ("bhattacharyya", "euclidean")
 MODES = ("auto", "exact", "pq", "hnsw")
-#: PQ mode: candidates re-ranked in float64 per neighbour asked for (k x PQ_K_FACTOR).
-PQ_K_FACTOR = 60
+#: PQ mode: candidates re-ranked in float64 per neighbour asked for (k x k_factor), the values
+#: the calibration tries (60 reaches recall@10 0.994 on 1M Dirichlet descriptors).
+PQ_K_FACTOR_LADDER = (5, 10, 20, 40, 80, 160, 320)
 # PQ training sample: at most this many descriptors (a fixed random choice), at least
 # _PQ_MIN_TRAIN rows (a smaller archive is repeated: faiss's k-means wants 39 points a centroid).
 _PQ_TRAIN = 65_536
@@ -240,11 +254,14 @@ class DescriptorIndex:
     mode: str
     parameters: dict[str, Any]
     fingerprint: str
-    hnsw: dict[str, int]
-    pq: dict[str, int]
+    hnsw: dict[str, Any]
+    pq: dict[str, Any]
     _archive: _Archive = field(repr=False)
     _faiss: Any = field(repr=False)
     _norm2: float | None = field(default=None, init=False, repr=False)
+    # what the last calibration measured: recall@10 reached, CPU seconds a query
+    _reached: float = field(default=1.0, init=False, repr=False)
+    _cost: float = field(default=0.0, init=False, repr=False)
 
     def __len__(self) -> int:
         return len(self._archive.stack)
@@ -264,12 +281,14 @@ class DescriptorIndex:
         mode: str = "auto",
         m: int = HNSW_M,
         ef_construction: int = HNSW_EF_CONSTRUCTION,
-        ef_search: int = HNSW_EF_SEARCH,
-        k_factor: int = PQ_K_FACTOR,
+        ef_search: int | None = None,
+        k_factor: int | None = None,
         nlist: int = 0,
         nprobe: int = 1,
+        recall: float = TARGET_RECALL,
         threads: int | None = None,
         progress: Callable[..., Any] | None = None,
+        _truth: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> DescriptorIndex:
         """Build the index of an archive.
 
@@ -280,14 +299,21 @@ class DescriptorIndex:
         metric : {'bhattacharyya', 'euclidean'}
             'emd' is refused: it has no Euclidean embedding, and retrieval uses brute force.
         mode : {'auto', 'exact', 'pq', 'hnsw'}
-            'auto': exact up to :data:`EXACT_UP_TO` descriptors, PQ above.
+            'auto': exact up to :data:`EXACT_UP_TO` descriptors; above, HNSW, or the PQ scan
+            when HNSW's calibration falls short of ``recall`` at every efSearch tried.
         m, ef_construction, ef_search : int
-            HNSW's neighbours per node and candidate list lengths (HNSW mode only).
+            HNSW's neighbours per node and candidate list lengths (HNSW mode only). Without
+            ``ef_search``, the smallest of :data:`HNSW_EF_LADDER` that reaches ``recall``.
         k_factor : int
             PQ mode: ``k x k_factor`` candidates of the PQ scan are re-ranked in float64.
+            Without it, the smallest of :data:`PQ_K_FACTOR_LADDER` that reaches ``recall``.
         nlist, nprobe : int
             PQ mode: an inverted file of ``nlist`` k-means cells of which ``nprobe`` are
             scanned per query (0, the default: no inverted file, every code is scanned).
+        recall : float
+            The recall@10 the calibration aims at: measured on :data:`CALIBRATION_QUERIES`
+            archive members (a fixed random choice), each querying the others, against the
+            exact ranking; recorded in ``hnsw`` / ``pq`` as ``recall``.
         threads : int, optional
             faiss's OpenMP threads (default: all). ``1`` makes an HNSW graph reproducible.
         progress : callable, optional
@@ -316,27 +342,50 @@ class DescriptorIndex:
             ("m", m, 2), ("ef_construction", ef_construction, 1), ("ef_search", ef_search, 1),
             ("k_factor", k_factor, 1), ("nlist", nlist, 0), ("nprobe", nprobe, 1),
         ):  # fmt: skip
-            _check_count(name, value, low)
+            if value is not None or name not in ("ef_search", "k_factor"):
+                _check_count(name, value, low)
+        if not isinstance(recall, float | int) or not 0 < recall <= 1:
+            raise ParameterError(f"recall must lie in (0, 1], got {recall!r}")
         faiss = require_faiss()
         archive = _archive(source)
         n = len(archive.stack)
-        if mode == "auto":
+        if nlist > n:
+            raise ParameterError(f"nlist must be at most the archive's size {n}, got {nlist}")
+        auto = mode == "auto"
+        if auto:
             mode = "exact" if n <= EXACT_UP_TO else "hnsw"
         dim = archive.stack.shape[1] * archive.stack.shape[2]
-        hnsw: dict[str, int] = {}
-        pq: dict[str, int] = {}
+        hnsw: dict[str, Any] = {}
+        pq: dict[str, Any] = {}
         if mode == "exact":
             index = faiss.IndexFlatL2(dim)
         elif mode == "pq":
-            if nlist > n:
-                raise ParameterError(f"nlist must be at most the archive's size {n}, got {nlist}")
             index = _train_pq(faiss, archive.stack, metric, int(nlist), threads)
-            pq = {"m": index.d // 2, "k_factor": int(k_factor), "nlist": int(nlist)}
+            pq = {"m": index.d // 2, "k_factor": k_factor or 0, "nlist": int(nlist)}
             pq["nprobe"] = min(int(nprobe), int(nlist)) if nlist else 0
         else:
             index = faiss.IndexHNSWFlat(dim, int(m))
             index.hnsw.efConstruction = int(ef_construction)
             hnsw = {"M": int(m), "ef_construction": int(ef_construction), "ef_search": ef_search}
+        cls._fill(faiss, index, archive, metric, mode, threads, progress)
+        built = cls(metric, mode, archive.parameters, archive.fingerprint, hnsw, pq, archive, index)
+        if mode == "exact" or (ef_search if mode == "hnsw" else k_factor) is not None:
+            return built
+        truth = built._calibrate(recall, threads, _truth)
+        if not auto or (built._reached >= recall and built.hnsw["ef_search"] <= AUTO_HNSW_EF):
+            return built
+        # HNSW needs a long search list (unclustered descriptors) or falls short: the PQ scan,
+        # which reaches any recall, may be faster. Keep whichever reaches it at less CPU.
+        other = cls.build(
+            source, metric, mode="pq", nlist=nlist, nprobe=nprobe, recall=recall,
+            threads=threads, progress=progress, _truth=truth,
+        )  # fmt: skip
+        return min((built, other), key=lambda i: (i._reached < recall, i._cost))
+
+    @staticmethod
+    def _fill(faiss, index, archive, metric, mode, threads, progress) -> None:  # noqa: ANN001
+        """Add the archive's embedded descriptors to a faiss index, in chunks."""
+        n = len(archive.stack)
         with _threads(faiss, threads):
             bar = progress(total=n, desc=f"index ({mode})", unit="descriptor") if progress else None
             try:
@@ -348,7 +397,64 @@ class DescriptorIndex:
             finally:
                 if bar is not None:
                     bar.close()
-        return cls(metric, mode, archive.parameters, archive.fingerprint, hnsw, pq, archive, index)
+
+    def calibrate(self, recall: float = TARGET_RECALL, *, threads: int | None = None) -> float:
+        """Set efSearch (HNSW) or k_factor (PQ) to the smallest value of its ladder
+        (:data:`HNSW_EF_LADDER`, :data:`PQ_K_FACTOR_LADDER`) whose recall@10 reaches ``recall``
+        on :data:`CALIBRATION_QUERIES` archive members, each querying the others, against the
+        exact ranking (the largest value when none does), as :meth:`build` does.
+
+        Returns
+        -------
+        float
+            The recall@10 reached, also recorded in ``hnsw`` / ``pq`` as ``recall``.
+        """
+        if self.mode == "exact":
+            raise ParameterError("an exact index has nothing to calibrate")
+        self._calibrate(recall, threads)
+        return self._reached
+
+    def _calibrate(
+        self, target: float, threads: int | None, truth: tuple | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Set efSearch (HNSW) or k_factor (PQ) to the smallest value of its ladder whose
+        recall@10 on held-out archive members reaches ``target`` (else the largest); record the
+        recall reached, and the CPU time a query took. Returns the (rows, exact neighbours)
+        used, for another calibration on the same archive."""
+        faiss = require_faiss()
+        n = len(self)
+        k = min(10, n - 1)
+        self._reached, self._cost = 1.0, 0.0
+        if k < 1:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 0), dtype=np.int64)
+        if truth is None:
+            rows = np.random.default_rng(1).choice(n, min(n, CALIBRATION_QUERIES), False)
+            rows = np.sort(rows)
+            if self.mode == "hnsw":  # the graph's own float32 vectors serve an exact search
+                flat = faiss.downcast_index(self._faiss.storage)
+            else:
+                flat = faiss.IndexFlatL2(self._faiss.d)
+                self._fill(faiss, flat, self._archive, self.metric, "exact", threads, None)
+            exact = DescriptorIndex(self.metric, "exact", {}, "", {}, {}, self._archive, flat)
+            truth = (
+                rows,
+                exact.search(self._archive.stack[rows], k, exclude=rows, threads=threads).indices,
+            )
+        rows, best = truth
+        queries = self._archive.stack[rows]
+        knob, ladder, settings = (
+            ("ef_search", HNSW_EF_LADDER, self.hnsw) if self.mode == "hnsw"
+            else ("k_factor", PQ_K_FACTOR_LADDER, self.pq)
+        )  # fmt: skip
+        for value in ladder:
+            cpu = time.process_time()
+            found = self.search(queries, k, exclude=rows, threads=threads, **{knob: value})
+            self._cost = (time.process_time() - cpu) / len(rows)
+            self._reached = recall_at(found.indices, best)
+            if self._reached >= target:
+                break
+        settings.update({knob: value, "recall": round(self._reached, 4), "recall_target": target})
+        return truth
 
     # --- files -------------------------------------------------------------------------------
 
@@ -519,7 +625,7 @@ class DescriptorIndex:
         room = n - int(np.any(skip >= 0))
         if not isinstance(k, int | np.integer) or not 1 <= k <= room:
             raise ParameterError(f"k must lie in 1..{room} (the archive's size), got {k!r}")
-        ef = self.hnsw.get("ef_search", 0) if ef_search is None else _check_ef(ef_search)
+        ef = (self.hnsw.get("ef_search") or 0) if ef_search is None else _check_ef(ef_search)
         pq = dict(self.pq)
         for name, value in (("k_factor", k_factor), ("nprobe", nprobe)):
             if value is not None and pq:
@@ -532,7 +638,9 @@ class DescriptorIndex:
         with _threads(faiss, threads):
             for start in range(0, q, _QUERY_CHUNK):
                 rows = np.arange(start, min(q, start + _QUERY_CHUNK))
-                self._search_rows(faiss, stack[rows], skip[rows], k, ef, pq, indices, distances, rows)
+                self._search_rows(
+                    faiss, stack[rows], skip[rows], k, ef, pq, indices, distances, rows
+                )
         return Neighbours(indices, distances)
 
     def _search_rows(self, faiss, stack, skip, k, ef, pq, indices, distances, rows) -> None:  # noqa: ANN001
@@ -607,6 +715,14 @@ class DescriptorIndex:
                 for s in range(0, len(stack), _ADD_CHUNK)
             )
         return self._norm2
+
+
+def recall_at(found: np.ndarray, truth: np.ndarray) -> float:
+    """The fraction of the true neighbours (rows of ``truth``) that ``found`` holds."""
+    hits = sum(
+        len(set(a[a >= 0].tolist()) & set(b.tolist())) for a, b in zip(found, truth, strict=True)
+    )
+    return hits / truth.size
 
 
 def exact_distances(query: np.ndarray, others: np.ndarray, metric: str) -> np.ndarray:

@@ -54,7 +54,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench_locate import cpu_model  # noqa: E402  # scripts/ is on the path of a script
 
 from edgelbp.distances import distance_matrix  # noqa: E402
-from edgelbp.index import DescriptorIndex, brute_force, require_faiss  # noqa: E402
+from edgelbp.index import (  # noqa: E402
+    CALIBRATION_QUERIES,
+    DescriptorIndex,
+    brute_force,
+    recall_at,
+    require_faiss,
+)
 
 K = 10
 BINS = 16
@@ -82,11 +88,6 @@ def rss() -> int:
     return psutil.Process().memory_info().rss
 
 
-def recall(found: np.ndarray, truth: np.ndarray) -> float:
-    hits = [len(set(a[a >= 0]) & set(b)) for a, b in zip(found, truth, strict=True)]
-    return float(np.sum(hits) / truth.size)
-
-
 # --- data ------------------------------------------------------------------------------------
 
 
@@ -103,7 +104,9 @@ def code_fields(dataset: Path, radius: float) -> list[tuple[np.ndarray, np.ndarr
 
         paths = sorted((dataset / "models").glob("*.ply"))
         if not paths:
-            raise SystemExit(f"{dataset}/models holds no .ply: make it with make_pattern_dataset.py")
+            raise SystemExit(
+                f"{dataset}/models holds no .ply: make it with make_pattern_dataset.py"
+            )
         arrays: dict[str, np.ndarray] = {"count": np.array(len(paths))}
         for i, path in enumerate(paths):
             mesh = load_mesh(path)
@@ -142,8 +145,8 @@ def fragments(
     while made < n:
         i = int(rng.integers(len(fields)))
         values, admissible, _ = fields[i]
-        order = breadth_first_order(graphs[i], int(rng.integers(len(values))), directed=True,
-                                    return_predecessors=False)  # symmetric: no transpose  # fmt: skip
+        start = int(rng.integers(len(values)))  # the graph is symmetric: directed saves a copy
+        order = breadth_first_order(graphs[i], start, directed=True, return_predecessors=False)
         count = min(per_seed, n - made)
         top = min(high, len(order))
         sizes = np.sort(np.exp(rng.uniform(np.log(min(low, top)), np.log(top), count)))
@@ -233,9 +236,9 @@ def bench(name, archive, queries, metric, args, tag, exclude=None) -> None:
     rate, text, truth = rates(exact, queries, exclude, args.single, t)
     sample = min(len(queries), args.sample)
     same_bf, same_dm = check_exact(exact, queries, archive, metric, sample, exclude)
-    print(f"  exact: {how}; {text}, batched = {rate / dm_rate:,.1f}x distance_matrix; top {K} equal to brute_force on {same_bf}/{sample} sampled "
-          f"queries, to distance_matrix's stable ranking on {same_dm}/{sample} {tag}",
-          flush=True)  # fmt: skip
+    print(f"  exact: {how}; {text}, batched = {rate / dm_rate:,.1f}x distance_matrix; top {K} "
+          f"equal to brute_force on {same_bf}/{sample} sampled queries, to distance_matrix's "
+          f"stable ranking on {same_dm}/{sample} {tag}", flush=True)  # fmt: skip
     del exact
     for spec in args.index:
         kind, *fields = spec.split(":")
@@ -255,14 +258,23 @@ def bench(name, archive, queries, metric, args, tag, exclude=None) -> None:
         else:
             raise SystemExit(f"unknown index {spec!r}: pq:KF,.. ivfpq:NLIST:NPROBE,..[:KF] "
                              "hnsw:M:EFC:EF,..")  # fmt: skip
-        index, how = built(lambda make=make: DescriptorIndex.build(archive, metric, threads=t,
-                                                                    **make))  # fmt: skip
+        first = sweep[0][2]  # a fixed search setting: no calibration in the build
+        index, how = built(
+            lambda: DescriptorIndex.build(archive, metric, threads=t, **make, **first)  # noqa: B023
+        )
         print(f"  {kind}: {how} {tag}", flush=True)
+        wall, cpu = time.perf_counter(), time.process_time()
+        reached = index.calibrate(threads=t)
+        knob = index.hnsw if index.mode == "hnsw" else index.pq
+        knob = {k: knob[k] for k in ("ef_search", "k_factor") if k in knob}
+        print(f"    calibration (what build does by default): {knob}, recall@10 {reached:.4f} on "
+              f"{CALIBRATION_QUERIES} archive members, {time.perf_counter() - wall:.1f} s "
+              f"({time.process_time() - cpu:.1f} CPU-s) {tag}", flush=True)  # fmt: skip
         for label, value, kw in sweep:
             rate, text, res = rates(index, queries, exclude, args.single, t, **kw)
-            print(f"    {label} {value:>4}: recall@{K} {recall(res.indices, truth.indices):.4f}; "
-                  f"{text}; batched = {rate / dm_rate:,.1f}x distance_matrix {tag}",
-                  flush=True)  # fmt: skip
+            hit = recall_at(res.indices, truth.indices)
+            print(f"    {label} {value:>4}: recall@{K} {hit:.4f}; {text}; batched = "
+                  f"{rate / dm_rate:,.1f}x distance_matrix {tag}", flush=True)  # fmt: skip
         del index
 
 
@@ -312,8 +324,9 @@ def main(argv: list[str] | None = None) -> int:
                 archive, name = dirichlet(n, n), "Dirichlet(1)"
             else:
                 archive = fragments(fields, n, seed=n)
+                made = time.perf_counter() - start
                 name = (f"fragments of {args.dataset.name} ({len(fields)} models, R_max "
-                        f"{args.radius:g}, made in {time.perf_counter() - start:.0f} s)")  # fmt: skip
+                        f"{args.radius:g}, made in {made:.0f} s)")  # fmt: skip
             bench(name, archive, queries, args.metric, args, tag)
             del archive
     return 0

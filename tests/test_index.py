@@ -24,10 +24,14 @@ from edgelbp.archive import load_descriptor_collection, save_descriptor_collecti
 from edgelbp.distances import distance_matrix
 from edgelbp.errors import IncompatibleDescriptorsError, ParameterError
 from edgelbp.index import (
+    HNSW_EF_LADDER,
+    HNSW_M,
+    PQ_K_FACTOR_LADDER,
     DescriptorIndex,
     StaleIndexError,
     brute_force,
     default_index_path,
+    exact_distances,
     nearest,
 )
 from edgelbp.io import compute_codes, load_mesh
@@ -141,21 +145,73 @@ def test_exact_ranking_is_the_same_for_any_thread_count():
 # --- HNSW ------------------------------------------------------------------------------------
 
 
+def recall_of(res, exact) -> float:
+    return np.mean([len(set(a) & set(b)) / 10 for a, b in zip(res.indices, exact, strict=True)])
+
+
 @pytest.mark.parametrize("metric", METRICS)
 def test_hnsw_recall_at_10_on_random_descriptors(metric):
     archive = dirichlet(4000, seed=6)
     queries = dirichlet(200, seed=7)
     index = DescriptorIndex.build(archive, metric, mode="hnsw")
-    assert index.mode == "hnsw" and index.hnsw["M"] >= 2
-    res = index.search(queries, 10)
+    # efSearch calibrated at build: the smallest of the ladder reaching recall 0.99 on members
+    assert index.mode == "hnsw" and index.hnsw["M"] == HNSW_M
+    assert index.hnsw["ef_search"] in HNSW_EF_LADDER and index.hnsw["recall"] >= 0.99
     exact = reference(queries, archive, metric, 10)
-    recall = np.mean([len(set(a) & set(b)) / 10 for a, b in zip(res.indices, exact, strict=True)])
-    assert recall >= 0.99, recall
+    assert recall_of(index.search(queries, 10), exact) >= 0.98  # fresh queries: near it
+    smaller = HNSW_EF_LADDER[HNSW_EF_LADDER.index(index.hnsw["ef_search"]) - 1]
+    assert (
+        DescriptorIndex.build(archive, metric, mode="hnsw", recall=0.9).hnsw["ef_search"] <= smaller
+    )
+    assert index.search(queries, 10, ef_search=smaller) is not None
+    assert recall_of(index.search(queries, 10, ef_search=16), exact) < 0.99  # it needed more
+    res = index.search(queries, 10)
     # the distances reported are the package's own, of the candidates found
     matrix = distance_matrix(queries, metric=metric, others=archive)
     np.testing.assert_allclose(
         res.distances, np.take_along_axis(matrix, res.indices, 1), rtol=1e-12, atol=1e-14
     )
+
+
+@pytest.mark.parametrize("metric", METRICS)
+def test_pq_scan_recall_and_exact_distances(metric):
+    archive = dirichlet(4000, seed=11)
+    queries = dirichlet(200, seed=12)
+    index = DescriptorIndex.build(archive, metric, mode="pq")
+    assert index.mode == "pq" and index.pq["m"] == 40 and index.pq["nlist"] == 0
+    assert index.pq["k_factor"] in PQ_K_FACTOR_LADDER and index.pq["recall"] >= 0.99
+    exact = reference(queries, archive, metric, 10)
+    res = index.search(queries, 10)
+    assert recall_of(res, exact) >= 0.98
+    assert recall_of(index.search(queries, 10, k_factor=1), exact) < 0.9  # the re-rank matters
+    # the distances are the package's own, bit for bit those of brute force
+    for q, got_i, got_d in zip(queries, res.indices, res.distances, strict=True):
+        np.testing.assert_array_equal(got_d, exact_distances(q, archive[got_i], metric))
+    # a fixed k_factor skips the calibration; an odd dimension (5 x 17 'riu2' bins) is padded
+    fixed = DescriptorIndex.build(dirichlet(2000, seed=13, bins=17), metric, mode="pq", k_factor=40)
+    assert fixed.pq["k_factor"] == 40 and "recall" not in fixed.pq and fixed.pq["m"] == 43
+    odd = dirichlet(100, seed=14, bins=17)
+    exact = reference(odd, dirichlet(2000, seed=13, bins=17), metric, 10)
+    assert recall_of(fixed.search(odd, 10), exact) >= 0.98
+
+
+def test_pq_inverted_file_scans_nprobe_cells():
+    archive = dirichlet(3000, seed=15)
+    queries = dirichlet(100, seed=16)
+    index = DescriptorIndex.build(archive, mode="pq", nlist=32, nprobe=32, k_factor=40)
+    assert (index.pq["nlist"], index.pq["nprobe"]) == (32, 32)
+    exact = reference(queries, archive, "bhattacharyya", 10)
+    every = recall_of(index.search(queries, 10), exact)
+    assert every >= 0.98 and recall_of(index.search(queries, 10, nprobe=1), exact) < every
+    with pytest.raises(ParameterError, match="nlist must be at most"):
+        DescriptorIndex.build(archive[:10], mode="pq", nlist=11)
+
+
+def test_pq_index_is_the_same_file_for_any_thread_count(tmp_path):
+    archive = dirichlet(3000, seed=17)
+    a = DescriptorIndex.build(archive, mode="pq", threads=1).save(tmp_path / "a.index")
+    b = DescriptorIndex.build(archive, mode="pq", threads=2).save(tmp_path / "b.index")
+    assert a.read_bytes() == b.read_bytes()
 
 
 def test_hnsw_graph_on_one_thread_is_the_same_file_every_time(tmp_path):
@@ -168,16 +224,26 @@ def test_hnsw_graph_on_one_thread_is_the_same_file_every_time(tmp_path):
 def test_auto_mode_follows_the_size_threshold(monkeypatch):
     import edgelbp.index as module
 
-    archive = dirichlet(300, seed=8)
+    archive = dirichlet(3000, seed=8)
+    monkeypatch.setattr(module, "EXACT_UP_TO", 3000)
     assert DescriptorIndex.build(archive).mode == "exact"
-    monkeypatch.setattr(module, "EXACT_UP_TO", 299)
-    assert DescriptorIndex.build(archive).mode == "hnsw"
+    monkeypatch.setattr(module, "EXACT_UP_TO", 2999)
+    index = DescriptorIndex.build(archive)
+    assert index.mode == "hnsw" and index.hnsw["ef_search"] <= module.AUTO_HNSW_EF
+    # HNSW needing more than AUTO_HNSW_EF: the PQ scan is built too, the cheaper one kept
+    monkeypatch.setattr(module, "AUTO_HNSW_EF", 16)
+    index = DescriptorIndex.build(archive)
+    assert index.mode in ("hnsw", "pq") and (index.hnsw or index.pq)["recall"] >= 0.99
+    # ... unless HNSW falls short: on unclustered descriptors with a tiny search list it does
+    monkeypatch.setattr(module, "HNSW_EF_LADDER", (16,))
+    index = DescriptorIndex.build(archive)
+    assert index.mode == "pq" and index.pq["recall"] >= 0.99
 
 
 # --- files -----------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("mode", ("exact", "hnsw"))
+@pytest.mark.parametrize("mode", ("exact", "pq", "hnsw"))
 def test_save_load_round_trip(real_collection, tmp_path, mode):
     path, _ = real_collection
     collection = load_descriptor_collection(path)
@@ -187,6 +253,7 @@ def test_save_load_round_trip(real_collection, tmp_path, mode):
         index.save(out)
     back = DescriptorIndex.load(out, load_descriptor_collection(path))
     assert (back.metric, back.mode, back.fingerprint) == ("euclidean", mode, index.fingerprint)
+    assert (back.hnsw, back.pq) == (index.hnsw, index.pq)
     assert back.parameters == index.parameters and back.names == collection.names
     meta = DescriptorIndex.read_metadata(out)
     assert meta["count"] == len(collection) and meta["parameters"]["rings"] == 5
