@@ -714,17 +714,16 @@ def _index_arguments(parser: argparse.ArgumentParser) -> None:
         default="bhattacharyya",
         help="the distance the index serves (EMD has none: retrieve uses brute force)",
     )
-    from .index import EXACT_UP_TO
+    from .index import AUTO_HNSW_EF, EXACT_UP_TO, TARGET_RECALL
 
     mode = build.add_mutually_exclusive_group()
-    for flag, what, when in (("exact", "exact", "up to"), ("hnsw", "approximate HNSW", "above")):
-        mode.add_argument(
-            f"--{flag}",
-            action="store_const",
-            const=flag,
-            dest="mode",
-            help=f"{what} search (default {when} {EXACT_UP_TO:,} descriptors)",
-        )
+    for flag, what in (
+        ("exact", f"exact search (default up to {EXACT_UP_TO:,} descriptors)"),
+        ("hnsw", f"HNSW graph (default above), efSearch calibrated to recall@10 {TARGET_RECALL}"),
+        ("pq", f"4-bit PQ scan re-ranked in float64 (default above when HNSW needs efSearch > "
+               f"{AUTO_HNSW_EF} and the scan is cheaper)"),
+    ):  # fmt: skip
+        mode.add_argument(f"--{flag}", action="store_const", const=flag, dest="mode", help=what)
     build.set_defaults(mode="auto")
     _add_force(build)
 
@@ -741,9 +740,15 @@ def _index_run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     index = DescriptorIndex.build(collection, args.metric, mode=args.mode, progress=_progress)
     index.save(out, force=args.force)
+    settings = index.hnsw or index.pq
+    tuned = "" if "recall" not in settings else (
+        f"; {'efSearch' if index.hnsw else 'k_factor'} "
+        f"{settings['ef_search' if index.hnsw else 'k_factor']}: recall@10 {settings['recall']} "
+        "on held-out archive members"
+    )  # fmt: skip
     print(
         f"wrote {out}: {index.mode} {index.metric} index of {len(index):,} descriptors in "
-        f"{time.perf_counter() - started:.1f} s"
+        f"{time.perf_counter() - started:.1f} s{tuned}"
     )
     return 0
 

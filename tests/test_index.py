@@ -392,6 +392,24 @@ def test_cli_build_then_retrieve_through_the_index(described, tmp_path):
     assert not (tmp_path / "emd.index").exists()
 
 
+@pytest.mark.parametrize("flag", ("--pq", "--hnsw"))
+def test_cli_approximate_index_is_calibrated_and_used(described, tmp_path, flag):
+    archive = tmp_path / "archive.npz"
+    for suffix in (".npz", ".json", ".csv"):
+        shutil.copy(described.with_suffix(suffix), archive.with_suffix(suffix))
+    query = ("retrieve", archive, "--query", "bone", "-k", "3", "--format", "json")
+    before = edgelbp(*query)
+    built = edgelbp("index", "build", archive, flag)
+    assert built.returncode == 0, built.stderr
+    assert f"{flag[2:]} bhattacharyya index of 4 descriptors" in built.stdout
+    assert "recall@10 1.0 on held-out archive members" in built.stdout
+    assert DescriptorIndex.read_metadata(default_index_path(archive))["mode"] == flag[2:]
+    after = edgelbp(*query)
+    assert after.returncode == 0 and f"retrieve: {flag[2:]} index" in after.stderr, after.stderr
+    # 4 models: every one is a candidate, so the ranking is the brute-force one
+    assert json.loads(after.stdout)["results"] == json.loads(before.stdout)["results"]
+
+
 def test_cli_stale_index_is_refused(described, tmp_path):
     archive = tmp_path / "archive.npz"
     index = default_index_path(archive)
