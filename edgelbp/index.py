@@ -9,7 +9,7 @@ that space are the k nearest descriptors, in the same order. The Euclidean metri
 Frobenius norm, the Euclidean distance of the flattened matrices themselves. EMD (an L1 distance
 between per-ring CDFs) has no index here: :func:`nearest` computes it by brute force.
 
-Two modes, both from faiss (``pip install 'edgelbp[index]'``):
+Three modes, all from faiss (``pip install 'edgelbp[index]'``):
 
 - ``'exact'`` (``IndexFlatL2``, the default up to :data:`EXACT_UP_TO` descriptors): faiss proposes
   candidates in float32; they are re-ranked in float64 (:func:`exact_distances`, the form of
@@ -18,18 +18,35 @@ Two modes, both from faiss (``pip install 'edgelbp[index]'``):
   k-th. The result is :func:`brute_force`'s ranking exactly, which is that of
   ``argsort(distance_matrix(...), kind='stable')`` except where distance_matrix's own rounding
   (1e-16, varying with the batch) splits equal descriptors: here they tie, by position.
-- ``'hnsw'`` (``IndexHNSWFlat``, above): approximate; the candidates it finds are re-ranked the
-  same way, so the distances it reports are exact, but a true neighbour may be missed
-  (recall@10 in ``scripts/bench_index.py``).
+- ``'hnsw'`` (``IndexHNSWFlat``): a graph walk proposes ``efSearch`` candidates.
+- ``'pq'`` (``IndexPQFastScan``, 2 dimensions per 4-bit sub-quantiser; optionally behind an
+  inverted file): every code is scanned with SIMD look-ups, and the ``k x k_factor`` nearest by
+  the codes are the candidates.
+
+In both approximate modes the candidates are re-ranked the same way, so the distances reported
+are exact, but a true neighbour may be missed. Their search knob (efSearch, k_factor) is
+calibrated at build: the smallest value of a ladder whose recall@10 reaches
+:data:`TARGET_RECALL` on :data:`CALIBRATION_QUERIES` archive members, each querying the others,
+against the exact ranking; the recall reached is recorded with the index. Above
+:data:`EXACT_UP_TO`, ``'auto'`` builds HNSW and keeps it when that needs efSearch <=
+:data:`AUTO_HNSW_EF`; otherwise it builds the PQ scan too and keeps whichever reached the recall
+at less CPU a query. An HNSW over :data:`AUTO_PROBE` of the descriptors, calibrated first, spares
+an unclustered archive the full HNSW build when even that sample needs a longer list.
+
+The two suit opposite data (scripts/bench_index.py, the README's table). On archives of
+fragments, whose near neighbours are near-duplicates, HNSW reaches 0.99 with a short list while
+4-bit codes are too coarse to order them; on unclustered (Dirichlet) descriptors HNSW needs
+lists of thousands and the PQ scan gets there with k_factor 60-80.
 
 An index is saved as one ``.npz`` (written atomically) holding the faiss index and, as JSON, the
 metric, the mode, the descriptor parameters and a SHA-256 fingerprint of the archive's names,
 parameters and descriptors. :meth:`DescriptorIndex.load` takes the archive as well (the float64
 descriptors are re-ranked from it, not stored twice) and refuses an index built from anything else.
 
-Reproducibility: exact mode gives the same bits whatever the thread count. faiss builds an HNSW
-graph with several threads in a scheduling-dependent order, so HNSW results are reproducible for
-one index file, and from one build to the next only with ``threads=1``.
+Reproducibility: exact and PQ modes give the same bits whatever the thread count (PQ's k-means
+trains on a fixed sample; tests/test_index.py compares the files). faiss builds an HNSW graph
+with several threads in a scheduling-dependent order, so HNSW results are reproducible for one
+index file, and from one build to the next only with ``threads=1``.
 """
 
 from __future__ import annotations
@@ -63,6 +80,9 @@ __all__ = [
     "EXACT_UP_TO",
     "HNSW_EF_CONSTRUCTION",
     "HNSW_M",
+    "AUTO_HNSW_EF",
+    "AUTO_PROBE",
+    "CALIBRATION_QUERIES",
     "HNSW_EF_LADDER",
     "PQ_K_FACTOR_LADDER",
     "TARGET_RECALL",
@@ -89,21 +109,28 @@ INSTALL_HINT = "pip install 'edgelbp[index]'"
 #: force ranking bit for bit; at 1M it is 10x that, while HNSW on fragment archives is 13x
 #: faster already at 100K.
 EXACT_UP_TO = 100_000
-#: HNSW parameters: neighbours per node and the build's candidate list (M 16 / 40 build a 1M
-#: graph in minutes on 2 cores, M 32 / 80 took 34 min; on fragment archives they reach recall@10
-#: 0.998 at 100K). efSearch is calibrated at build (below) unless given.
-HNSW_M = 16
-HNSW_EF_CONSTRUCTION = 40
+#: HNSW parameters: neighbours per node and the build's candidate list. On 1M fragment
+#: descriptors M 32 / 100 built in 296 s (120 CPU-s) on 2 loaded cores and reach recall@10 0.994
+#: at efSearch 256; M 16 / 40 built in 164 s but reach only 0.988 at efSearch 1024. efSearch is
+#: calibrated at build (below) unless given.
+HNSW_M = 32
+HNSW_EF_CONSTRUCTION = 100
 #: efSearch values tried by the calibration, smallest first.
 HNSW_EF_LADDER = (16, 32, 64, 128, 256, 512, 1024, 2048)
-#: The recall@10 that an approximate index is calibrated to reach on held-out archive members.
-TARGET_RECALL = 0.99
+#: The recall@10 that an approximate index is calibrated to reach on held-out archive members:
+#: above the 0.99 aimed at by more than the sampling error of 300 queries (about 0.002).
+TARGET_RECALL = 0.995
 #: Archive members that the calibration queries (each leaving itself out).
 CALIBRATION_QUERIES = 300
 #: 'auto' keeps an HNSW index calibrated to at most this efSearch; beyond, it also builds the PQ
 #: scan and keeps the one that reaches the recall at less CPU a query (on 100K fragments HNSW at
 #: efSearch 256 is 6x faster than the PQ scan, at 1024 level with it).
 AUTO_HNSW_EF = 256
+#: Before building HNSW over a large archive, 'auto' calibrates one over this many of its
+#: descriptors (a fixed random choice): when that already needs efSearch > AUTO_HNSW_EF or
+#: falls short, the archive is unclustered and gets the PQ scan without the HNSW build (which
+#: took 34 min at 1M unclustered descriptors, against 5 min for fragments).
+AUTO_PROBE = 50_000
 #: Metrics with an index (EMD is an L1 distance: brute force).
 INDEXED_METRICS = ("bhattacharyya", "euclidean")
 MODES = ("auto", "exact", "pq", "hnsw")
@@ -288,7 +315,6 @@ class DescriptorIndex:
         recall: float = TARGET_RECALL,
         threads: int | None = None,
         progress: Callable[..., Any] | None = None,
-        _truth: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> DescriptorIndex:
         """Build the index of an archive.
 
@@ -354,6 +380,15 @@ class DescriptorIndex:
         auto = mode == "auto"
         if auto:
             mode = "exact" if n <= EXACT_UP_TO else "hnsw"
+        if auto and mode == "hnsw" and n > AUTO_PROBE and ef_search is None:
+            rows = np.sort(np.random.default_rng(2).choice(n, AUTO_PROBE, replace=False))
+            probe = cls.build(
+                archive.stack[rows], metric, mode="hnsw", m=m, ef_construction=ef_construction,
+                recall=recall, threads=threads,
+            )  # fmt: skip
+            if probe._reached < recall or probe.hnsw["ef_search"] > AUTO_HNSW_EF:
+                mode = "pq"
+            del probe
         dim = archive.stack.shape[1] * archive.stack.shape[2]
         hnsw: dict[str, Any] = {}
         pq: dict[str, Any] = {}
@@ -367,94 +402,95 @@ class DescriptorIndex:
             index = faiss.IndexHNSWFlat(dim, int(m))
             index.hnsw.efConstruction = int(ef_construction)
             hnsw = {"M": int(m), "ef_construction": int(ef_construction), "ef_search": ef_search}
-        cls._fill(faiss, index, archive, metric, mode, threads, progress)
-        built = cls(metric, mode, archive.parameters, archive.fingerprint, hnsw, pq, archive, index)
-        if mode == "exact" or (ef_search if mode == "hnsw" else k_factor) is not None:
-            return built
-        truth = built._calibrate(recall, threads, _truth)
-        if not auto or (built._reached >= recall and built.hnsw["ef_search"] <= AUTO_HNSW_EF):
+        calibrating = mode != "exact" and (ef_search if mode == "hnsw" else k_factor) is None
+        held = _held_out(n) if calibrating and mode == "hnsw" else None
+        if held is not None:
+            # The calibration queries must be new to the graph: a member's own node lists its
+            # neighbours, which made recall on members 0.997 where new queries got 0.976. They
+            # are added after it, so the graph maps its ids to archive positions.
+            index = faiss.IndexIDMap2(index)
+            rows = np.setdiff1d(np.arange(n), held)
+        else:
+            rows = np.arange(n)
+        bar = progress(total=n, desc=f"index ({mode})", unit="descriptor") if progress else None
+        try:
+            cls._fill(faiss, index, archive, metric, rows, threads, bar)
+            built = cls(
+                metric, mode, archive.parameters, archive.fingerprint, hnsw, pq, archive, index
+            )
+            if calibrating:
+                built._calibrate(recall, threads, held)
+            if held is not None:
+                cls._fill(faiss, index, archive, metric, held, threads, bar)
+        finally:
+            if bar is not None:
+                bar.close()
+        if (
+            not auto
+            or not calibrating
+            or mode == "pq"
+            or (built._reached >= recall and built.hnsw["ef_search"] <= AUTO_HNSW_EF)
+        ):
             return built
         # HNSW needs a long search list (unclustered descriptors) or falls short: the PQ scan,
         # which reaches any recall, may be faster. Keep whichever reaches it at less CPU.
         other = cls.build(
             source, metric, mode="pq", nlist=nlist, nprobe=nprobe, recall=recall,
-            threads=threads, progress=progress, _truth=truth,
+            threads=threads, progress=progress,
         )  # fmt: skip
         return min((built, other), key=lambda i: (i._reached < recall, i._cost))
 
     @staticmethod
-    def _fill(faiss, index, archive, metric, mode, threads, progress) -> None:  # noqa: ANN001
-        """Add the archive's embedded descriptors to a faiss index, in chunks."""
-        n = len(archive.stack)
+    def _fill(faiss, index, archive, metric, rows, threads, bar) -> None:  # noqa: ANN001
+        """Add the archive's embedded descriptors at ``rows`` to a faiss index, in chunks (with
+        their positions as ids when it maps ids)."""
+        ids = hasattr(index, "id_map")
         with _threads(faiss, threads):
-            bar = progress(total=n, desc=f"index ({mode})", unit="descriptor") if progress else None
-            try:
-                for start in range(0, n, _ADD_CHUNK):
-                    chunk = archive.stack[start : start + _ADD_CHUNK]
-                    index.add(_float32(_embedding(chunk, metric), index.d))
-                    if bar is not None:
-                        bar.update(len(chunk))
-            finally:
+            for start in range(0, len(rows), _ADD_CHUNK):
+                part = rows[start : start + _ADD_CHUNK]
+                chunk = _float32(_embedding(archive.stack[part], metric), index.d)
+                if ids:
+                    index.add_with_ids(chunk, part.astype(np.int64))
+                else:
+                    index.add(chunk)
                 if bar is not None:
-                    bar.close()
+                    bar.update(len(part))
 
-    def calibrate(self, recall: float = TARGET_RECALL, *, threads: int | None = None) -> float:
-        """Set efSearch (HNSW) or k_factor (PQ) to the smallest value of its ladder
-        (:data:`HNSW_EF_LADDER`, :data:`PQ_K_FACTOR_LADDER`) whose recall@10 reaches ``recall``
-        on :data:`CALIBRATION_QUERIES` archive members, each querying the others, against the
-        exact ranking (the largest value when none does), as :meth:`build` does.
-
-        Returns
-        -------
-        float
-            The recall@10 reached, also recorded in ``hnsw`` / ``pq`` as ``recall``.
-        """
-        if self.mode == "exact":
-            raise ParameterError("an exact index has nothing to calibrate")
-        self._calibrate(recall, threads)
-        return self._reached
-
-    def _calibrate(
-        self, target: float, threads: int | None, truth: tuple | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _calibrate(self, target: float, threads: int | None, held: np.ndarray | None) -> None:
         """Set efSearch (HNSW) or k_factor (PQ) to the smallest value of its ladder whose
-        recall@10 on held-out archive members reaches ``target`` (else the largest); record the
-        recall reached, and the CPU time a query took. Returns the (rows, exact neighbours)
-        used, for another calibration on the same archive."""
+        recall@10 reaches ``target`` (else the largest); record the recall reached, and the CPU
+        time a query took. The queries are the ``held`` rows, not in the index yet, or (None)
+        archive members each leaving itself out."""
         faiss = require_faiss()
         n = len(self)
-        k = min(10, n - 1)
+        if held is None:
+            held = _held_out(n, members=True)
+            indexed, exclude = np.arange(n), held
+        else:
+            indexed, exclude = np.setdiff1d(np.arange(n), held), None
+        k = min(10, len(indexed) - (exclude is not None))
         self._reached, self._cost = 1.0, 0.0
-        if k < 1:
-            return np.zeros(0, dtype=np.int64), np.zeros((0, 0), dtype=np.int64)
-        if truth is None:
-            rows = np.random.default_rng(1).choice(n, min(n, CALIBRATION_QUERIES), False)
-            rows = np.sort(rows)
-            if self.mode == "hnsw":  # the graph's own float32 vectors serve an exact search
-                flat = faiss.downcast_index(self._faiss.storage)
-            else:
-                flat = faiss.IndexFlatL2(self._faiss.d)
-                self._fill(faiss, flat, self._archive, self.metric, "exact", threads, None)
-            exact = DescriptorIndex(self.metric, "exact", {}, "", {}, {}, self._archive, flat)
-            truth = (
-                rows,
-                exact.search(self._archive.stack[rows], k, exclude=rows, threads=threads).indices,
-            )
-        rows, best = truth
-        queries = self._archive.stack[rows]
+        if k < 1 or not len(held):
+            return
+        # the exact ranking among the indexed rows, from a temporary flat index of them
+        flat = faiss.IndexIDMap2(faiss.IndexFlatL2(self._faiss.d))
+        self._fill(faiss, flat, self._archive, self.metric, indexed, threads, None)
+        exact = DescriptorIndex(self.metric, "exact", {}, "", {}, {}, self._archive, flat)
+        queries = self._archive.stack[held]
+        best = exact.search(queries, k, exclude=exclude, threads=threads).indices
+        del exact, flat
         knob, ladder, settings = (
             ("ef_search", HNSW_EF_LADDER, self.hnsw) if self.mode == "hnsw"
             else ("k_factor", PQ_K_FACTOR_LADDER, self.pq)
         )  # fmt: skip
         for value in ladder:
             cpu = time.process_time()
-            found = self.search(queries, k, exclude=rows, threads=threads, **{knob: value})
-            self._cost = (time.process_time() - cpu) / len(rows)
+            found = self.search(queries, k, exclude=exclude, threads=threads, **{knob: value})
+            self._cost = (time.process_time() - cpu) / len(held)
             self._reached = recall_at(found.indices, best)
             if self._reached >= target:
                 break
         settings.update({knob: value, "recall": round(self._reached, 4), "recall_target": target})
-        return truth
 
     # --- files -------------------------------------------------------------------------------
 
@@ -780,6 +816,13 @@ def brute_force(
     if exclude is not None:
         order = order[order != exclude]
     return order[:k], d[order[:k]]
+
+
+def _held_out(n: int, members: bool = False) -> np.ndarray:
+    """The calibration's query rows: a fixed random choice of CALIBRATION_QUERIES (of at most
+    half the archive when they are held out of it)."""
+    size = min(CALIBRATION_QUERIES, n if members else n // 2)
+    return np.sort(np.random.default_rng(1).choice(n, size, replace=False))
 
 
 def _check_ef(value: Any) -> int:

@@ -63,11 +63,12 @@ from edgelbp.index import (  # noqa: E402
 )
 
 K = 10
+CALIBRATED = ("ef_search", "k_factor", "recall")
 BINS = 16
-# The index settings measured by default: the PQ scan at several candidate factors, the PQ scan
-# behind an inverted file of 1,024 cells at several nprobe, and HNSW (M 16, efConstruction 40:
-# a graph that builds at 1M in minutes) at several efSearch.
-DEFAULT_INDEXES = ("pq:10,30,60,100", "ivfpq:1024:16,64,256:60", "hnsw:16:40:64,256,1024")
+# The indexes measured by default: what `edgelbp index build` makes (auto), the PQ scan at
+# several candidate factors, the PQ scan behind an inverted file of 1,024 cells at several
+# nprobe, and HNSW (the default M 32, efConstruction 100) at several efSearch.
+DEFAULT_INDEXES = ("auto", "pq:30,60,100", "ivfpq:1024:16,64,256:60", "hnsw:32:100:128,256,512")
 
 
 class Tag:
@@ -255,21 +256,18 @@ def bench(name, archive, queries, metric, args, tag, exclude=None) -> None:
             make = {"mode": "hnsw", "m": lists[0][0], "ef_construction": lists[1][0]}
             sweep = [("efSearch", v, {"ef_search": v}) for v in lists[2]]
             kind = f"hnsw M {lists[0][0]} efConstruction {lists[1][0]}"
+        elif kind == "auto":  # what `edgelbp index build` does
+            make, sweep = {}, [("as built", 0, {})]
         else:
-            raise SystemExit(f"unknown index {spec!r}: pq:KF,.. ivfpq:NLIST:NPROBE,..[:KF] "
+            raise SystemExit(f"unknown index {spec!r}: auto pq:KF,.. ivfpq:NLIST:NPROBE,..[:KF] "
                              "hnsw:M:EFC:EF,..")  # fmt: skip
-        first = sweep[0][2]  # a fixed search setting: no calibration in the build
-        index, how = built(
-            lambda: DescriptorIndex.build(archive, metric, threads=t, **make, **first)  # noqa: B023
-        )
-        print(f"  {kind}: {how} {tag}", flush=True)
-        wall, cpu = time.perf_counter(), time.process_time()
-        reached = index.calibrate(threads=t)
-        knob = index.hnsw if index.mode == "hnsw" else index.pq
-        knob = {k: knob[k] for k in ("ef_search", "k_factor") if k in knob}
-        print(f"    calibration (what build does by default): {knob}, recall@10 {reached:.4f} on "
-              f"{CALIBRATION_QUERIES} archive members, {time.perf_counter() - wall:.1f} s "
-              f"({time.process_time() - cpu:.1f} CPU-s) {tag}", flush=True)  # fmt: skip
+        if kind.startswith("ivfpq"):
+            make["nprobe"] = sweep[0][1]
+        index, how = built(lambda: DescriptorIndex.build(archive, metric, threads=t, **make))  # noqa: B023
+        chosen = {k: v for k, v in (index.hnsw or index.pq).items() if k in CALIBRATED}
+        kind = f"auto -> {index.mode}" if kind == "auto" else kind
+        print(f"  {kind}: {how}, calibration included (what build does by default): {chosen} "
+              f"on {CALIBRATION_QUERIES} held-out archive members {tag}", flush=True)  # fmt: skip
         for label, value, kw in sweep:
             rate, text, res = rates(index, queries, exclude, args.single, t, **kw)
             hit = recall_at(res.indices, truth.indices)
@@ -291,7 +289,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--metric", default="bhattacharyya", choices=("bhattacharyya", "euclidean"))
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--index", nargs="*", default=list(DEFAULT_INDEXES),
-                        help="pq:KF,.. ivfpq:NLIST:NPROBE,..[:KF] hnsw:M:EFC:EF,..")  # fmt: skip
+                        help="auto pq:KF,.. ivfpq:NLIST:NPROBE,..[:KF] hnsw:M:EFC:EF,..",
+                        )  # fmt: skip
     parser.add_argument("--real", type=Path, default=None, help="a describe collection .npz")
     parser.add_argument("--quick", action="store_true", help="10K Dirichlet, few settings")
     args = parser.parse_args(argv)

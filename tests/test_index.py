@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pymeshlab
 import pytest
+from tqdm import tqdm
 
 from edgelbp.archive import load_descriptor_collection, save_descriptor_collection
 from edgelbp.distances import distance_matrix
@@ -236,8 +237,20 @@ def test_auto_mode_follows_the_size_threshold(monkeypatch):
     assert index.mode in ("hnsw", "pq") and (index.hnsw or index.pq)["recall"] >= 0.99
     # ... unless HNSW falls short: on unclustered descriptors with a tiny search list it does
     monkeypatch.setattr(module, "HNSW_EF_LADDER", (16,))
-    index = DescriptorIndex.build(archive)
-    assert index.mode == "pq" and index.pq["recall"] >= 0.99
+    built = []  # the progress bars opened: one per faiss index filled over the whole archive
+
+    def progress(**kw):
+        built.append(kw["desc"])
+        return tqdm(**kw, disable=True)
+
+    index = DescriptorIndex.build(archive, progress=progress)
+    assert index.mode == "pq" and index.pq["recall"] >= module.TARGET_RECALL
+    assert built == ["index (hnsw)", "index (pq)"]
+    # a probe over a sample that HNSW cannot serve spares the archive the HNSW build
+    monkeypatch.setattr(module, "AUTO_PROBE", 1000)
+    built.clear()
+    probed = DescriptorIndex.build(archive, progress=progress)
+    assert built == ["index (pq)"] and probed.pq == index.pq
 
 
 # --- files -----------------------------------------------------------------------------------
