@@ -26,8 +26,9 @@ Three modes, all from faiss (``pip install 'edgelbp[index]'``):
 In both approximate modes the candidates are re-ranked the same way, so the distances reported
 are exact, but a true neighbour may be missed. Their search knob (efSearch, k_factor) is
 calibrated at build: the smallest value of a ladder whose recall@10 reaches
-:data:`TARGET_RECALL` on :data:`CALIBRATION_QUERIES` archive members, each querying the others,
-against the exact ranking; the recall reached is recorded with the index. Above
+:data:`TARGET_RECALL` on :data:`CALIBRATION_QUERIES` archive descriptors against the exact
+ranking (for HNSW held out of the graph until then, for PQ members each leaving itself out); the
+recall reached is recorded with the index. Above
 :data:`EXACT_UP_TO`, ``'auto'`` builds HNSW and keeps it when that needs efSearch <=
 :data:`AUTO_HNSW_EF`; otherwise it builds the PQ scan too and keeps whichever reached the recall
 at less CPU a query. An HNSW over :data:`AUTO_PROBE` of the descriptors, calibrated first, spares
@@ -120,7 +121,7 @@ HNSW_EF_LADDER = (16, 32, 64, 128, 256, 512, 1024, 2048)
 #: The recall@10 that an approximate index is calibrated to reach on held-out archive members:
 #: above the 0.99 aimed at by more than the sampling error of 300 queries (about 0.002).
 TARGET_RECALL = 0.995
-#: Archive members that the calibration queries (each leaving itself out).
+#: Archive descriptors that the calibration queries (at most half the archive for HNSW).
 CALIBRATION_QUERIES = 300
 #: 'auto' keeps an HNSW index calibrated to at most this efSearch; beyond, it also builds the PQ
 #: scan and keeps the one that reaches the recall at less CPU a query (on 100K fragments HNSW at
@@ -326,7 +327,8 @@ class DescriptorIndex:
             'emd' is refused: it has no Euclidean embedding, and retrieval uses brute force.
         mode : {'auto', 'exact', 'pq', 'hnsw'}
             'auto': exact up to :data:`EXACT_UP_TO` descriptors; above, HNSW, or the PQ scan
-            when HNSW's calibration falls short of ``recall`` at every efSearch tried.
+            when HNSW needs efSearch > :data:`AUTO_HNSW_EF` (on :data:`AUTO_PROBE` of the
+            descriptors, then on all) and the scan is cheaper (see the module's text).
         m, ef_construction, ef_search : int
             HNSW's neighbours per node and candidate list lengths (HNSW mode only). Without
             ``ef_search``, the smallest of :data:`HNSW_EF_LADDER` that reaches ``recall``.
@@ -338,8 +340,8 @@ class DescriptorIndex:
             scanned per query (0, the default: no inverted file, every code is scanned).
         recall : float
             The recall@10 the calibration aims at: measured on :data:`CALIBRATION_QUERIES`
-            archive members (a fixed random choice), each querying the others, against the
-            exact ranking; recorded in ``hnsw`` / ``pq`` as ``recall``.
+            archive descriptors (a fixed random choice; for HNSW held out of the graph until
+            then) against the exact ranking; recorded in ``hnsw`` / ``pq`` as ``recall``.
         threads : int, optional
             faiss's OpenMP threads (default: all). ``1`` makes an HNSW graph reproducible.
         progress : callable, optional
@@ -396,12 +398,14 @@ class DescriptorIndex:
             index = faiss.IndexFlatL2(dim)
         elif mode == "pq":
             index = _train_pq(faiss, archive.stack, metric, int(nlist), threads)
-            pq = {"m": index.d // 2, "k_factor": k_factor or 0, "nlist": int(nlist)}
+            k_factor_ = k_factor or PQ_K_FACTOR_LADDER[-1]  # until calibrated
+            pq = {"m": index.d // 2, "k_factor": k_factor_, "nlist": int(nlist)}
             pq["nprobe"] = min(int(nprobe), int(nlist)) if nlist else 0
         else:
             index = faiss.IndexHNSWFlat(dim, int(m))
             index.hnsw.efConstruction = int(ef_construction)
-            hnsw = {"M": int(m), "ef_construction": int(ef_construction), "ef_search": ef_search}
+            ef = ef_search or HNSW_EF_LADDER[-1]  # until calibrated
+            hnsw = {"M": int(m), "ef_construction": int(ef_construction), "ef_search": ef}
         calibrating = mode != "exact" and (ef_search if mode == "hnsw" else k_factor) is None
         held = _held_out(n) if calibrating and mode == "hnsw" else None
         if held is not None:
