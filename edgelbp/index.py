@@ -136,7 +136,7 @@ AUTO_PROBE = 50_000
 INDEXED_METRICS = ("bhattacharyya", "euclidean")
 MODES = ("auto", "exact", "pq", "hnsw")
 #: PQ mode: candidates re-ranked in float64 per neighbour asked for (k x k_factor), the values
-#: the calibration tries (60 reaches recall@10 0.994 on 1M Dirichlet descriptors).
+#: the calibration tries (80 reaches recall@10 0.996 on 1M Dirichlet descriptors).
 PQ_K_FACTOR_LADDER = (5, 10, 20, 40, 80, 160, 320)
 # PQ training sample: at most this many descriptors (a fixed random choice), at least
 # _PQ_MIN_TRAIN rows (a smaller archive is repeated: faiss's k-means wants 39 points a centroid).
