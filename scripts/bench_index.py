@@ -36,7 +36,12 @@ Usage::
     python scripts/bench_index.py --quick                       # 10K Dirichlet, a few settings
     python scripts/bench_index.py --data dirichlet --sizes 100000 1000000
     python scripts/bench_index.py --data fragments --dataset data/cpp30k --sizes 1000000
-    python scripts/bench_index.py --data fragments --dataset D --index pq:30,60 hnsw:16:40:64,128
+    python scripts/bench_index.py --data fragments --dataset D --index pq:30,60 hnsw:32:100:128
+    python scripts/bench_index.py --data fragments dirichlet --dataset D --index auto
+
+Each index spec is built once, calibrated as ``edgelbp index build`` does (its choice is
+printed), then searched at each listed value of its knob (``auto``: at the calibrated one). The
+README's fragments are those of ``make_pattern_dataset.py --size small --vertices 30000``.
 """
 
 from __future__ import annotations
@@ -296,7 +301,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.quick:
         args.sizes, args.queries, args.sample, args.single = [10_000], 300, 20, 30
-        args.index = ["pq:10,60", "ivfpq:64:8,32", "hnsw:16:40:64,256"]
+        args.index = ["auto", "pq:10,60", "ivfpq:64:8,32", "hnsw:16:40:64,256"]
     if "fragments" in args.data and args.dataset is None:
         parser.error("--data fragments needs --dataset DIR (make_pattern_dataset.py's output)")
     tag = Tag(args.threads)
