@@ -271,8 +271,9 @@ def bench(name, archive, queries, metric, args, tag, exclude=None) -> None:
         index, how = built(lambda: DescriptorIndex.build(archive, metric, threads=t, **make))  # noqa: B023
         chosen = {k: v for k, v in (index.hnsw or index.pq).items() if k in CALIBRATED}
         kind = f"auto -> {index.mode}" if kind == "auto" else kind
-        print(f"  {kind}: {how}, calibration included (what build does by default): {chosen} "
-              f"on {CALIBRATION_QUERIES} held-out archive members {tag}", flush=True)  # fmt: skip
+        calibrated = (f", calibration included (what build does by default): {chosen} on "
+                      f"{CALIBRATION_QUERIES} archive descriptors") if chosen else ""  # fmt: skip
+        print(f"  {kind}: {how}{calibrated} {tag}", flush=True)
         for label, value, kw in sweep:
             rate, text, res = rates(index, queries, exclude, args.single, t, **kw)
             hit = recall_at(res.indices, truth.indices)
