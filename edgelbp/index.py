@@ -9,7 +9,7 @@ that space are the k nearest descriptors, in the same order. The Euclidean metri
 Frobenius norm, the Euclidean distance of the flattened matrices themselves. EMD (an L1 distance
 between per-ring CDFs) has no index here: :func:`nearest` computes it by brute force.
 
-Two modes, both from faiss (``pip install 'edgelbp[index]'``):
+Three modes, all from faiss (``pip install 'edgelbp[index]'``):
 
 - ``'exact'`` (``IndexFlatL2``, the default up to :data:`EXACT_UP_TO` descriptors): faiss proposes
   candidates in float32; they are re-ranked in float64 (:func:`exact_distances`, the form of
@@ -18,18 +18,36 @@ Two modes, both from faiss (``pip install 'edgelbp[index]'``):
   k-th. The result is :func:`brute_force`'s ranking exactly, which is that of
   ``argsort(distance_matrix(...), kind='stable')`` except where distance_matrix's own rounding
   (1e-16, varying with the batch) splits equal descriptors: here they tie, by position.
-- ``'hnsw'`` (``IndexHNSWFlat``, above): approximate; the candidates it finds are re-ranked the
-  same way, so the distances it reports are exact, but a true neighbour may be missed
-  (recall@10 in ``scripts/bench_index.py``).
+- ``'hnsw'`` (``IndexHNSWFlat``): a graph walk proposes ``efSearch`` candidates.
+- ``'pq'`` (``IndexPQFastScan``, 2 dimensions per 4-bit sub-quantiser; optionally behind an
+  inverted file): every code is scanned with SIMD look-ups, and the ``k x k_factor`` nearest by
+  the codes are the candidates.
+
+In both approximate modes the candidates are re-ranked the same way, so the distances reported
+are exact, but a true neighbour may be missed. Their search knob (efSearch, k_factor) is
+calibrated at build: the smallest value of a ladder whose recall@10 reaches
+:data:`TARGET_RECALL` on :data:`CALIBRATION_QUERIES` archive descriptors against the exact
+ranking (for HNSW held out of the graph until then, for PQ members each leaving itself out); the
+recall reached is recorded with the index. Above
+:data:`EXACT_UP_TO`, ``'auto'`` builds HNSW and keeps it when that needs efSearch <=
+:data:`AUTO_HNSW_EF`; otherwise it builds the PQ scan too and keeps whichever reached the recall
+at less CPU a query. An HNSW over :data:`AUTO_PROBE` of the descriptors, calibrated first, spares
+an unclustered archive the full HNSW build when even that sample needs a longer list.
+
+The two suit opposite data (scripts/bench_index.py, the README's table). On archives of
+fragments, whose near neighbours are near-duplicates, HNSW reaches 0.99 with a short list while
+4-bit codes are too coarse to order them; on unclustered (Dirichlet) descriptors HNSW needs
+lists of thousands and the PQ scan gets there with k_factor 60-80.
 
 An index is saved as one ``.npz`` (written atomically) holding the faiss index and, as JSON, the
 metric, the mode, the descriptor parameters and a SHA-256 fingerprint of the archive's names,
 parameters and descriptors. :meth:`DescriptorIndex.load` takes the archive as well (the float64
 descriptors are re-ranked from it, not stored twice) and refuses an index built from anything else.
 
-Reproducibility: exact mode gives the same bits whatever the thread count. faiss builds an HNSW
-graph with several threads in a scheduling-dependent order, so HNSW results are reproducible for
-one index file, and from one build to the next only with ``threads=1``.
+Reproducibility: exact and PQ modes give the same bits whatever the thread count (PQ's k-means
+trains on a fixed sample; tests/test_index.py compares the files). faiss builds an HNSW graph
+with several threads in a scheduling-dependent order, so HNSW results are reproducible for one
+index file, and from one build to the next only with ``threads=1``.
 """
 
 from __future__ import annotations
@@ -37,6 +55,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,8 +80,13 @@ from .errors import EdgeLBPError, ParameterError
 __all__ = [
     "EXACT_UP_TO",
     "HNSW_EF_CONSTRUCTION",
-    "HNSW_EF_SEARCH",
     "HNSW_M",
+    "AUTO_HNSW_EF",
+    "AUTO_PROBE",
+    "CALIBRATION_QUERIES",
+    "HNSW_EF_LADDER",
+    "PQ_K_FACTOR_LADDER",
+    "TARGET_RECALL",
     "INSTALL_HINT",
     "DescriptorIndex",
     "IndexUnavailableError",
@@ -72,6 +96,7 @@ __all__ = [
     "default_index_path",
     "exact_distances",
     "nearest",
+    "recall_at",
     "require_faiss",
 ]
 
@@ -79,20 +104,47 @@ INDEX_FORMAT = "edgelbp.DescriptorIndex"
 INDEX_VERSION = 1
 #: What to install for the index, as printed when faiss cannot be imported.
 INSTALL_HINT = "pip install 'edgelbp[index]'"
-#: Archives of up to this many descriptors get an exact index, larger ones HNSW. On 2 cores
-#: (scripts/bench_index.py, Dirichlet descriptors) HNSW at recall@10 >= 0.99 is slower than
-#: exact search at 10K (725 against 1,591 queries/s), level at 100K (205 against 184), and at
-#: 1M short of 0.99 (0.963 at efSearch 2048, 17 against 27 queries/s): exact is the better
-#: choice up to the largest archive measured.
-EXACT_UP_TO = 1_000_000
-#: HNSW parameters: neighbours per node, candidate lists at build and at search (efSearch 2048:
-#: the highest recall measured at 1M, 0.963 with efConstruction 80; 512 gives 0.994 at 100K).
+#: Archives of up to this many descriptors get an exact index; larger ones an approximate one
+#: (HNSW, or the PQ scan where HNSW cannot reach :data:`TARGET_RECALL`). scripts/bench_index.py
+#: and the README's table: at 100K an exact batch costs 2 ms of CPU a query and is the brute
+#: force ranking bit for bit; at 1M it is 10x that, while HNSW on fragment archives is 13x
+#: faster already at 100K.
+EXACT_UP_TO = 100_000
+#: HNSW parameters: neighbours per node and the build's candidate list. On 1M fragment
+#: descriptors M 32 / 100 built in 296 s (120 CPU-s) on 2 loaded cores and reach recall@10 0.994
+#: at efSearch 256; M 16 / 40 built in 164 s but reach only 0.988 at efSearch 1024. efSearch is
+#: calibrated at build (below) unless given.
 HNSW_M = 32
-HNSW_EF_CONSTRUCTION = 200
-HNSW_EF_SEARCH = 2048
+HNSW_EF_CONSTRUCTION = 100
+#: efSearch values tried by the calibration, smallest first.
+HNSW_EF_LADDER = (16, 32, 64, 128, 256, 512, 1024, 2048)
+#: The recall@10 that an approximate index is calibrated to reach on held-out archive members:
+#: above the 0.99 aimed at by more than the sampling error of 300 queries (about 0.002).
+TARGET_RECALL = 0.995
+#: Archive descriptors that the calibration queries (at most half the archive for HNSW).
+CALIBRATION_QUERIES = 300
+#: 'auto' keeps an HNSW index calibrated to at most this efSearch; beyond, it also builds the PQ
+#: scan and keeps the one that reaches the recall at less CPU a query (on 100K fragments HNSW at
+#: efSearch 256 is 6x faster than the PQ scan, at 1024 level with it).
+AUTO_HNSW_EF = 256
+#: Before building HNSW over a large archive, 'auto' calibrates one over this many of its
+#: descriptors (a fixed random choice): when that already needs efSearch > AUTO_HNSW_EF or
+#: falls short, the archive is unclustered and gets the PQ scan without the HNSW build (which
+#: took 34 min at 1M unclustered descriptors, against 5 min for fragments).
+AUTO_PROBE = 50_000
 #: Metrics with an index (EMD is an L1 distance: brute force).
 INDEXED_METRICS = ("bhattacharyya", "euclidean")
-MODES = ("auto", "exact", "hnsw")
+MODES = ("auto", "exact", "pq", "hnsw")
+#: PQ mode: candidates re-ranked in float64 per neighbour asked for (k x k_factor), the values
+#: the calibration tries (80 reaches recall@10 0.996 on 1M Dirichlet descriptors).
+PQ_K_FACTOR_LADDER = (5, 10, 20, 40, 80, 160, 320)
+# PQ training sample: at most this many descriptors (a fixed random choice), at least
+# _PQ_MIN_TRAIN rows (a smaller archive is repeated: faiss's k-means wants 39 points a centroid).
+_PQ_TRAIN = 65_536
+_PQ_MIN_TRAIN = 1024
+# float64 values gathered per re-rank block (1 MB, to stay in cache: a PQ candidate list is
+# k x 60 long, and blocks of 32 MB made the re-rank 2x slower).
+_RERANK_VALUES = 1 << 17
 # Rows per faiss add call: bounds the float32 copy made at build and paces the progress bar.
 _ADD_CHUNK = 50_000
 # Queries searched at once (bounds the gathered candidates: 2,048 x 27 x 80 float64, 35 MB).
@@ -213,24 +265,31 @@ class DescriptorIndex:
     Attributes
     ----------
     metric : {'bhattacharyya', 'euclidean'}
-    mode : {'exact', 'hnsw'}
+    mode : {'exact', 'pq', 'hnsw'}
     parameters : dict
         The archive's descriptor parameters (rings, samples, mapping and, for a collection,
         signal, radius, hole_tolerance).
     fingerprint : str
         SHA-256 of the archive's parameters, names and descriptors.
     hnsw : dict
-        ``M``, ``ef_construction``, ``ef_search`` (empty in exact mode).
+        ``M``, ``ef_construction``, ``ef_search`` (empty in the other modes).
+    pq : dict
+        ``m`` (sub-quantisers of 2 dimensions, 4 bits each), ``k_factor``, ``nlist``, ``nprobe``
+        (empty in the other modes).
     """
 
     metric: str
     mode: str
     parameters: dict[str, Any]
     fingerprint: str
-    hnsw: dict[str, int]
+    hnsw: dict[str, Any]
+    pq: dict[str, Any]
     _archive: _Archive = field(repr=False)
     _faiss: Any = field(repr=False)
     _norm2: float | None = field(default=None, init=False, repr=False)
+    # what the last calibration measured: recall@10 reached, CPU seconds a query
+    _reached: float = field(default=1.0, init=False, repr=False)
+    _cost: float = field(default=0.0, init=False, repr=False)
 
     def __len__(self) -> int:
         return len(self._archive.stack)
@@ -250,7 +309,11 @@ class DescriptorIndex:
         mode: str = "auto",
         m: int = HNSW_M,
         ef_construction: int = HNSW_EF_CONSTRUCTION,
-        ef_search: int = HNSW_EF_SEARCH,
+        ef_search: int | None = None,
+        k_factor: int | None = None,
+        nlist: int = 0,
+        nprobe: int = 1,
+        recall: float = TARGET_RECALL,
         threads: int | None = None,
         progress: Callable[..., Any] | None = None,
     ) -> DescriptorIndex:
@@ -262,10 +325,23 @@ class DescriptorIndex:
             Raw arrays must be descriptor matrices (finite, non-negative, rows summing to 1).
         metric : {'bhattacharyya', 'euclidean'}
             'emd' is refused: it has no Euclidean embedding, and retrieval uses brute force.
-        mode : {'auto', 'exact', 'hnsw'}
-            'auto': exact up to :data:`EXACT_UP_TO` descriptors, HNSW above.
+        mode : {'auto', 'exact', 'pq', 'hnsw'}
+            'auto': exact up to :data:`EXACT_UP_TO` descriptors; above, HNSW, or the PQ scan
+            when HNSW needs efSearch > :data:`AUTO_HNSW_EF` (on :data:`AUTO_PROBE` of the
+            descriptors, then on all) and the scan is cheaper (see the module's text).
         m, ef_construction, ef_search : int
-            HNSW's neighbours per node and candidate list lengths (ignored in exact mode).
+            HNSW's neighbours per node and candidate list lengths (HNSW mode only). Without
+            ``ef_search``, the smallest of :data:`HNSW_EF_LADDER` that reaches ``recall``.
+        k_factor : int
+            PQ mode: ``k x k_factor`` candidates of the PQ scan are re-ranked in float64.
+            Without it, the smallest of :data:`PQ_K_FACTOR_LADDER` that reaches ``recall``.
+        nlist, nprobe : int
+            PQ mode: an inverted file of ``nlist`` k-means cells of which ``nprobe`` are
+            scanned per query (0, the default: no inverted file, every code is scanned).
+        recall : float
+            The recall@10 the calibration aims at: measured on :data:`CALIBRATION_QUERIES`
+            archive descriptors (a fixed random choice; for HNSW held out of the graph until
+            then) against the exact ranking; recorded in ``hnsw`` / ``pq`` as ``recall``.
         threads : int, optional
             faiss's OpenMP threads (default: all). ``1`` makes an HNSW graph reproducible.
         progress : callable, optional
@@ -290,35 +366,135 @@ class DescriptorIndex:
             )
         if mode not in MODES:
             raise ParameterError(f"unknown index mode {mode!r}: use one of {', '.join(MODES)}")
-        for name, value, low in (("m", m, 2), ("ef_construction", ef_construction, 1)):
-            if not isinstance(value, int | np.integer) or value < low:
-                raise ParameterError(f"{name} must be an integer of at least {low}, got {value!r}")
-        _check_ef(ef_search)
+        for name, value, low in (
+            ("m", m, 2), ("ef_construction", ef_construction, 1), ("ef_search", ef_search, 1),
+            ("k_factor", k_factor, 1), ("nlist", nlist, 0), ("nprobe", nprobe, 1),
+        ):  # fmt: skip
+            if value is not None or name not in ("ef_search", "k_factor"):
+                _check_count(name, value, low)
+        if not isinstance(recall, float | int) or not 0 < recall <= 1:
+            raise ParameterError(f"recall must lie in (0, 1], got {recall!r}")
         faiss = require_faiss()
         archive = _archive(source)
         n = len(archive.stack)
-        if mode == "auto":
+        if nlist > n:
+            raise ParameterError(f"nlist must be at most the archive's size {n}, got {nlist}")
+        auto = mode == "auto"
+        if auto:
             mode = "exact" if n <= EXACT_UP_TO else "hnsw"
+        if auto and mode == "hnsw" and n > AUTO_PROBE and ef_search is None:
+            rows = np.sort(np.random.default_rng(2).choice(n, AUTO_PROBE, replace=False))
+            probe = cls.build(
+                archive.stack[rows], metric, mode="hnsw", m=m, ef_construction=ef_construction,
+                recall=recall, threads=threads,
+            )  # fmt: skip
+            if probe._reached < recall or probe.hnsw["ef_search"] > AUTO_HNSW_EF:
+                mode = "pq"
+            del probe
         dim = archive.stack.shape[1] * archive.stack.shape[2]
-        hnsw: dict[str, int] = {}
+        hnsw: dict[str, Any] = {}
+        pq: dict[str, Any] = {}
         if mode == "exact":
             index = faiss.IndexFlatL2(dim)
+        elif mode == "pq":
+            index = _train_pq(faiss, archive.stack, metric, int(nlist), threads)
+            k_factor_ = k_factor or PQ_K_FACTOR_LADDER[-1]  # until calibrated
+            pq = {"m": index.d // 2, "k_factor": k_factor_, "nlist": int(nlist)}
+            pq["nprobe"] = min(int(nprobe), int(nlist)) if nlist else 0
         else:
             index = faiss.IndexHNSWFlat(dim, int(m))
             index.hnsw.efConstruction = int(ef_construction)
-            hnsw = {"M": int(m), "ef_construction": int(ef_construction), "ef_search": ef_search}
+            ef = ef_search or HNSW_EF_LADDER[-1]  # until calibrated
+            hnsw = {"M": int(m), "ef_construction": int(ef_construction), "ef_search": ef}
+        calibrating = mode != "exact" and (ef_search if mode == "hnsw" else k_factor) is None
+        held = _held_out(n) if calibrating and mode == "hnsw" else None
+        if held is not None:
+            # The calibration queries must be new to the graph: a member's own node lists its
+            # neighbours, which made recall on members 0.997 where new queries got 0.976. They
+            # are added after it, so the graph maps its ids to archive positions.
+            index = faiss.IndexIDMap2(index)
+            rows = np.setdiff1d(np.arange(n), held)
+        else:
+            rows = np.arange(n)
+        bar = progress(total=n, desc=f"index ({mode})", unit="descriptor") if progress else None
+        try:
+            cls._fill(faiss, index, archive, metric, rows, threads, bar)
+            built = cls(
+                metric, mode, archive.parameters, archive.fingerprint, hnsw, pq, archive, index
+            )
+            if calibrating:
+                built._calibrate(recall, threads, held)
+            if held is not None:
+                cls._fill(faiss, index, archive, metric, held, threads, bar)
+        finally:
+            if bar is not None:
+                bar.close()
+        if (
+            not auto
+            or not calibrating
+            or mode == "pq"
+            or (built._reached >= recall and built.hnsw["ef_search"] <= AUTO_HNSW_EF)
+        ):
+            return built
+        # HNSW needs a long search list (unclustered descriptors) or falls short: the PQ scan,
+        # which reaches any recall, may be faster. Keep whichever reaches it at less CPU.
+        other = cls.build(
+            source, metric, mode="pq", nlist=nlist, nprobe=nprobe, recall=recall,
+            threads=threads, progress=progress,
+        )  # fmt: skip
+        return min((built, other), key=lambda i: (i._reached < recall, i._cost))
+
+    @staticmethod
+    def _fill(faiss, index, archive, metric, rows, threads, bar) -> None:  # noqa: ANN001
+        """Add the archive's embedded descriptors at ``rows`` to a faiss index, in chunks (with
+        their positions as ids when it maps ids)."""
+        ids = hasattr(index, "id_map")
         with _threads(faiss, threads):
-            bar = progress(total=n, desc=f"index ({mode})", unit="descriptor") if progress else None
-            try:
-                for start in range(0, n, _ADD_CHUNK):
-                    chunk = archive.stack[start : start + _ADD_CHUNK]
-                    index.add(np.ascontiguousarray(_embedding(chunk, metric), dtype=np.float32))
-                    if bar is not None:
-                        bar.update(len(chunk))
-            finally:
+            for start in range(0, len(rows), _ADD_CHUNK):
+                part = rows[start : start + _ADD_CHUNK]
+                chunk = _float32(_embedding(archive.stack[part], metric), index.d)
+                if ids:
+                    index.add_with_ids(chunk, part.astype(np.int64))
+                else:
+                    index.add(chunk)
                 if bar is not None:
-                    bar.close()
-        return cls(metric, mode, archive.parameters, archive.fingerprint, hnsw, archive, index)
+                    bar.update(len(part))
+
+    def _calibrate(self, target: float, threads: int | None, held: np.ndarray | None) -> None:
+        """Set efSearch (HNSW) or k_factor (PQ) to the smallest value of its ladder whose
+        recall@10 reaches ``target`` (else the largest); record the recall reached, and the CPU
+        time a query took. The queries are the ``held`` rows, not in the index yet, or (None)
+        archive members each leaving itself out."""
+        faiss = require_faiss()
+        n = len(self)
+        if held is None:
+            held = _held_out(n, members=True)
+            indexed, exclude = np.arange(n), held
+        else:
+            indexed, exclude = np.setdiff1d(np.arange(n), held), None
+        k = min(10, len(indexed) - (exclude is not None))
+        self._reached, self._cost = 1.0, 0.0
+        if k < 1 or not len(held):
+            return
+        # the exact ranking among the indexed rows, from a temporary flat index of them
+        flat = faiss.IndexIDMap2(faiss.IndexFlatL2(self._faiss.d))
+        self._fill(faiss, flat, self._archive, self.metric, indexed, threads, None)
+        exact = DescriptorIndex(self.metric, "exact", {}, "", {}, {}, self._archive, flat)
+        queries = self._archive.stack[held]
+        best = exact.search(queries, k, exclude=exclude, threads=threads).indices
+        del exact, flat
+        knob, ladder, settings = (
+            ("ef_search", HNSW_EF_LADDER, self.hnsw) if self.mode == "hnsw"
+            else ("k_factor", PQ_K_FACTOR_LADDER, self.pq)
+        )  # fmt: skip
+        for value in ladder:
+            cpu = time.process_time()
+            found = self.search(queries, k, exclude=exclude, threads=threads, **{knob: value})
+            self._cost = (time.process_time() - cpu) / len(held)
+            self._reached = recall_at(found.indices, best)
+            if self._reached >= target:
+                break
+        settings.update({knob: value, "recall": round(self._reached, 4), "recall_target": target})
 
     # --- files -------------------------------------------------------------------------------
 
@@ -334,6 +510,7 @@ class DescriptorIndex:
             "metric": self.metric,
             "mode": self.mode,
             "hnsw": self.hnsw,
+            "pq": self.pq,
             "count": len(self),
             "parameters": self.parameters,
             "names_sha256": hashlib.sha256(json.dumps(self.names).encode()).hexdigest(),
@@ -427,7 +604,7 @@ class DescriptorIndex:
             raise StaleIndexError(f"{path} is damaged: build it again with `edgelbp index build`")
         return cls(
             meta["metric"], meta["mode"], archive.parameters, meta["fingerprint"],
-            dict(meta.get("hnsw", {})), archive, index,
+            dict(meta.get("hnsw", {})), dict(meta.get("pq", {})), archive, index,
         )  # fmt: skip
 
     # --- queries -----------------------------------------------------------------------------
@@ -439,6 +616,8 @@ class DescriptorIndex:
         *,
         exclude: Iterable[int] | int | None = None,
         ef_search: int | None = None,
+        k_factor: int | None = None,
+        nprobe: int | None = None,
         threads: int | None = None,
     ) -> Neighbours:
         """The k nearest descriptors of each query, nearest first, ties by archive position.
@@ -452,6 +631,9 @@ class DescriptorIndex:
             Per query, an archive position to leave out (the query itself; -1: none).
         ef_search : int, optional
             HNSW's search list (default: the index's own); at least k.
+        k_factor, nprobe : int, optional
+            PQ mode: candidates re-ranked per neighbour, inverted-file cells scanned (default:
+            the index's own).
         threads : int, optional
             faiss's threads for this call (default: all).
 
@@ -483,7 +665,11 @@ class DescriptorIndex:
         room = n - int(np.any(skip >= 0))
         if not isinstance(k, int | np.integer) or not 1 <= k <= room:
             raise ParameterError(f"k must lie in 1..{room} (the archive's size), got {k!r}")
-        ef = self.hnsw.get("ef_search", 0) if ef_search is None else _check_ef(ef_search)
+        ef = (self.hnsw.get("ef_search") or 0) if ef_search is None else _check_ef(ef_search)
+        pq = dict(self.pq)
+        for name, value in (("k_factor", k_factor), ("nprobe", nprobe)):
+            if value is not None and pq:
+                pq[name] = _check_count(name, value, 1)
         indices = np.full((q, k), -1, dtype=np.int64)
         distances = np.full((q, k), np.nan)
         if q == 0:
@@ -492,20 +678,28 @@ class DescriptorIndex:
         with _threads(faiss, threads):
             for start in range(0, q, _QUERY_CHUNK):
                 rows = np.arange(start, min(q, start + _QUERY_CHUNK))
-                self._search_rows(faiss, stack[rows], skip[rows], k, ef, indices, distances, rows)
+                self._search_rows(
+                    faiss, stack[rows], skip[rows], k, ef, pq, indices, distances, rows
+                )
         return Neighbours(indices, distances)
 
-    def _search_rows(self, faiss, stack, skip, k, ef, indices, distances, rows) -> None:  # noqa: ANN001
+    def _search_rows(self, faiss, stack, skip, k, ef, pq, indices, distances, rows) -> None:  # noqa: ANN001
         """Search a chunk of queries into the given output rows."""
         n = len(self)
         xq = _embedding(stack, self.metric)
-        x32 = np.ascontiguousarray(xq, dtype=np.float32)
-        width = min(n, k + 1 + _EXTRA_CANDIDATES) if self.mode == "exact" else k + 1
+        x32 = _float32(xq, self._faiss.d)
+        width = {
+            "exact": k + 1 + _EXTRA_CANDIDATES,
+            "pq": k * pq.get("k_factor", 1) + 1,
+        }.get(self.mode, k + 1)
+        width = min(n, width)
         todo = np.arange(len(stack))
         while todo.size:
             params = None
             if self.mode == "hnsw":
                 params = faiss.SearchParametersHNSW(efSearch=max(ef, width))
+            elif pq.get("nlist"):
+                params = faiss.SearchParametersIVF(nprobe=pq["nprobe"])
             approx, found = self._faiss.search(x32[todo], width, params=params)
             top_i, top_d = self._rerank(xq[todo], found, skip[todo], k)
             indices[rows[todo]], distances[rows[todo]] = top_i, top_d
@@ -526,11 +720,25 @@ class DescriptorIndex:
         """faiss's candidates in float64 (as :func:`exact_distances`), nearest first, ties by
         position; the k first of each row (-1 and NaN where there are fewer)."""
         q, w = found.shape
+        step = max(1, _RERANK_VALUES // (w * xq.shape[1]))
+        if q > step:  # blocks of rows: the gathered candidates stay small
+            parts = [
+                self._rerank(xq[s : s + step], found[s : s + step], skip[s : s + step], k)
+                for s in range(0, q, step)
+            ]
+            return np.concatenate([a for a, _ in parts]), np.concatenate([b for _, b in parts])
         valid = (found >= 0) & (found != skip[:, None])
-        picked = self._archive.stack[np.where(found >= 0, found, 0).ravel()]
-        d = _difference_norms(_embedding(picked, self.metric), np.repeat(xq, w, axis=0))
-        d = d.reshape(q, w)
+        picked = np.take(self._archive.stack, np.where(found >= 0, found, 0).ravel(), axis=0)
+        diff = _embedding(picked, self.metric).reshape(q, w, -1) - xq[:, None, :]
+        diff = diff.reshape(q * w, -1)  # |x - y| as _difference_norms forms it, bit for bit
+        d = np.sqrt(np.einsum("ij,ij->i", diff, diff)).reshape(q, w)
         d[~valid] = np.inf
+        if w > 2 * k:
+            # Only the candidates up to each row's k-th distance can be among its k first (all
+            # of them, when that distance is tied): sorting those alone is 5x faster at w = 600.
+            near = d <= np.partition(d, k - 1, axis=1)[:, k - 1 : k]
+            keep = np.argsort(~near, axis=1, kind="stable")[:, : int(near.sum(1).max())]
+            d, found = np.take_along_axis(d, keep, 1), np.take_along_axis(found, keep, 1)
         order = np.lexsort((found, d), axis=-1)[:, :k]
         top_d = np.take_along_axis(d, order, 1)
         top_i = np.take_along_axis(found, order, 1).astype(np.int64)
@@ -547,6 +755,14 @@ class DescriptorIndex:
                 for s in range(0, len(stack), _ADD_CHUNK)
             )
         return self._norm2
+
+
+def recall_at(found: np.ndarray, truth: np.ndarray) -> float:
+    """The fraction of the true neighbours (rows of ``truth``) that ``found`` holds."""
+    hits = sum(
+        len(set(a[a >= 0].tolist()) & set(b.tolist())) for a, b in zip(found, truth, strict=True)
+    )
+    return hits / truth.size
 
 
 def exact_distances(query: np.ndarray, others: np.ndarray, metric: str) -> np.ndarray:
@@ -606,10 +822,48 @@ def brute_force(
     return order[:k], d[order[:k]]
 
 
+def _held_out(n: int, members: bool = False) -> np.ndarray:
+    """The calibration's query rows: a fixed random choice of CALIBRATION_QUERIES (of at most
+    half the archive when they are held out of it)."""
+    size = min(CALIBRATION_QUERIES, n if members else n // 2)
+    return np.sort(np.random.default_rng(1).choice(n, size, replace=False))
+
+
 def _check_ef(value: Any) -> int:
-    if not isinstance(value, int | np.integer) or value < 1:
-        raise ParameterError(f"ef_search must be a positive integer, got {value!r}")
+    return _check_count("ef_search", value, 1)
+
+
+def _check_count(name: str, value: Any, low: int) -> int:
+    if not isinstance(value, int | np.integer) or isinstance(value, bool) or value < low:
+        raise ParameterError(f"{name} must be an integer of at least {low}, got {value!r}")
     return int(value)
+
+
+def _float32(x: np.ndarray, width: int) -> np.ndarray:
+    """Embedded rows as faiss takes them: float32, zero-padded to the index's dimension (a PQ
+    index has an even one; zeros change no distance)."""
+    out = np.zeros((len(x), width), dtype=np.float32)
+    out[:, : x.shape[1]] = x
+    return out
+
+
+def _train_pq(faiss: Any, stack: np.ndarray, metric: str, nlist: int, threads: int | None) -> Any:
+    """An empty, trained 4-bit fast-scan PQ index (inverted file of ``nlist`` cells when > 0)
+    over the embedding, 2 dimensions per sub-quantiser, trained on a fixed random sample."""
+    n, dim = len(stack), stack.shape[1] * stack.shape[2]
+    width = dim + dim % 2
+    if nlist:
+        index = faiss.IndexIVFPQFastScan(faiss.IndexFlatL2(width), width, nlist, width // 2, 4)
+    else:
+        index = faiss.IndexPQFastScan(width, width // 2, 4)
+    size = min(n, max(_PQ_TRAIN, 64 * nlist))
+    rows = np.sort(np.random.default_rng(0).choice(n, size=size, replace=False))
+    sample = _float32(_embedding(stack[rows], metric), width)
+    if len(sample) < _PQ_MIN_TRAIN:
+        sample = np.resize(sample, (_PQ_MIN_TRAIN, width))
+    with _threads(faiss, threads):
+        index.train(sample)
+    return index
 
 
 class _threads:
