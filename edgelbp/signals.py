@@ -32,7 +32,9 @@ __all__ = [
     "RELIEF_FIT",
     "RELIEF_FITS",
     "RELIEF_SCALE",
+    "RELIEF_SMOOTHING",
     "SIGNALS",
+    "ball_mean",
     "compute_channels",
     "compute_signal",
     "gaussian_curvature",
@@ -554,6 +556,10 @@ RELIEF_FITS = {"quadric": 1, "plane": 0, "normal": 2}
 RELIEF_SCALE = 1.0
 #: The default fit of :func:`relief` (the same held-out choice).
 RELIEF_FIT = "quadric"
+#: The default low-pass of :func:`relief`: the radius of the ball its height is averaged over,
+#: as a fraction of its scale (held-out choice of scripts/select_relief.py,
+#: docs/results/relief-band-selection.md); 0 is the unsmoothed height of the first tables.
+RELIEF_SMOOTHING = 0.2
 
 
 def relief(
@@ -561,8 +567,9 @@ def relief(
     faces: ArrayLike,
     scale: float | None = None,
     fit: str = RELIEF_FIT,
+    smoothing: float = RELIEF_SMOOTHING,
 ) -> np.ndarray:
-    """Relief of every vertex over the surface smoothed at a stated scale.
+    """Relief of every vertex over the surface smoothed at a stated scale, band-passed.
 
     About each vertex v, the vertices reached over mesh edges inside the ball of radius
     ``scale`` (never across a gap to another sheet) are weighted by (1 - d^2 / scale^2)^2 and
@@ -571,8 +578,11 @@ def relief(
     both divided by ``scale`` (positive where v stands out along its outward normal);
     ``'normal'`` the angle in radians between v's normal and the plane's. Unlike the one-ring
     curvatures, the fit averages over about (scale / edge)^2 vertices, so a bump of about the
-    scale gives a smooth, noise-free signal. The quadric absorbs the base shape's curvature at
+    scale gives a smooth signal. The quadric absorbs the base shape's curvature at
     that scale, not its details of that size (a leg, an ear), which then show as relief too.
+    The height is then averaged over the ball of radius ``smoothing * scale`` (same weights):
+    a band-pass between the two radii, whose low-pass removes what the tessellation adds to
+    each vertex's height (on the relief set it lifts edgeLBP's nearest-neighbour rate most).
 
     Parameters
     ----------
@@ -587,6 +597,10 @@ def relief(
         one ring and is as noisy as :func:`mean_curvature`.
     fit : {'quadric', 'plane', 'normal'}
         Default ``RELIEF_FIT`` ('quadric'), the held-out choice with ``RELIEF_SCALE``.
+    smoothing : float
+        Radius of the low-pass as a fraction of ``scale``, >= 0. Default ``RELIEF_SMOOTHING``
+        (the held-out choice); 0 gives the height itself, bit for bit the signal of the first
+        relief tables of docs/results.
 
     Returns
     -------
@@ -599,7 +613,8 @@ def relief(
     MeshError
         On malformed vertices or faces.
     ParameterError
-        On a scale that is not a positive finite length, or an unknown fit.
+        On a scale that is not a positive finite length, an unknown fit or a smoothing that
+        is not a finite fraction >= 0.
 
     References
     ----------
@@ -612,17 +627,72 @@ def relief(
 
     if fit not in RELIEF_FITS:
         raise ParameterError(f"unknown relief fit {fit!r}: use one of {', '.join(RELIEF_FITS)}")
-    return relief_fits(vertices, faces, scale)[:, RELIEF_FITS[fit]].copy()
+    if isinstance(smoothing, bool) or not (
+        isinstance(smoothing, int | float) and np.isfinite(smoothing) and smoothing >= 0
+    ):
+        raise ParameterError(
+            f"smoothing must be a finite fraction of the scale >= 0, got {smoothing!r}: e.g. "
+            f"{RELIEF_SMOOTHING} (the default) or 0 for the unsmoothed height"
+        )
+    fits, setup = _relief_fits(vertices, faces, scale)
+    h = fits[:, RELIEF_FITS[fit]].copy()
+    return h if smoothing == 0 else _ball_mean(setup, h, smoothing * setup[3])
+
+
+def ball_mean(vertices: ArrayLike, faces: ArrayLike, h: ArrayLike, radius: float) -> np.ndarray:
+    """Weighted mean of ``h`` over each vertex's ball, the low-pass of :func:`relief`.
+
+    The ball of vertex v holds the vertices reached from v over mesh edges without leaving the
+    open ball of ``radius`` about it, each weighted by (1 - d^2 / radius^2)^2.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 3)
+    faces : array_like, shape (m, 3)
+    h : array_like, shape (n,)
+        Finite values, one per vertex.
+    radius : float
+        Radius of the ball in model units.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,), float64
+        The same bits whatever the thread count.
+
+    Raises
+    ------
+    MeshError, SignalError, ParameterError
+        On a malformed mesh, an ``h`` of the wrong length or not finite, a bad radius.
+    """
+    setup = _relief_fits(vertices, faces, radius, fit=False)[1]
+    return _ball_mean(setup, _per_vertex(h, setup[0].n_vertices, "h"), setup[3])
+
+
+def _ball_mean(setup: tuple, h: np.ndarray, radius: float) -> np.ndarray:
+    from ._kernels.cache import announce_compile
+    from ._kernels.relief import smooth_ball
+
+    topo, adj_ptr, adj_idx, _, blocks = setup
+    announce_compile(smooth_ball)
+    return smooth_ball(topo.vertices, adj_ptr, adj_idx, np.asarray(h, np.float64), radius, blocks)
 
 
 def relief_fits(vertices: ArrayLike, faces: ArrayLike, scale: float | None = None) -> np.ndarray:
     """Every fit of :func:`relief` at once, one column per name of :data:`RELIEF_FITS`.
+
+    Unsmoothed (``smoothing=0``).
 
     Returns
     -------
     numpy.ndarray, shape (n, 3), float64
         Columns: plane height, quadric height (both / ``scale``), normal deviation (radians).
     """
+    return _relief_fits(vertices, faces, scale)[0]
+
+
+def _relief_fits(vertices: ArrayLike, faces: ArrayLike, scale: float | None, fit: bool = True):
+    # The fits (None without fit), and what the low-pass reuses: topology, adjacency, the
+    # scale, the block count.
     import numba
 
     from ._kernels.cache import announce_compile
@@ -643,9 +713,12 @@ def relief_fits(vertices: ArrayLike, faces: ArrayLike, scale: float | None = Non
             f"scale must be a positive finite length in model units, got {scale!r}: a few "
             "edges, e.g. edgeLBP's R_max"
         ) from None
-    announce_compile(fit_relief)
     adj_ptr, adj_idx = _vertex_adjacency(topo)
     # Each block allocates two n-vectors once; the vertices are independent, so the split
     # changes nothing in the result.
     blocks = max(1, min(topo.n_vertices // 256, 8 * numba.get_num_threads()))
-    return fit_relief(topo.vertices, topo.normals, adj_ptr, adj_idx, scale, blocks)
+    setup = (topo, adj_ptr, adj_idx, scale, blocks)
+    if not fit:
+        return None, setup
+    announce_compile(fit_relief)
+    return fit_relief(topo.vertices, topo.normals, adj_ptr, adj_idx, scale, blocks), setup

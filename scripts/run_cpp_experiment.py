@@ -111,18 +111,43 @@ def describe_all(
 # --- relief sets (make_pattern_dataset.py --relief): no colour, signals of the geometry -------
 
 #: Relief-signal candidates of the held-out choice: fits of edgelbp.signals.relief crossed with
-#: scales, in units of R_max.
+#: scales (in units of R_max) and low-pass radii (in units of the scale; 0: unsmoothed).
+RELIEF_CANDIDATE_FITS = ("quadric", "plane", "normal")
 RELIEF_CANDIDATE_SCALES = (0.5, 1.0)
+RELIEF_CANDIDATE_SMOOTHINGS = (0.0,)
 
 
-def relief_candidates(v: np.ndarray, f: np.ndarray, radius: float, scales) -> dict:
-    """Every candidate relief signal of one mesh: ``'<fit>@<scale>'`` -> (n,) values."""
-    from edgelbp.signals import RELIEF_FITS, relief_fits
+def relief_key(fit: str, scale: float, smoothing: float) -> str:
+    """Name of a candidate: ``'<fit>@<scale>'``, with ``'~<smoothing>'`` when smoothed."""
+    return f"{fit}@{scale:g}" + (f"~{smoothing:g}" if smoothing else "")
+
+
+def parse_relief_key(key: str) -> dict:
+    """The fit, scale and smoothing of a candidate name (:func:`relief_key`)."""
+    fit, rest = key.split("@")
+    scale, _, smoothing = rest.partition("~")
+    return {"fit": fit, "scale": float(scale), "smoothing": float(smoothing or 0.0)}
+
+
+def relief_candidates(
+    v: np.ndarray,
+    f: np.ndarray,
+    radius: float,
+    scales,
+    fits=RELIEF_CANDIDATE_FITS,
+    smoothings=RELIEF_CANDIDATE_SMOOTHINGS,
+) -> dict:
+    """Every candidate relief signal of one mesh: :func:`relief_key` -> (n,) values, each
+    what ``edgelbp.signals.relief`` gives for it (the fits computed once per scale)."""
+    from edgelbp.signals import RELIEF_FITS, ball_mean, relief_fits
 
     out = {}
     for s in scales:
         columns = relief_fits(v, f, scale=s * radius)
-        out.update({f"{fit}@{s:g}": columns[:, c] for fit, c in RELIEF_FITS.items()})
+        for fit in fits:
+            h = columns[:, RELIEF_FITS[fit]].copy()
+            for sm in smoothings:
+                out[relief_key(fit, s, sm)] = ball_mean(v, f, h, sm * s * radius) if sm else h
     return out
 
 
@@ -158,7 +183,9 @@ def select_relief(args: argparse.Namespace, names, labels, meta, radius) -> dict
     feats: dict[str, list[np.ndarray]] = {}
     for name in tqdm(chosen_names, desc="candidates", disable=args.quiet):
         mesh = load_mesh(args.data / "models" / f"{name}.ply", name=name)
-        signals = relief_candidates(mesh.vertices, mesh.faces, radius, args.scales)
+        signals = relief_candidates(
+            mesh.vertices, mesh.faces, radius, args.scales, args.fits, args.smoothings
+        )
         for key, h in signals.items():
             feats.setdefault(key, []).append(
                 _edgelbp(mesh.vertices, mesh.faces, h, radius, args, key)
@@ -169,16 +196,16 @@ def select_relief(args: argparse.Namespace, names, labels, meta, radius) -> dict
         m = evaluate(feature_distance_matrix(np.stack(rows)), classes)
         table[key] = {"nn": m.nn, "first_tier": m.first_tier, "map": m.map}
     chosen = max(table, key=lambda k: (table[k]["map"], table[k]["nn"]))
-    fit, scale = chosen.split("@")
     lines = [
         f"# Relief signal picked on half the shapes: {args.data.name} ({len(names)} models)",
         "",
         f"edgeLBP at R_max = {radius:.4g} ({args.rings} rings, {args.samples} samples) on "
-        "each candidate of `edgelbp.signals.relief` (fit, scale in units of R_max). Pick half: "
+        "each candidate of `edgelbp.signals.relief` (fit @ scale in units of R_max ~ low-pass "
+        "radius in units of the scale). Pick half: "
         f"{', '.join(pick)} ({len(chosen_names)} models); test half, not described here: "
         f"{', '.join(test)}. Picked by mAP on the pick half (NN breaks ties).",
         "",
-        "| fit @ scale | NN | FT | mAP |",
+        "| fit @ scale ~ smoothing | NN | FT | mAP |",
         "|---|---|---|---|",
     ]
     for key, row in table.items():
@@ -191,7 +218,7 @@ def select_relief(args: argparse.Namespace, names, labels, meta, radius) -> dict
         "pick_shapes": pick,
         "test_shapes": test,
         "candidates": table,
-        "chosen": {"fit": fit, "scale": float(scale)},
+        "chosen": parse_relief_key(chosen),
     }
     args.output.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.output / "selection.json", json.dumps(result, indent=2) + "\n")
@@ -201,7 +228,7 @@ def select_relief(args: argparse.Namespace, names, labels, meta, radius) -> dict
     return result["chosen"]
 
 
-def relief_picture(folder: Path, names: list[str], out: Path, fit: str, scale: float, radius):
+def relief_picture(folder: Path, names: list[str], out: Path, signal: dict, radius: float):
     """A few relief meshes side by side, coloured by the relief signal (blue low, red high),
     rendered offscreen with edgelbp.viz (lit)."""
     from matplotlib import colormaps
@@ -215,7 +242,9 @@ def relief_picture(folder: Path, names: list[str], out: Path, fit: str, scale: f
     for name in names:
         mesh = load_mesh(folder / "models" / f"{name}.ply", name=name)
         v, f = mesh.vertices, mesh.faces
-        h = relief(v, f, scale=scale * radius, fit=fit)
+        h = relief(
+            v, f, scale=signal["scale"] * radius, fit=signal["fit"], smoothing=signal["smoothing"]
+        )
         lo, hi = np.percentile(h, [2, 98])
         rgb = colormaps["coolwarm"](np.clip((h - lo) / max(hi - lo, 1e-12), 0, 1))[:, :3]
         shape = mesh_shape(v, f, rgb)
@@ -238,6 +267,7 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
         RELIEF_FIT,
         RELIEF_FITS,
         RELIEF_SCALE,
+        RELIEF_SMOOTHING,
         mean_curvature,
         relief,
         shape_index,
@@ -246,10 +276,13 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
     radius = args.radius if args.radius is not None else float(meta["radius"])
     if args.select:
         chosen = select_relief(args, names, labels, meta, radius)
-        fit, scale = chosen["fit"], chosen["scale"]
     else:
-        fit = args.fit or RELIEF_FIT
-        scale = args.scale if args.scale is not None else RELIEF_SCALE
+        chosen = {
+            "fit": args.fit or RELIEF_FIT,
+            "scale": args.scale if args.scale is not None else RELIEF_SCALE,
+            "smoothing": args.smoothing if args.smoothing is not None else RELIEF_SMOOTHING,
+        }
+    fit, scale, smoothing = chosen["fit"], chosen["scale"], chosen["smoothing"]
     if fit not in RELIEF_FITS:
         raise SystemExit(f"--fit must be one of {', '.join(RELIEF_FITS)}")
     mp = {"rings": args.meshlbp_rings, "samples": args.meshlbp_samples}
@@ -269,7 +302,7 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
         v, f = mesh.vertices, mesh.faces
         counts.append(len(v))
         t0 = time.perf_counter()
-        h = relief(v, f, scale=scale * radius, fit=fit)
+        h = relief(v, f, scale=scale * radius, fit=fit, smoothing=smoothing)
         seconds["relief signal"] = seconds.get("relief signal", 0.0) + time.perf_counter() - t0
         si = shape_index(v, f)
         reliefs.append(h)
@@ -293,7 +326,12 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
         "data": str(args.data),
         "n_models": len(names),
         "vertices": {"min": min(counts), "max": max(counts), "mean": float(np.mean(counts))},
-        "relief": {"fit": fit, "scale_rmax": scale, "scale": scale * radius},
+        "relief": {
+            "fit": fit,
+            "scale_rmax": scale,
+            "scale": scale * radius,
+            "smoothing": smoothing,
+        },
         "edgelbp": {"radius": radius, "rings": args.rings, "samples": args.samples},
         "meshlbp": mp,
         "histogram_range_relief": [float(lo), float(hi)],
@@ -338,7 +376,7 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
         for cls in list(dict.fromkeys(labels[n] for n in names))[:4]:
             shape = meta["shapes"][len(shown) % len(meta["shapes"])]
             shown += [n for n in names if labels[n] == cls and f"__{shape}__" in n][:1]
-        relief_picture(args.data, shown, args.output / "relief-meshes.png", fit, scale, radius)
+        relief_picture(args.data, shown, args.output / "relief-meshes.png", chosen, radius)
     if not args.quiet:
         print((args.output / "metrics.md").read_text())
         print(", ".join(f"{k} {s:.0f} s" for k, s in seconds.items()))
@@ -376,6 +414,25 @@ def main(argv: list[str] | None = None) -> int:
         help="relief sets, --select: candidate scales in units of R_max",
     )
     parser.add_argument(
+        "--smoothing",
+        type=float,
+        default=None,
+        help="relief sets: low-pass radius in units of the scale (default RELIEF_SMOOTHING)",
+    )
+    parser.add_argument(
+        "--fits",
+        nargs="+",
+        default=list(RELIEF_CANDIDATE_FITS),
+        help="relief sets, --select: candidate fits",
+    )
+    parser.add_argument(
+        "--smoothings",
+        nargs="+",
+        type=float,
+        default=list(RELIEF_CANDIDATE_SMOOTHINGS),
+        help="relief sets, --select: candidate low-pass radii in units of the scale",
+    )
+    parser.add_argument(
         "--picture",
         action="store_true",
         help="relief sets: also render relief-meshes.png (a few models coloured by the signal)",
@@ -387,9 +444,25 @@ def main(argv: list[str] | None = None) -> int:
     if meta.get("kind") == "relief":
         if any(s <= 0 for s in args.scales) or (args.scale is not None and args.scale <= 0):
             parser.error("--scale and --scales must be positive (in units of R_max)")
+        smoothings = [*args.smoothings, *([] if args.smoothing is None else [args.smoothing])]
+        if any(not np.isfinite(s) or s < 0 for s in smoothings):
+            parser.error("--smoothing and --smoothings must be finite and >= 0")
+        unknown = sorted(set(args.fits) - set(RELIEF_CANDIDATE_FITS))
+        if unknown:
+            parser.error(
+                f"--fits: unknown fit(s) {unknown}: use {', '.join(RELIEF_CANDIDATE_FITS)}"
+            )
         return run_relief(args, names, labels, meta)
-    if args.select or args.picture or args.fit or args.scale is not None:
-        parser.error("--select, --picture, --fit and --scale apply to relief sets only")
+    if (
+        args.select
+        or args.picture
+        or args.fit
+        or args.scale is not None
+        or args.smoothing is not None
+    ):
+        parser.error(
+            "--select, --picture, --fit, --scale and --smoothing apply to relief sets only"
+        )
     params = method_parameters(args, meta)
     methods = [get_method(m).name for m in args.methods]
     started = time.perf_counter()

@@ -21,7 +21,9 @@ from edgelbp.radius import DEFAULT_RADIUS
 from edgelbp.signals import (
     RELIEF_FITS,
     RELIEF_SCALE,
+    RELIEF_SMOOTHING,
     SIGNALS,
+    ball_mean,
     compute_signal,
     mean_curvature,
     relief,
@@ -30,6 +32,7 @@ from edgelbp.signals import (
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLES = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes"
+EDGE = 0.39  # about the mean edge length of the sample bunny (bunny10k_textured.obj)
 
 
 def sphere(subdiv: int = 5) -> tuple[np.ndarray, np.ndarray]:
@@ -98,7 +101,9 @@ def test_rigid_motion_and_uniform_scale(bunny):
 
 def test_default_scale_is_tied_to_the_default_radius(bunny):
     v, f = bunny
-    expected = relief(v, f, scale=RELIEF_SCALE * DEFAULT_RADIUS.resolve(v))
+    expected = relief(
+        v, f, scale=RELIEF_SCALE * DEFAULT_RADIUS.resolve(v), smoothing=RELIEF_SMOOTHING
+    )
     np.testing.assert_array_equal(relief(v, f), expected)
     np.testing.assert_array_equal(compute_signal("relief", v, f), expected)
 
@@ -111,6 +116,71 @@ def test_same_bits_for_any_thread_count(bunny):
         one = relief_fits(v, f, scale=0.01)
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
         many = relief_fits(v, f, scale=0.01)
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(one, many)
+
+
+def test_unsmoothed_relief_is_the_fit_itself(bunny):
+    # smoothing=0 is the signal of the first relief tables, bit for bit.
+    v, f = bunny
+    fits = relief_fits(v, f, scale=3 * EDGE)
+    for fit, column in RELIEF_FITS.items():
+        np.testing.assert_array_equal(
+            relief(v, f, scale=3 * EDGE, fit=fit, smoothing=0), fits[:, column]
+        )
+
+
+def test_ball_mean_is_a_weighted_mean(bunny):
+    v, f = bunny
+    np.testing.assert_allclose(ball_mean(v, f, np.full(len(v), 2.5), 2 * EDGE), 2.5, rtol=1e-12)
+    noise = np.random.default_rng(1).normal(size=len(v))
+    smooth = ball_mean(v, f, noise, 2 * EDGE)
+    # A mean over about a dozen vertices: the noise's spread falls by a factor of 2 at least,
+    # and every value stays inside the range of what it averages.
+    assert smooth.std() < 0.5 * noise.std()
+    assert noise.min() <= smooth.min() and smooth.max() <= noise.max()
+    # Affine in h: the mean of a h + b is a mean(h) + b.
+    np.testing.assert_allclose(ball_mean(v, f, 3 * noise + 1, 2 * EDGE), 3 * smooth + 1, atol=1e-12)
+    # A radius below every edge leaves each vertex alone.
+    np.testing.assert_array_equal(ball_mean(v, f, noise, 1e-9), noise)
+
+
+def test_smoothing_is_a_low_pass_of_the_height(bunny):
+    v, f = bunny
+    raw = relief(v, f, scale=6 * EDGE, smoothing=0)
+    smooth = relief(v, f, scale=6 * EDGE, smoothing=0.5)
+    np.testing.assert_allclose(smooth, ball_mean(v, f, raw, 3 * EDGE), atol=1e-15)
+    # Smoother: the differences across the mesh's edges shrink.
+    e = f[:, [0, 1]]
+    assert np.abs(np.diff(smooth[e], axis=1)).mean() < 0.7 * np.abs(np.diff(raw[e], axis=1)).mean()
+
+
+def test_smoothing_keeps_a_bump_and_drops_tessellation_noise():
+    # The bumpy sphere with each vertex jittered along its normal by a quarter of an edge: the
+    # low-pass at half the fit's scale follows the imposed bump better than the raw height.
+    v, f, height = bumpy_sphere()
+    jitter = np.random.default_rng(0).uniform(-0.25, 0.25, len(v)) * 0.06
+    noisy = v * (1.0 + jitter)[:, None]
+    raw = relief(noisy, f, scale=0.12, smoothing=0)
+    smooth = relief(noisy, f, scale=0.12, smoothing=0.5)
+    assert np.corrcoef(smooth, height)[0, 1] > np.corrcoef(raw, height)[0, 1] + 0.1
+
+
+@pytest.mark.parametrize("smoothing", [-0.1, np.nan, np.inf, "0.2", True, None])
+def test_bad_smoothing(bunny, smoothing):
+    with pytest.raises(ParameterError, match="smoothing must be a finite fraction"):
+        relief(*bunny, scale=3 * EDGE, smoothing=smoothing)
+
+
+def test_smoothed_relief_same_bits_for_any_thread_count(bunny):
+    v, f = bunny
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = relief(v, f, scale=3 * EDGE, smoothing=0.5)
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = relief(v, f, scale=3 * EDGE, smoothing=0.5)
     finally:
         numba.set_num_threads(before)
     np.testing.assert_array_equal(one, many)

@@ -155,3 +155,45 @@ def fit_relief(V, N, adj_ptr, adj_idx, r, nblocks):
         for v in range(b * step, min(n, (b + 1) * step)):
             _fit_one(v, V, N, adj_ptr, adj_idx, r, stamp, queue, out[v])
     return out
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def smooth_ball(V, adj_ptr, adj_idx, h, r, nblocks):
+    """Weighted mean of ``h`` over each vertex's ball of radius ``r`` (the relief's low-pass).
+
+    Parameters
+    ----------
+    V : float64 (n, 3)
+        Positions.
+    adj_ptr, adj_idx : int64 (n + 1,), int32 (2 E,)
+        Vertex adjacency over the mesh edges (CSR).
+    h : float64 (n,)
+        The values to smooth.
+    r : float
+        Radius of the ball; each vertex u reached from v inside it weighs (1 - d^2 / r^2)^2.
+    nblocks : int
+        Number of blocks the vertices are split into.
+
+    Returns
+    -------
+    float64 (n,)
+        Summed in the order of each vertex's breadth-first walk, so the same bits whatever
+        the thread count.
+    """
+    n = V.shape[0]
+    out = np.empty(n)
+    step = (n + nblocks - 1) // nblocks
+    for b in prange(nblocks):
+        stamp = np.zeros(n, np.int32)
+        queue = np.empty(n, np.int32)
+        for v in range(b * step, min(n, (b + 1) * step)):
+            vx, vy, vz = V[v, 0], V[v, 1], V[v, 2]
+            s = 0.0
+            wsum = 0.0
+            for i in range(ball_walk(v, V, adj_ptr, adj_idx, r * r, stamp, queue)):
+                u = queue[i]
+                _, _, _, w = _local(V, u, vx, vy, vz, r)
+                s += w * h[u]
+                wsum += w
+            out[v] = s / wsum
+    return out
