@@ -556,10 +556,10 @@ RELIEF_FITS = {"quadric": 1, "plane": 0, "normal": 2}
 RELIEF_SCALE = 1.0
 #: The default fit of :func:`relief` (the same held-out choice).
 RELIEF_FIT = "quadric"
-#: The default low-pass of :func:`relief`: the radius of the ball its height is averaged over,
-#: as a fraction of its scale (held-out choice of scripts/select_relief.py,
-#: docs/results/relief-band-selection.md); 0 is the unsmoothed height of the first tables.
-RELIEF_SMOOTHING = 0.2
+#: The default low-pass of :func:`relief`, the radius of the ball its height is averaged over
+#: as a fraction of its scale: none. The band-pass picked on half the shapes (0.5 at 0.7 R_max,
+#: docs/results/relief-band-selection.md) did worse than this default on the other half.
+RELIEF_SMOOTHING = 0.0
 
 
 def relief(
@@ -580,9 +580,9 @@ def relief(
     curvatures, the fit averages over about (scale / edge)^2 vertices, so a bump of about the
     scale gives a smooth signal. The quadric absorbs the base shape's curvature at
     that scale, not its details of that size (a leg, an ear), which then show as relief too.
-    The height is then averaged over the ball of radius ``smoothing * scale`` (same weights):
-    a band-pass between the two radii, whose low-pass removes what the tessellation adds to
-    each vertex's height (on the relief set it lifts edgeLBP's nearest-neighbour rate most).
+    With ``smoothing`` > 0 the height is then averaged over the ball of radius
+    ``smoothing * scale`` (same weights): a band-pass between the two radii, whose low-pass
+    takes out what the tessellation adds to each vertex's height.
 
     Parameters
     ----------
@@ -599,8 +599,9 @@ def relief(
         Default ``RELIEF_FIT`` ('quadric'), the held-out choice with ``RELIEF_SCALE``.
     smoothing : float
         Radius of the low-pass as a fraction of ``scale``, >= 0. Default ``RELIEF_SMOOTHING``
-        (the held-out choice); 0 gives the height itself, bit for bit the signal of the first
-        relief tables of docs/results.
+        (0: the height itself, bit for bit the signal before the low-pass existed). 0.5 at
+        ``scale`` 0.7 R_max was the pick half's choice of docs/results/relief-band-selection.md
+        and the better signal on all 144 models there, but not on the held-out half.
 
     Returns
     -------

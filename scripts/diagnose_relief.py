@@ -7,8 +7,9 @@ that the test half stays unseen) it describes every model with edgeLBP on:
 - ``offset``: the model's true displacement, the signed offset of each vertex from the
   undisplaced shape along its normal (nearest vertex of the shape rebuilt as the set built it).
   No retrieval method can see it; it tells how far edgeLBP gets when the signal is the pattern;
-- ``relief``: ``edgelbp.signals.relief`` at its defaults (scale and low-pass at R_max);
-- ``relief unsmoothed``: the first tables' signal (quadric at 1.0 R_max, no low-pass).
+- ``relief``: ``edgelbp.signals.relief`` at its defaults (quadric at 1.0 R_max, no low-pass);
+- ``band-pass``: the pick half's choice of ``run_cpp_experiment.py --select`` (quadric at 0.7
+  R_max, averaged over a ball of half that radius).
 
 It writes ``diagnosis.md`` (and ``.json``): NN, FT, ST, mAP and how often the nearest neighbour
 is a model of the same *shape* (the shape leaking into the signal) per signal; the NN confusion
@@ -48,7 +49,7 @@ from edgelbp.signals import RELIEF_SCALE, RELIEF_SMOOTHING, relief  # noqa: E402
 #: The relief signals compared (name -> relief() arguments: scale in units of R_max).
 SIGNALS = {
     "relief": {"scale": RELIEF_SCALE, "smoothing": RELIEF_SMOOTHING},
-    "relief unsmoothed": {"scale": 1.0, "smoothing": 0.0},
+    "band-pass": {"scale": 0.7, "smoothing": 0.5},
 }
 
 
@@ -124,8 +125,8 @@ def main(argv: list[str] | None = None) -> int:
         f"edgeLBP at R_max = {radius:.4g} ({radius / edge:g} edges; 5 rings, 15 samples). "
         "`offset` is the true displacement (what the pattern moved each vertex by), the others are "
         "`edgelbp.signals.relief` (default: scale "
-        f"{RELIEF_SCALE:g} R_max, low-pass {RELIEF_SMOOTHING:g} of it; unsmoothed: 1.0 R_max, "
-        "none).",
+        f"{RELIEF_SCALE:g} R_max, low-pass {RELIEF_SMOOTHING:g} of it; band-pass: 0.7 R_max, "
+        "low-pass 0.5 of it).",
         "",
         "| signal | NN | FT | ST | mAP | NN on the same shape |",
         "|---|---|---|---|---|---|",

@@ -289,6 +289,27 @@ def test_relief_set_carries_the_pattern_in_the_geometry(relief_set, gen):
     assert np.percentile(offset, 99) < 1.5 * amplitude
 
 
+def test_band_pass_sees_more_pattern_than_shape(relief_set, gen):
+    # The relief signal of a model is the pattern's part plus the shape's own (the same signal
+    # on the undisplaced shape). The pick half's band-pass (quadric at 0.7 R_max, low-pass at
+    # half of that) keeps more pattern per unit of shape than the unsmoothed 1.0 R_max.
+    from scipy.spatial import cKDTree
+
+    meta = json.loads((relief_set / "meta.json").read_text())
+    v0, f0, _ = gen.relief_shape("bone", meta["edge"], 0, gen.AREAS)
+    mesh = load_mesh(relief_set / "models" / "brick__bone__w3a0.5.ply")
+    near = cKDTree(v0).query(mesh.vertices)[1]
+
+    def pattern_to_shape(**kw):
+        own = relief(v0, f0, **kw)[near]
+        return (relief(mesh.vertices, mesh.faces, **kw) - own).std() / own.std()
+
+    r = meta["radius"]
+    band = pattern_to_shape(scale=0.7 * r, smoothing=0.5)
+    plain = pattern_to_shape(scale=r, smoothing=0)
+    assert band > 1.2 * plain > 0
+
+
 def test_relief_set_is_reproducible(relief_set, gen, tmp_path):
     assert gen.main(["--relief", "--size", "tiny", "-o", str(tmp_path), "--quiet"]) == 0
     for path in (relief_set / "models").iterdir():
@@ -329,7 +350,8 @@ def test_cpp_experiment_on_the_relief_set(relief_set, tmp_path):
     for method in ("edgeLBP relief", "edgeLBP shape_index", "meshLBP relief", "Hist relief"):
         assert f"| {method} |" in table
     assert metrics["run"]["relief"]["fit"] == "quadric"
-    assert metrics["run"]["relief"]["scale"] == pytest.approx(7 * 0.03)
+    assert metrics["run"]["relief"]["scale"] == pytest.approx(RELIEF_SCALE * 7 * 0.03)
+    assert metrics["run"]["relief"]["smoothing"] == RELIEF_SMOOTHING
     select = subprocess.run(
         [sys.executable, str(REPO / "scripts" / "run_cpp_experiment.py"), str(relief_set)]
         + ["-o", str(tmp_path / "s"), "--select"],
