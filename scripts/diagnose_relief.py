@@ -12,10 +12,10 @@ that the test half stays unseen) it describes every model with edgeLBP on:
   R_max, averaged over a ball of half that radius).
 
 It writes ``diagnosis.md`` (and ``.json``): NN, FT, ST, mAP and how often the nearest neighbour
-is a model of the same *shape* (the shape leaking into the signal) per signal; the NN confusion
-between patterns of the default relief; and per shape the spread of the relief signal's two
-parts, in edges: what the pattern adds (model minus shape) and the shape's own signal (the same
-signal on the undisplaced shape), for each signal.
+is a model of the same *shape* (the shape leaking into the signal) per signal; each signal's NN
+confusion between patterns; and per shape the spread of each relief signal's two parts, in
+edges: what the pattern adds (model minus shape) and the shape's own signal (the same signal on
+the undisplaced shape).
 
 Usage::
 
@@ -134,16 +134,13 @@ def main(argv: list[str] | None = None) -> int:
     for k, r in rows.items():
         lines.append(f"| {k} | " + " | ".join(f"{r[c]:.3f}" for c in r) + " |")
     patterns = sorted(set(classes))
-    lines += [
-        "",
-        "NN confusion of `relief` (row: the query's pattern, column: its nearest neighbour's):",
-        "",
-    ]
-    lines += ["| | " + " | ".join(patterns) + " |", "|---" * (len(patterns) + 1) + "|"]
-    for a in patterns:
-        lines.append(
-            f"| {a} | " + " | ".join(str(confusion["relief"][a][b]) for b in patterns) + " |"
-        )
+    lines += ["", "NN confusion (row: the query's pattern, column: its nearest neighbour's):"]
+    for k in confusion:
+        lines += ["", f"`{k}`:", "", "| | " + " | ".join(patterns) + " |"]
+        lines.append("|---" * (len(patterns) + 1) + "|")
+        for a in patterns:
+            cells = " | ".join(str(confusion[k][a][b]) for b in patterns)
+            lines.append(f"| {a} | {cells} |")
     lines += [
         "",
         "Spread (std, in edges) of each signal's two parts, mean over the shape's models: what "
