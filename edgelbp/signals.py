@@ -569,7 +569,7 @@ def relief(
     fit: str = RELIEF_FIT,
     smoothing: float = RELIEF_SMOOTHING,
 ) -> np.ndarray:
-    """Relief of every vertex over the surface smoothed at a stated scale, band-passed.
+    """Relief of every vertex over the surface smoothed at a stated scale (or a band-pass).
 
     About each vertex v, the vertices reached over mesh edges inside the ball of radius
     ``scale`` (never across a gap to another sheet) are weighted by (1 - d^2 / scale^2)^2 and
@@ -633,7 +633,7 @@ def relief(
     ):
         raise ParameterError(
             f"smoothing must be a finite fraction of the scale >= 0, got {smoothing!r}: e.g. "
-            f"{RELIEF_SMOOTHING} (the default) or 0 for the unsmoothed height"
+            "0.5, or 0 for the unsmoothed height"
         )
     fits, setup = _relief_fits(vertices, faces, scale)
     h = fits[:, RELIEF_FITS[fit]].copy()
@@ -665,8 +665,17 @@ def ball_mean(vertices: ArrayLike, faces: ArrayLike, h: ArrayLike, radius: float
     MeshError, SignalError, ParameterError
         On a malformed mesh, an ``h`` of the wrong length or not finite, a bad radius.
     """
+    from ._parameters import check_radius
+    from .errors import ParameterError
+
+    try:
+        radius = check_radius(radius)
+    except ParameterError:
+        raise ParameterError(
+            f"radius must be a positive finite length in model units, got {radius!r}: a few edges"
+        ) from None
     setup = _relief_fits(vertices, faces, radius, fit=False)[1]
-    return _ball_mean(setup, _per_vertex(h, setup[0].n_vertices, "h"), setup[3])
+    return _ball_mean(setup, _per_vertex(h, setup[0].n_vertices, "h"), radius)
 
 
 def _ball_mean(setup: tuple, h: np.ndarray, radius: float) -> np.ndarray:

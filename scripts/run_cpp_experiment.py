@@ -18,8 +18,9 @@ R_max to the size of the pattern and picked it by eye on a few models; ``select_
 meshLBP uses the toolbox's (P = 12, N_r = 7).
 
 On a relief set (``make_pattern_dataset.py --relief``: no colour, ``meta.json`` kind
-``relief``) the methods are edgeLBP on the relief signal (``edgelbp.signals.relief``, fit and
-scale ``--fit``/``--scale`` or, with ``--select``, chosen first on half the shapes), on the shape
+``relief``) the methods are edgeLBP on the relief signal (``edgelbp.signals.relief``, fit,
+scale and low-pass ``--fit``/``--scale``/``--smoothing`` or, with ``--select``, chosen first on
+half the shapes among ``--fits`` x ``--scales`` x ``--smoothings``), on the shape
 index and on the mean curvature, meshLBP on the relief signal, and 16-bin histograms of the
 relief signal and of the shape index; R_max is the set's (7 edges). Besides the report on all
 models it writes one on the held-out half of the shapes (``test-half/``) and one per feature
@@ -398,7 +399,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--select",
         action="store_true",
-        help="relief sets: choose the relief fit and scale on half the shapes first",
+        help="relief sets: choose the relief fit, scale and low-pass on half the shapes first",
     )
     parser.add_argument(
         "--fit", default=None, help="relief sets: the relief fit (default RELIEF_FIT)"
@@ -407,31 +408,24 @@ def main(argv: list[str] | None = None) -> int:
         "--scale", type=float, default=None, help="relief sets: scale in units of R_max"
     )
     parser.add_argument(
-        "--scales",
-        nargs="+",
-        type=float,
-        default=list(RELIEF_CANDIDATE_SCALES),
-        help="relief sets, --select: candidate scales in units of R_max",
-    )
-    parser.add_argument(
         "--smoothing",
         type=float,
         default=None,
         help="relief sets: low-pass radius in units of the scale (default RELIEF_SMOOTHING)",
     )
-    parser.add_argument(
-        "--fits",
-        nargs="+",
-        default=list(RELIEF_CANDIDATE_FITS),
-        help="relief sets, --select: candidate fits",
-    )
-    parser.add_argument(
-        "--smoothings",
-        nargs="+",
-        type=float,
-        default=list(RELIEF_CANDIDATE_SMOOTHINGS),
-        help="relief sets, --select: candidate low-pass radii in units of the scale",
-    )
+    for flag, kind, default, what in (
+        ("--fits", str, RELIEF_CANDIDATE_FITS, "fits"),
+        ("--scales", float, RELIEF_CANDIDATE_SCALES, "scales in units of R_max"),
+        ("--smoothings", float, RELIEF_CANDIDATE_SMOOTHINGS, "low-pass radii (x the scale)"),
+    ):
+        parser.add_argument(
+            flag,
+            nargs="+",
+            type=kind,
+            default=list(default),
+            choices=RELIEF_CANDIDATE_FITS if flag == "--fits" else None,
+            help=f"relief sets, --select: candidate {what}",
+        )
     parser.add_argument(
         "--picture",
         action="store_true",
@@ -447,11 +441,6 @@ def main(argv: list[str] | None = None) -> int:
         smoothings = [*args.smoothings, *([] if args.smoothing is None else [args.smoothing])]
         if any(not np.isfinite(s) or s < 0 for s in smoothings):
             parser.error("--smoothing and --smoothings must be finite and >= 0")
-        unknown = sorted(set(args.fits) - set(RELIEF_CANDIDATE_FITS))
-        if unknown:
-            parser.error(
-                f"--fits: unknown fit(s) {unknown}: use {', '.join(RELIEF_CANDIDATE_FITS)}"
-            )
         return run_relief(args, names, labels, meta)
     if (
         args.select

@@ -144,6 +144,11 @@ def test_ball_mean_is_a_weighted_mean(bunny):
     np.testing.assert_allclose(ball_mean(v, f, 3 * noise + 1, 2 * EDGE), 3 * smooth + 1, atol=1e-12)
     # A radius below every edge leaves each vertex alone.
     np.testing.assert_array_equal(ball_mean(v, f, noise, 1e-9), noise)
+    for bad in (0.0, None, np.nan):
+        with pytest.raises(ParameterError, match="radius must be a positive finite length"):
+            ball_mean(v, f, noise, bad)
+    with pytest.raises(edgelbp.errors.SignalError, match="one value per vertex"):
+        ball_mean(v, f, noise[:-1], 2 * EDGE)
 
 
 def test_smoothing_is_a_low_pass_of_the_height(bunny):
@@ -165,6 +170,20 @@ def test_smoothing_keeps_a_bump_and_drops_tessellation_noise():
     raw = relief(noisy, f, scale=0.12, smoothing=0)
     smooth = relief(noisy, f, scale=0.12, smoothing=0.5)
     assert np.corrcoef(smooth, height)[0, 1] > np.corrcoef(raw, height)[0, 1] + 0.1
+
+
+def test_experiment_candidates_are_the_library_signals(bunny):
+    # run_cpp_experiment.py --select scores relief_candidates: each must be what relief() gives.
+    sys.path.insert(0, str(REPO / "scripts"))
+    from run_cpp_experiment import parse_relief_key, relief_candidates
+
+    v, f = bunny
+    cands = relief_candidates(v, f, 4 * EDGE, (1.0, 0.7), ("quadric", "plane"), (0.0, 0.5))
+    assert len(cands) == 8
+    for key, h in cands.items():
+        p = parse_relief_key(key)
+        expected = relief(v, f, scale=p["scale"] * 4 * EDGE, fit=p["fit"], smoothing=p["smoothing"])
+        np.testing.assert_array_equal(h, expected)
 
 
 @pytest.mark.parametrize("smoothing", [-0.1, np.nan, np.inf, "0.2", True, None])
