@@ -26,15 +26,14 @@ __all__ = [
 ]
 
 
-# What topology() compiles on first use (renumber: what edge_lbp adds).
+# What topology() and renumber() compile on first use.
 TOPOLOGY_KERNELS = (
-    _topo.clean_mask,
-    _topo.unique_edges,
-    _topo.csr,
-    _topo.face_neighbors,
-    _topo.vertex_normals,
-    _topo.morton_codes,
-    _topo.renumber,
+    _topo.counting_sort,
+    _topo.face_neighbors_into,
+    _topo.vertex_normals_into,
+    _topo._number_runs,
+    _topo._lowest,
+    _topo._gather_renamed,
 )
 
 
@@ -194,8 +193,9 @@ def topology(vertices, faces) -> Topology:
 
     Notes
     -----
-    Numba kernels (``edgelbp._kernels.topology``), linear time: every grouping is a stable
-    counting sort, so the arrays are those of stable sorts and ``np.unique``.
+    ``edgelbp._kernels.topology``: vectorised numpy around a few small Numba loops, linear
+    time: every grouping is a stable counting sort, so the arrays are those of stable sorts
+    and ``np.unique``.
     """
     v, f = validate_mesh(vertices, faces)
     announce_compile(*TOPOLOGY_KERNELS)
