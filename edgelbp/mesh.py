@@ -7,6 +7,7 @@ arrays; there is no hidden state and no dependency on PyMeshLab or Open3D.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -142,6 +143,15 @@ class Topology:
     @property
     def n_edges(self) -> int:
         return self.edges.shape[0]
+
+    @cached_property
+    def locality_renumbering(self) -> Renumbering:
+        """:func:`renumber` by :func:`locality_order`, computed on first use and kept.
+
+        ``edge_lbp`` runs its kernel on it; a Topology passed to several calls (channels,
+        radii) renumbers once, not on every call (0.1 s of serial work at 100K vertices).
+        """
+        return renumber(self)
 
 
 def clean_faces(faces: np.ndarray) -> np.ndarray:

@@ -22,7 +22,7 @@ from ._kernels import rings as _kernels
 from ._kernels.cache import announce_compile
 from ._parameters import check_ring_parameters
 from .errors import MeshError, SignalError
-from .mesh import TOPOLOGY_KERNELS, Renumbering, Topology, renumber, topology
+from .mesh import TOPOLOGY_KERNELS, Renumbering, Topology, topology
 
 __all__ = ["Reason", "EdgeLBPResult", "RingGeometry", "edge_lbp", "ring_geometry", "ring_radii"]
 
@@ -173,7 +173,7 @@ def _prepare_mesh(vertices, faces, h, radius, rings, samples, hole_tolerance, re
     # at half speed). Edges keep their input orientation and their input ids as keys and
     # normals are computed in input order, so the codes are those of the input numbering bit
     # for bit. reorder=False (tests, benchmarks) keeps the input numbering.
-    mesh = renumber(topo) if reorder else Renumbering.identity(topo)
+    mesh = topo.locality_renumbering if reorder else Renumbering.identity(topo)
     args = _KernelArgs(
         mesh.vertices,
         _unsigned(mesh.faces),

@@ -117,14 +117,17 @@ _CHILD = textwrap.dedent(
                    first_call_cpu=time.process_time(),
                    admissible=res.n_admissible, threads=numba.get_num_threads())
         # Best of a few rounds, the thread counts alternating in one process: the VM is noisy.
-        best = {{}}
+        best, pairs = {{}}, []
         for _ in range(task.get("rounds", 0)):
+            pair = {{}}
             for threads in task["compare"]:
                 numba.set_num_threads(threads)
                 t1 = time.perf_counter()
                 edge_lbp(topo, None, h, radius, rings=5, samples=15)
-                best[threads] = min(best.get(threads, np.inf), time.perf_counter() - t1)
-        out["best"] = best
+                pair[threads] = time.perf_counter() - t1
+                best[threads] = min(best.get(threads, np.inf), pair[threads])
+            pairs.append(pair)
+        out.update(best=best, pairs=pairs)
     elif task["kind"] == "ceiling":
         # What the machine gives two threads: a loop with no shared data and no memory traffic.
         @numba.njit(parallel=True)
@@ -215,8 +218,8 @@ def _load() -> str:
 
 
 def _tag(out: dict) -> str:
-    # Beside every figure: where it was measured.
-    return f"[{_CPU}; Numba target {out['target']}; {out['layer']}]"
+    # Beside every figure: where it was measured, and how loaded the machine was just after.
+    return f"[{_CPU}; Numba target {out['target']}; {out['layer']}; load {_load()}]"
 
 
 def _baseline(rev: str, into: str) -> str:
@@ -337,7 +340,15 @@ def main() -> None:
                 f"  {threads} thread(s): {thr['n'] / seconds:10,.0f} vertices/s "
                 f"({seconds:.2f} s, {thr['admissible']:,} admissible)"
             )
-        print(f"  speed-up 1 -> {ncpu} threads: {one / allt:.2f}x (target >= 1.8x)")
+        print(
+            f"  speed-up 1 -> {ncpu} threads: {one / allt:.2f}x best against best (target >= 1.8x)"
+        )
+        # Pair by pair (the two runs of a round are seconds apart, so they see the same load).
+        ratios = sorted(p["1"] / p[str(ncpu)] for p in thr["pairs"])
+        print(
+            f"  pair by pair: median {ratios[len(ratios) // 2]:.2f}x, "
+            f"range {ratios[0]:.2f}-{ratios[-1]:.2f}x over {len(ratios)} alternating pairs"
+        )
         met.append((f"1 -> {ncpu} threads >= 1.8x", one / allt >= 1.8, f"{one / allt:.2f}x"))
         ceiling = _run({"kind": "ceiling", "threads": ncpu, "rounds": rounds}, cache)
         print(
