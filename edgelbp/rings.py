@@ -112,6 +112,35 @@ def _block_size(n: int, nthreads: int) -> int:
     return max(256, -(-n // (16 * nthreads)))
 
 
+def _ring_is_clockwise(ws, k: int, centre: np.ndarray, normal: np.ndarray) -> bool:
+    """Whether ring k's canonical order turns clockwise about the normal (SPEC orientation).
+
+    The sum of the cross products of consecutive points about the centre, term by term in
+    float64 (Python floats round as the kernel would).
+    """
+    pts = (ws.cut_pos[ws.ring_cuts[k, : ws.ring_len[k]]] - centre).tolist()
+    ox = oy = oz = 0.0
+    for (ax, ay, az), (bx, by, bz) in zip(pts, pts[1:] + pts[:1], strict=True):
+        ox += ay * bz - az * by
+        oy += az * bx - ax * bz
+        oz += ax * by - ay * bx
+    nx, ny, nz = normal.tolist()
+    return nx * ox + ny * oy + nz * oz < 0.0
+
+
+def _sample_points(ws, k: int) -> np.ndarray:
+    """Positions (P, 3) of ring k's samples in the canonical order, from the kernel's record.
+
+    A sample on a ring point is that point exactly, as its h is.
+    """
+    ids = ws.ring_cuts[k, : ws.ring_len[k]]
+    seg = ws.sample_seg[k]
+    a = ws.cut_pos[ids[seg]]
+    b = ws.cut_pos[ids[(seg + 1) % len(ids)]]
+    u = ws.sample_u[k][:, None]
+    return np.where(u == 1.0, b, a + u * (b - a))
+
+
 def ring_radii(radius: float, rings: int) -> np.ndarray:
     """Uniform radii r_k = k * radius / rings, k = 1..rings (the paper's choice)."""
     return radius * np.arange(1, rings + 1, dtype=np.float64) / rings
@@ -199,11 +228,11 @@ def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance):
     return topo, args
 
 
-def _run_kernel(args: _KernelArgs, n_faces: int, lo: int, hi: int, oriented: bool = False):
+def _run_kernel(args: _KernelArgs, n_faces: int, lo: int, hi: int):
     """The ring kernel on vertices lo .. hi - 1, on numba.get_num_threads() Python threads.
 
     Returns values, transitions (hi - lo, rings) int16, reason (hi - lo,) int8, start
-    (hi - lo, 3) and the last workspace used (for ``oriented``, the one vertex's rings).
+    (hi - lo, 3) and the last workspace used (for one vertex, its rings).
     """
     mesh = _kernels.Mesh(*args[:10])
     nr, n_edges = len(args.radii), len(args.edges)
@@ -234,7 +263,7 @@ def _run_kernel(args: _KernelArgs, n_faces: int, lo: int, hi: int, oriented: boo
             while b < end:
                 i, j = b - lo, end - lo
                 b = _kernels.edge_lbp_block(
-                    *fixed, marks, ws, b, end, oriented, *(out[i:j] for out in outputs)
+                    *fixed, marks, ws, b, end, *(out[i:j] for out in outputs)
                 )
                 if b < end:  # vertex b's region outgrew the workspace
                     ws = _kernels._alloc_workspace(2 * len(ws.region_faces), nr, args.samples)
@@ -353,17 +382,24 @@ def ring_geometry(
         raise MeshError(f"vertex must be an index in [0, {topo.n_vertices - 1}], got {vertex!r}")
     vertex = int(vertex)
     v = int(mesh.rank[vertex])
-    val, tr, res, st, ws = _run_kernel(args, len(topo.faces), v, v + 1, oriented=True)
+    val, tr, res, st, ws = _run_kernel(args, len(topo.faces), v, v + 1)
     reason = Reason(int(res[0]))
     ok = reason == Reason.ADMISSIBLE
+    nr, P = ws.sample_h.shape
     polylines = []
-    for k in range(len(args.radii)) if ok else ():
-        # Counter-clockwise from the ring's start point.
+    samp = np.full((nr, P, 3), np.nan)
+    samp_h = np.full((nr, P), np.nan)
+    for k in range(nr) if ok else ():
+        # Counter-clockwise from the ring's start point; samples relabelled j -> P - j when
+        # the canonical order is clockwise.
+        reverse = _ring_is_clockwise(ws, k, args.vertices[v], args.normals[v])
         nk, q = ws.ring_len[k], np.arange(ws.ring_len[k])
-        src = (ws.ring_start[k] + (-q if ws.ring_reversed[k] else q)) % nk
+        src = (ws.ring_start[k] + (-q if reverse else q)) % nk
         polylines.append(ws.cut_pos[ws.ring_cuts[k, src]])
-    samp = ws.sample_pos.copy() if ok else np.full(ws.sample_pos.shape, np.nan)
-    samp_h = ws.sample_h.copy() if ok else np.full(ws.sample_h.shape, np.nan)
+        j = np.arange(P)
+        dst = (P - j) % P if reverse else j
+        samp[k, dst] = _sample_points(ws, k)
+        samp_h[k, dst] = ws.sample_h[k]
     hv = args.h[v]
     return RingGeometry(
         vertex=vertex,

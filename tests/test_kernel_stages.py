@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from edgelbp._kernels import rings as k
-from edgelbp.rings import _prepare
+from edgelbp.rings import _prepare, _ring_is_clockwise, _sample_points
 from edgelbp.synthetic import grid_mesh
 
 SIZE = 21
@@ -19,7 +19,6 @@ _grow_region = k.callable_stage(k._grow_region)
 _cut_ring = k.callable_stage(k._cut_ring)
 _choose_loop = k.callable_stage(k._choose_loop)
 _order_ring = k.callable_stage(k._order_ring)
-_ring_is_clockwise = k.callable_stage(k._ring_is_clockwise)
 _start_point = k.callable_stage(k._start_point)
 _sample_ring = k.callable_stage(k._sample_ring)
 
@@ -132,7 +131,7 @@ def test_canonical_order_starts_at_the_smallest_key_and_turns_to_the_smaller_nei
     # The grid's normal is +z; the canonical order's turn agrees with the signed area.
     x, y, _ = (pos - mesh.V[CENTRE]).T
     area = 0.5 * (x * np.roll(y, -1) - np.roll(x, -1) * y).sum()
-    assert _ring_is_clockwise(0, ws, *mesh.V[CENTRE], 0.0, 0.0, 1.0) == (area < 0)
+    assert _ring_is_clockwise(ws, 0, mesh.V[CENTRE], np.array([0.0, 0.0, 1.0])) == (area < 0)
 
 
 def _ring(h, r=2.5):
@@ -162,16 +161,16 @@ def test_sampling_counts_the_samples_above_the_centre():
     x = grid_mesh(SIZE, SIZE)[0][:, 0].copy()
     topo, mesh, ws, ids = _ring(x)
     ws.ring_start[0] = _start_point(ws, 0)
-    ws.ring_reversed[0] = False
-    ones, trans = _sample_ring(0, ws, mesh.h[CENTRE], P, True)
+    ones, trans = _sample_ring(0, ws, mesh.h[CENTRE], P)
+    pos = _sample_points(ws, 0)
     # h = x: samples right of the centre are above it; one arc above, one below.
-    above = ws.sample_pos[0, :, 0] > x[CENTRE]
+    above = pos[:, 0] > x[CENTRE]
     assert ones == above.sum()
     assert trans == 2
-    assert np.allclose(ws.sample_h[0], ws.sample_pos[0, :, 0])
+    assert np.allclose(ws.sample_h[0], pos[:, 0])
     # Sample 0 is the start point, the others spaced L / P along the ring.
     start = ws.cut_pos[ids[ws.ring_start[0]]]
-    assert np.array_equal(ws.sample_pos[0, 0], start)
+    assert np.array_equal(pos[0], start)
     length = ws.ring_seg[0, : len(ids)].sum()
-    step = np.linalg.norm(np.diff(ws.sample_pos[0], axis=0), axis=1)
+    step = np.linalg.norm(np.diff(pos, axis=0), axis=1)
     assert (step <= length / P + 1e-12).all() and (step > 0.8 * length / P).all()

@@ -202,7 +202,7 @@ def test_stamp_clock_wrap_leaves_no_stale_marks():
     val, tr = np.full((1, 5), -1, np.int16), np.full((1, 5), -1, np.int16)
     reason, st = np.zeros(1, np.int8), np.full((1, 3), np.nan)
     done = _kernels.edge_lbp_block(
-        mesh, radii, 15, 0.5, stale, ws, centre, centre + 1, False, val, tr, reason, st
+        mesh, radii, 15, 0.5, stale, ws, centre, centre + 1, val, tr, reason, st
     )
     assert done == centre + 1
     assert reason[0] == Reason.ADMISSIBLE
@@ -254,7 +254,7 @@ def test_workspace_growth_gives_the_codes_of_a_large_workspace():
         out = (np.full((n, 5), -1, np.int16), np.full((n, 5), -1, np.int16))
         out += (np.zeros(n, np.int8), np.full((n, 3), np.nan))
         ws = _kernels._alloc_workspace(cap, 5, 15)
-        stop = _kernels.edge_lbp_block(mesh, args.radii, 15, 0.5, marks, ws, 0, n, False, *out)
+        stop = _kernels.edge_lbp_block(mesh, args.radii, 15, 0.5, marks, ws, 0, n, *out)
         return stop, out
 
     assert block(512)[0] < n  # some region outgrows what edge_lbp starts with

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import sys
 
-# Measured by scripts/bench_kernel.py (cold compile of topology and ring kernels, fresh cache):
-# 18.7 s of CPU on a 2-vCPU AMD EPYC (Zen 1) in one run, 24.3 s in another (idle machine);
-# compiling is single-threaded.
-COLD_COMPILE = "about 20-25 s"
+# Cold compile of what edge_lbp needs (topology and ring kernels, fresh cache), process CPU
+# time on a 2-vCPU AMD EPYC (Zen 1, Numba target znver1): 14.7-15.5 s on a loaded machine
+# (load average 7-9), where the previous kernels took 20.4 s in the same runs and 24.3 s of
+# CPU on an idle one. Compiling is single-threaded, so that is about the wall time when idle.
+COLD_COMPILE = "about 15-20 s"
 _announced = False
 
 

@@ -15,12 +15,14 @@ the kernel's time.
 
 One function per SPEC stage, called per vertex by ``_vertex`` in this order: ``_seed_region`` /
 ``_grow_region`` (region growth), ``_cut_ring`` (cut points and chords), ``_choose_loop``
-(chaining into loops, the ring, holes), ``_order_ring`` / ``_ring_is_clockwise`` (canonical
-order, orientation), ``_start_point`` (with ``_closest_to_start`` for the inner rings) and
-``_sample_ring`` (samples and code). They read the named tuples ``Mesh``, ``Marks`` and
-``Workspace``. The stages allocate nothing and are compiled without Numba's reference counting
-(``_nrt=False``): with it, every workspace field read is an atomic increment and decrement,
-which made the split kernel 12-20% slower than the single function it replaced.
+(chaining into loops, the ring, holes), ``_order_ring`` (canonical order), ``_start_point``
+(with ``_closest_to_start`` for the inner rings) and ``_sample_ring`` (samples and code); the
+orientation SPEC gives the rings (counter-clockwise about the normal) changes no value or
+transition, so it is found only for pictures, in ``edgelbp.rings``, from the workspace (the
+kernel compiles nothing only pictures need). The stages read the named tuples ``Mesh``,
+``Marks`` and ``Workspace``. They allocate nothing and are compiled without Numba's reference
+counting (``_nrt=False``): with it, every workspace field read is an atomic increment and
+decrement, which made the split kernel 12-20% slower than the single function it replaced.
 
 The one entry point is ``edge_lbp_block`` (a range of vertices, without the GIL); the caller
 allocates the workspaces and marks in numpy and runs blocks on its own threads. What that
@@ -199,13 +201,14 @@ Workspace = namedtuple(
         "ring_cuts",  # (nr, 6 cap) cut ids
         "ring_seg",  # (nr, 6 cap) segment lengths
         "ring_len",  # (nr,) number of points
-        "ring_reversed",  # (nr,) canonical order is clockwise about the normal
         "ring_start",  # (nr,) index in ring_cuts[k] of the ring's start point
         "ring_xyz",  # (3, 6 cap) the largest ring's points, one row per coordinate
         "start_candidates",  # (6 cap,) ring indices of the points with max h
         "dist_sum",  # (6 cap,) sum of distances to the other ring points
-        "sample_pos",  # (nr, P, 3) counter-clockwise (only with ``oriented``)
+        # Samples in the canonical direction (read by ``orient_rings`` for pictures).
         "sample_h",  # (nr, P)
+        "sample_seg",  # (nr, P) index in ring_cuts[k] of the point the sample's segment starts at
+        "sample_u",  # (nr, P) the sample's fraction of that segment
     ],
 )
 
@@ -234,12 +237,12 @@ def _alloc_workspace(cap: int, nr: int, P: int) -> Workspace:
         np.empty((nr, 6 * cap), np.uint32),
         np.empty((nr, 6 * cap), np.float64),
         np.empty(nr, np.int64),
-        np.empty(nr, np.bool_),
         np.empty(nr, np.uint32),
         np.empty((3, 6 * cap), np.float64),
         np.empty(6 * cap, np.uint32),
         np.empty(6 * cap, np.float64),
-        np.empty((nr, P, 3), np.float64),
+        np.empty((nr, P), np.float64),
+        np.empty((nr, P), np.uint32),
         np.empty((nr, P), np.float64),
     )
 
@@ -573,28 +576,6 @@ def _order_ring(k, ws, npoints, best_row):
 
 
 @_stage
-def _ring_is_clockwise(k, ws, vx, vy, vz, nx, ny, nz):
-    """Whether ring k's canonical order turns clockwise about the normal (SPEC orientation)."""
-    cut_pos = ws.cut_pos
-    ids = ws.ring_cuts[k]
-    nk = ws.ring_len[k]
-    ox, oy, oz = 0.0, 0.0, 0.0
-    for q in range(nk):
-        ca = ids[q]
-        cb = ids[q + 1 if q < nk - 1 else 0]
-        ax = cut_pos[ca, 0] - vx
-        ay = cut_pos[ca, 1] - vy
-        az = cut_pos[ca, 2] - vz
-        bx = cut_pos[cb, 0] - vx
-        by = cut_pos[cb, 1] - vy
-        bz = cut_pos[cb, 2] - vz
-        ox += ay * bz - az * by
-        oy += az * bx - ax * bz
-        oz += ax * by - ay * bx
-    return nx * ox + ny * oy + nz * oz < 0.0
-
-
-@_stage
 def _start_point(ws, K):
     """SPEC start point p~ on the largest ring K: the maximum of h; ties go to the largest sum
     of distances to the other distinct ring points, then to the lowest index in the canonical
@@ -674,19 +655,19 @@ def _start_point(ws, K):
 
 
 @_stage
-def _sample_ring(k, ws, hv, P, oriented):
+def _sample_ring(k, ws, hv, P):
     """SPEC sampling and code of ring k: P samples at arc length j L / P from the ring's start
     point; bit j is h(v) < h(sample j). Returns (value, circular transitions).
 
-    Samples are walked in the canonical direction; the counter-clockwise order is the
-    relabelling j -> P - j, applied to ``ws.sample_h`` / ``ws.sample_pos`` with ``oriented``.
+    Samples are walked in the canonical direction (values and transitions do not depend on
+    it). Each sample's h, segment and fraction go to ``ws.sample_h``, ``ws.sample_seg`` and
+    ``ws.sample_u``, from which ``edgelbp.rings`` finds positions and the counter-clockwise
+    order (the relabelling j -> P - j) for pictures.
     """
-    cut_pos = ws.cut_pos
     cut_h = ws.cut_h
     ids = ws.ring_cuts[k]
     ring_seg = ws.ring_seg[k]
     nk = ws.ring_len[k]
-    reverse = ws.ring_reversed[k]
     i0 = ws.ring_start[k]
     total = 0.0
     for q in range(i0, nk):
@@ -721,16 +702,9 @@ def _sample_ring(k, ws, hv, P, oriented):
             hs = cut_h[ids[b]]
         else:
             hs = cut_h[ids[a]] + u * (cut_h[ids[b]] - cut_h[ids[a]])
-        if oriented:
-            jj = P - j if reverse and j > 0 else j
-            ws.sample_h[k, jj] = hs
-            ia = ids[a]
-            ib = ids[b]
-            for d in range(3):
-                if u == 1.0:
-                    ws.sample_pos[k, jj, d] = cut_pos[ib, d]
-                else:
-                    ws.sample_pos[k, jj, d] = cut_pos[ia, d] + u * (cut_pos[ib, d] - cut_pos[ia, d])
+        ws.sample_h[k, j] = hs
+        ws.sample_seg[k, j] = a
+        ws.sample_u[k, j] = u
         bit = hv < hs
         if bit:
             ones += 1
@@ -746,14 +720,14 @@ def _sample_ring(k, ws, hv, P, oriented):
 
 # Inlined (Numba IR) into edge_lbp_block: one compiled level less, 1 s of the cold compile.
 @njit(cache=True, inline="always", error_model="numpy", _nrt=False)
-def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start, oriented):
+def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start):
     """edgeLBP of vertex v: fills out_val/out_tr (nr,) and out_start (3,); returns the reason.
 
     The SPEC stages in order, each its own function: region growth, cuts and chords, loops and
-    the ring, canonical order (and orientation), the start point, sampling. Every call, retries
-    included, takes fresh stamps from ``marks.clock``. With ``oriented`` the rings'
-    counter-clockwise direction and the sample positions are also found (for pictures):
-    values and transitions do not depend on them.
+    the ring, canonical order, the start point, sampling. Every call, retries included, takes
+    fresh stamps from ``marks.clock``. The rings' counter-clockwise direction is not needed
+    for values and transitions; ``edgelbp.rings.ring_geometry`` finds it from ``ws`` afterwards
+    (for pictures), so that the kernel compiles nothing only pictures need.
     """
     face_tag = marks.face_tag
     clock = marks.clock
@@ -805,7 +779,6 @@ def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start, 
         if res != ADMISSIBLE:
             return res
         _order_ring(k, ws, npoints, best_row)
-        ws.ring_reversed[k] = oriented and _ring_is_clockwise(k, ws, vx, vy, vz, nx, ny, nz)
 
     K = nr - 1
     ibest = _start_point(ws, K)
@@ -833,7 +806,7 @@ def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start, 
                 ny,
                 nz,
             )
-        out_val[k], out_tr[k] = _sample_ring(k, ws, hv, P, oriented)
+        out_val[k], out_tr[k] = _sample_ring(k, ws, hv, P)
     return ADMISSIBLE
 
 
@@ -888,9 +861,7 @@ def _new_marks(n_faces: int, n_edges: int) -> Marks:
 
 
 @njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
-def edge_lbp_block(
-    mesh, radii, P, hole_tol, marks, ws, lo, hi, oriented, values, trans, reason, start
-):
+def edge_lbp_block(mesh, radii, P, hole_tol, marks, ws, lo, hi, values, trans, reason, start):
     """edgeLBP of vertices lo .. hi - 1, written to row v - lo of the outputs.
 
     ``values``, ``trans`` (hi - lo, nr) int16 and ``start`` (hi - lo, 3) float64 must come
@@ -901,14 +872,12 @@ def edge_lbp_block(
 
     Runs without the GIL: the caller runs blocks on several Python threads, each with its
     marks and workspace, so results do not depend on the thread count or the scheduling.
-    With ``oriented`` (one vertex, for pictures) ``ws`` keeps its rings' counter-clockwise
-    direction and samples (``ring_reversed``, ``sample_pos``, ``sample_h``).
+    After a block of one vertex, ``ws`` holds its rings and samples (``ring_cuts``,
+    ``ring_len``, ``ring_start``, ``sample_h``, ``sample_seg``, ``sample_u``).
     """
     for v in range(lo, hi):
         i = v - lo
-        res = _vertex(
-            v, mesh, radii, P, hole_tol, marks, ws, values[i], trans[i], start[i], oriented
-        )
+        res = _vertex(v, mesh, radii, P, hole_tol, marks, ws, values[i], trans[i], start[i])
         if res == _OVERFLOW:
             return v
         reason[i] = res
