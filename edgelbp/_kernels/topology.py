@@ -59,9 +59,10 @@ def sort_by(keys: np.ndarray, n: int, order: np.ndarray | None = None):
     Returns ``(sorted_order, ptr)``, both int64; ``keys`` are integers in [0, n).
     """
     keys = np.ascontiguousarray(keys, dtype=np.int64)
-    out = np.empty(keys.shape[0], np.int64)
+    order = _EVERY if order is None else np.ascontiguousarray(order, dtype=np.int64)
+    out = np.empty(order.shape[0] if order.shape[0] else keys.shape[0], np.int64)
     ptr = np.empty(n + 1, np.int64)
-    counting_sort(_EVERY if order is None else order, keys, n, ptr, out)
+    counting_sort(order, keys, n, ptr, out)
     return out, ptr
 
 
