@@ -7,6 +7,7 @@ arrays; there is no hidden state and no dependency on PyMeshLab or Open3D.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -26,15 +27,14 @@ __all__ = [
 ]
 
 
-# What topology() compiles on first use (renumber: what edge_lbp adds).
+# What topology() and renumber() compile on first use.
 TOPOLOGY_KERNELS = (
-    _topo.clean_mask,
-    _topo.unique_edges,
-    _topo.csr,
-    _topo.face_neighbors,
-    _topo.vertex_normals,
-    _topo.morton_codes,
-    _topo.renumber,
+    _topo.counting_sort,
+    _topo.face_neighbors_into,
+    _topo.vertex_normals_into,
+    _topo._number_runs,
+    _topo._lowest,
+    _topo._gather_renamed,
 )
 
 
@@ -144,6 +144,15 @@ class Topology:
     def n_edges(self) -> int:
         return self.edges.shape[0]
 
+    @cached_property
+    def locality_renumbering(self) -> Renumbering:
+        """:func:`renumber` by :func:`locality_order`, computed on first use and kept.
+
+        ``edge_lbp`` runs its kernel on it; a Topology passed to several calls (channels,
+        radii) renumbers once, not on every call (0.1 s of serial work at 100K vertices).
+        """
+        return renumber(self)
+
 
 def clean_faces(faces: np.ndarray) -> np.ndarray:
     """Drop faces that repeat a vertex index and later copies of duplicate faces (order kept)."""
@@ -194,8 +203,9 @@ def topology(vertices, faces) -> Topology:
 
     Notes
     -----
-    Numba kernels (``edgelbp._kernels.topology``), linear time: every grouping is a stable
-    counting sort, so the arrays are those of stable sorts and ``np.unique``.
+    ``edgelbp._kernels.topology``: vectorised numpy around a few small Numba loops, linear
+    time: every grouping is a stable counting sort, so the arrays are those of stable sorts
+    and ``np.unique``.
     """
     v, f = validate_mesh(vertices, faces)
     announce_compile(*TOPOLOGY_KERNELS)
