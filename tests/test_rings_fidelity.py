@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from edgelbp.rings import Reason, edge_lbp, ring_geometry
-from edgelbp.synthetic import grid_mesh
+from edgelbp.synthetic import grid_mesh, icosphere
 
 
 def _h_on_grid(h: np.ndarray, width: int, p: np.ndarray, diagonal_of) -> float:
@@ -118,3 +118,21 @@ def test_a_sample_on_a_ring_point_takes_its_h_exactly(values):
     assert len(np.unique(g.polylines[0], axis=0)) == 4
     assert set(g.sample_h[0].tolist()) == set(values)
     assert g.values[0] == int((h[centre] < np.array(values)).sum())
+
+
+@pytest.mark.parametrize("seed", [145, 183, 218])
+def test_flipping_every_face_keeps_inner_ring_starts_at_mirror_ties(seed):
+    # On the unjittered icosphere with h in {0, 1, 2}, an inner ring can have two points at the
+    # same distance from p~ with the same h. Breaking that tie counter-clockwise turned with
+    # the normal, so flipping the faces moved the start and changed the code (these seeds did,
+    # e.g. [8, 9] -> [7, 9]); the first in the canonical traversal does not turn.
+    v, f = icosphere(2)
+    rng = np.random.default_rng(seed)
+    h = rng.integers(0, 3, len(v)).astype(float)
+    f = np.where((rng.uniform(size=len(f)) < 0.5)[:, None], f[:, ::-1], f)
+    params = {"rings": 2, "samples": 9, "hole_tolerance": 0.0}
+    a = edge_lbp(v, f, h, 1.16, **params)
+    b = edge_lbp(v, np.ascontiguousarray(f[:, ::-1]), h, 1.16, **params)
+    assert a.admissible.sum() > 100
+    assert np.array_equal(a.values, b.values) and np.array_equal(a.transitions, b.transitions)
+    assert np.array_equal(a.start, b.start, equal_nan=True)

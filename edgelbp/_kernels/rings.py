@@ -799,24 +799,20 @@ def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start):
                 sx,
                 sy,
                 sz,
-                vx,
-                vy,
-                vz,
-                nx,
-                ny,
-                nz,
             )
         out_val[k], out_tr[k] = _sample_ring(k, ws, hv, P)
     return ADMISSIBLE
 
 
 @_stage
-def _closest_to_start(pos, hs, ids, nk, sx, sy, sz, vx, vy, vz, nx, ny, nz):
+def _closest_to_start(pos, hs, ids, nk, sx, sy, sz):
     """Index of the ring point closest to the start point p~ of the largest ring.
 
     Mirror-symmetric neighbourhoods put two points at the same distance (up to rounding that
     depends on the vertex numbering), so near-ties (relative 1e-9) go to the larger h, then to
-    the first point counter-clockwise from p~: never to an index.
+    the first in the canonical traversal, as on the largest ring. Not to the first point
+    counter-clockwise from p~: that turns with the normal, so flipping the faces would move
+    the start and change the code.
     """
     dbest = np.inf
     for q in range(nk):
@@ -825,10 +821,8 @@ def _closest_to_start(pos, hs, ids, nk, sx, sy, sz, vx, vy, vz, nx, ny, nz):
         dz = pos[ids[q], 2] - sz
         dbest = min(dbest, dx * dx + dy * dy + dz * dz)
     tol = dbest * (1.0 + 1e-9)
-    ux, uy, uz = sx - vx, sy - vy, sz - vz
     ibest = -1
     hbest = -np.inf
-    abest = np.inf
     for q in range(nk):
         dx = pos[ids[q], 0] - sx
         dy = pos[ids[q], 1] - sy
@@ -836,18 +830,9 @@ def _closest_to_start(pos, hs, ids, nk, sx, sy, sz, vx, vy, vz, nx, ny, nz):
         if dx * dx + dy * dy + dz * dz > tol:
             continue
         hq = hs[ids[q]]
-        wx, wy, wz = pos[ids[q], 0] - vx, pos[ids[q], 1] - vy, pos[ids[q], 2] - vz
-        cx = uy * wz - uz * wy
-        cy = uz * wx - ux * wz
-        cz = ux * wy - uy * wx
-        ang = np.arctan2(nx * cx + ny * cy + nz * cz, ux * wx + uy * wy + uz * wz)
-        if ang < 0.0:
-            ang += 2.0 * np.pi
-        htol = 1e-12 * max(abs(hq), abs(hbest), 1.0)
-        if ibest < 0 or hq > hbest + htol or (abs(hq - hbest) <= htol and ang < abest):
+        if ibest < 0 or hq > hbest + 1e-12 * max(abs(hq), abs(hbest), 1.0):
             ibest = q
             hbest = hq
-            abest = ang
     return ibest
 
 
