@@ -501,7 +501,8 @@ def _locate_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _locate_query(args: argparse.Namespace, radius: float | None) -> Any:
-    """The query descriptor: loaded from .npz, or described on the sample mesh at ``radius``."""
+    """The query descriptor: loaded from .npz, or described on the sample mesh at ``radius``
+    and half of it (:func:`edgelbp.locate.query_radii`)."""
     from .io import compute_codes, load_mesh
 
     path = Path(args.query)
@@ -509,8 +510,10 @@ def _locate_query(args: argparse.Namespace, radius: float | None) -> Any:
         raise ParameterError(f"query {path} does not exist: pass a sample mesh or a .npz")
     if path.suffix.lower() == ".npz":
         return _descriptor_file(path)
+    from .locate import query_radii
+
     sample = load_mesh(path)
-    parameters = _parameters(args) | {"radius": radius}
+    parameters = _parameters(args) | {"radius": query_radii(radius)}
     return compute_codes(sample, **parameters).descriptor
 
 

@@ -67,6 +67,7 @@ from .rings import EdgeLBPResult, edge_lbp
 from .signals import compute_signal
 
 __all__ = [
+    "QUERY_SCALES",
     "RULES",
     "LocateResult",
     "background_score",
@@ -74,8 +75,10 @@ __all__ = [
     "locate",
     "otsu_threshold",
     "pool_windows",
+    "query_radii",
     "threshold_region",
     "window_distance",
+    "window_mean",
 ]
 
 _CHUNK = 1 << 16  # vertices pooled per kernel call: bounds the (chunk, rings * bins) counts
@@ -83,6 +86,9 @@ _OTSU_BINS = 256
 _RADIUS_TOLERANCE = 1e-6  # relative: a radius read back from a file or a percentage
 #: The region rules of :func:`locate` (module docstring).
 RULES = ("background", "otsu")
+#: The radii, as fractions of R_max, a sample mesh is described at to be a query (the CLI, the
+#: plugin, the viewer, the experiment): R_max / 2 and R_max (module docstring).
+QUERY_SCALES = (0.5, 1.0)
 _ITERATIONS = 10  # most two-class reassignments (one distance pass each)
 
 
@@ -111,9 +117,14 @@ class LocateResult:
     window_count : ndarray of int32, shape (n,)
         Admissible vertices in each window.
     codes : EdgeLBPResult
-        The per-vertex codes that were pooled.
+        The per-vertex codes that were pooled (of the largest radius, for a query of several).
     radius, window : float
-        R_max and the window radius (model units).
+        R_max (the largest radius) and the window radius (model units).
+    radii : tuple of float
+        Every radius whose codes were pooled, increasing (the query's; ``(radius,)`` for one).
+    smooth : float
+        Radius of the windows the 'background' score was averaged over before the cut (0: not
+        averaged; module docstring).
     rings, samples : int
     signal, metric : str
     min_vertices : int
@@ -132,6 +143,8 @@ class LocateResult:
     codes: EdgeLBPResult
     radius: float
     window: float
+    radii: tuple[float, ...]
+    smooth: float
     rings: int
     samples: int
     signal: str
@@ -144,6 +157,7 @@ class LocateResult:
     def parameters(self) -> dict[str, Any]:
         """The parameters as plain Python values (for files and reports)."""
         names = ("radius", "window", "rings", "samples", "signal", "metric", "min_vertices")
+        names += ("radii", "smooth")
         out = {name: getattr(self, name) for name in names}
         out.update(threshold=self.threshold, threshold_rule=self.threshold_rule, query=self.query)
         return out
@@ -192,6 +206,11 @@ def _vertex_adjacency(topo: Topology) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(topo.vertex_edge_ptr, np.int64), other.astype(np.int32)
 
 
+def query_radii(radius: float) -> list[float]:
+    """The radii to describe a sample mesh at for a query of R_max ``radius`` (QUERY_SCALES)."""
+    return [scale * radius for scale in QUERY_SCALES]
+
+
 def _check_window(window: Any) -> float:
     try:
         return _check_radius(window)
@@ -222,8 +241,9 @@ def pool_windows(
     labels : array_like of int, shape (n, k)
         k labels per vertex in 0..nbins - 1 where admissible, e.g. ``EdgeLBPResult.values``
         (one per ring), or a quantised colour (k = 1).
-    admissible : array_like of bool, shape (n,)
-        The vertices that count (e.g. ``EdgeLBPResult.admissible``).
+    admissible : array_like of bool, shape (n,) or (n, k)
+        The vertices that count (e.g. ``EdgeLBPResult.admissible``), for all labels or per
+        label (codes of several radii, each radius with its own admissible vertices).
     nbins : int
         Bins per label (samples + 1 for codes).
     window : float
@@ -234,9 +254,10 @@ def pool_windows(
     Returns
     -------
     counts : ndarray of int32, shape (n, k, nbins)
-        ``counts[v, j, c]``: admissible vertices of v's window whose label j is c.
+        ``counts[v, j, c]``: vertices of v's window admissible for label j whose label j is c.
     window_count : ndarray of int32, shape (n,)
-        Admissible vertices of each window (every ``counts[v, j]`` sums to it).
+        Admissible vertices of each window (every ``counts[v, j]`` sums to it); with
+        per-label admissibility, the fewest of any label.
 
     Notes
     -----
@@ -247,12 +268,14 @@ def pool_windows(
     topo = vertices if isinstance(vertices, Topology) else topology(vertices, faces)
     n = topo.n_vertices
     values = np.asarray(labels)
-    adm = np.ascontiguousarray(admissible, dtype=np.bool_)
-    if values.ndim != 2 or values.shape[0] != n or adm.shape != (n,):
+    adm = np.asarray(admissible, dtype=np.bool_)
+    if values.ndim != 2 or values.shape[0] != n or adm.shape not in ((n,), values.shape):
         raise ParameterError(
-            f"labels must have shape ({n}, k) and admissible ({n},) for this {n}-vertex mesh, "
-            f"got {values.shape} and {adm.shape}: pass the edge_lbp result of this mesh"
+            f"labels must have shape ({n}, k) and admissible ({n},) or ({n}, k) for this "
+            f"{n}-vertex mesh, got {values.shape} and {adm.shape}: pass the edge_lbp result "
+            "of this mesh"
         )
+    adm = np.ascontiguousarray(np.broadcast_to(adm.reshape(n, -1), values.shape))
     nbins = int(nbins)
     if adm.any() and not (0 <= values[adm].min() and values[adm].max() < nbins <= 32767):
         raise ParameterError(f"admissible labels must lie in 0..{nbins - 1}")
@@ -276,6 +299,44 @@ def pool_windows(
     return counts.reshape(n, values.shape[1], nbins), window_count
 
 
+def window_mean(
+    vertices: ArrayLike | Topology,
+    faces: ArrayLike | None,
+    values: ArrayLike,
+    window: float,
+) -> np.ndarray:
+    """Mean of the finite per-vertex ``values`` over the surface window of every vertex.
+
+    Parameters
+    ----------
+    vertices : array_like (n, 3) or Topology
+        The mesh (``faces`` is ignored for a Topology).
+    faces : array_like (m, 3) or None
+    values : array_like of float, shape (n,)
+        NaN entries are left out of every mean.
+    window : float
+        Radius of the window's ball (model units), the windows of :func:`pool_windows`.
+
+    Returns
+    -------
+    ndarray of float64, shape (n,)
+        NaN where a window holds no finite value. Each window is summed in the order of its
+        walk, which depends on the mesh alone: the same bits for any thread count.
+    """
+    window = _check_window(window)
+    topo = vertices if isinstance(vertices, Topology) else topology(vertices, faces)
+    x = np.ascontiguousarray(values, dtype=np.float64)
+    if x.shape != (topo.n_vertices,):
+        raise ParameterError(f"values must have shape ({topo.n_vertices},), got {x.shape}")
+    ptr, adj = _vertex_adjacency(topo)
+    out = np.empty(topo.n_vertices)
+    blocks = 4 * numba.get_num_threads()
+    for s in range(0, topo.n_vertices, _CHUNK):
+        chunk = np.arange(s, min(topo.n_vertices, s + _CHUNK), dtype=np.int64)
+        out[chunk] = _kernels.mean_over_windows(topo.vertices, ptr, adj, x, window, chunk, blocks)
+    return out
+
+
 def window_distance(
     counts: np.ndarray,
     window_count: np.ndarray,
@@ -288,7 +349,8 @@ def window_distance(
     ok = np.flatnonzero(window_count >= min_vertices)
     for s in range(0, ok.size, _CHUNK):
         idx = ok[s : s + _CHUNK]
-        pooled = counts[idx] / window_count[idx, None, None].astype(np.float64)
+        pooled = counts[idx].astype(np.float64)
+        pooled /= pooled.sum(axis=2, keepdims=True)  # each row its own admissible count
         distance[idx] = distance_matrix(pooled, metric, others=[query])[:, 0]
     return distance
 
@@ -301,13 +363,20 @@ def threshold_region(distance: np.ndarray, threshold: float | str) -> tuple[np.n
 
 
 def code_histogram(labels: np.ndarray, mask: np.ndarray, nbins: int) -> np.ndarray | None:
-    """Per-ring histogram (rows summing to 1) of ``labels[mask]``; None when mask is empty."""
-    n = int(np.count_nonzero(mask))
-    if n == 0:
-        return None
-    chosen = np.asarray(labels)[mask].astype(np.int64)
-    rows = [np.bincount(chosen[:, k], minlength=nbins) for k in range(chosen.shape[1])]
-    return np.stack(rows) / float(n)
+    """Per-ring histogram (rows summing to 1) of ``labels[mask]``; None when mask is empty.
+
+    ``mask`` is (n,) for all columns of ``labels`` (n, k) or (n, k) for each its own (codes
+    of several radii); None when any column has no vertex.
+    """
+    labels = np.asarray(labels)
+    mask = np.broadcast_to(np.asarray(mask).reshape(len(labels), -1), labels.shape)
+    rows = []
+    for k in range(labels.shape[1]):
+        chosen = labels[mask[:, k], k].astype(np.int64)
+        if chosen.size == 0:
+            return None
+        rows.append(np.bincount(chosen, minlength=nbins) / float(chosen.size))
+    return np.stack(rows)
 
 
 def background_score(
@@ -328,7 +397,8 @@ def background_score(
     counts, window_count : ndarray
         As :func:`pool_windows` returns them.
     labels, admissible : ndarray
-        The per-vertex labels that were pooled (``EdgeLBPResult.values``) and which count.
+        The per-vertex labels that were pooled (``EdgeLBPResult.values``, or those of several
+        radii side by side) and which count ((n,), or (n, k) per label).
     query : Descriptor or (rings, bins) array
     metric : str
     min_vertices : int
@@ -380,25 +450,27 @@ def background_score(
             region = new
             break
         before, region = region, new
-        outside = code_histogram(labels, adm & ~region, nbins)
+        outside = code_histogram(
+            labels, adm & ~(region if adm.ndim == 1 else region[:, None]), nbins
+        )
         if outside is None or step == iterations - 1:  # keep the b that gave the score
             break
         background = outside
     return score, region, t, background
 
 
-def _check_query(query: Any, radius: Any, rings: int, samples: int) -> float:
+def _check_query(query: Any, radius: Any, rings: int, samples: int) -> tuple[float, ...]:
+    """The query's radii (increasing, one or several), checked against ``radius``."""
     if not isinstance(query, Descriptor):
         raise ParameterError(
             f"query must be an edgelbp Descriptor, got {type(query).__name__}: describe a "
             "sample mesh with edgelbp.describe, or load one with Descriptor.load"
         )
-    if query.channels or len(query.radii) > 1 or query.mapping != "sum":
+    if query.channels or query.mapping != "sum":
         raise ParameterError(
-            "locate pools one channel's codes at one radius with the paper's 'sum' codes, but "
-            f"the query has channels={list(query.channels)}, {max(len(query.radii), 1)} "
-            f"radii, codes={query.mapping!r}: describe the query with one radius, codes='sum' "
-            "and a one-channel signal (e.g. 'lightness')"
+            "locate pools one channel's codes with the paper's 'sum' codes, but the query has "
+            f"channels={list(query.channels)}, codes={query.mapping!r}: describe the query "
+            "with codes='sum' and a one-channel signal (e.g. 'lightness')"
         )
     if (query.rings, query.samples) != (rings, samples):
         raise ParameterError(
@@ -406,15 +478,16 @@ def _check_query(query: Any, radius: Any, rings: int, samples: int) -> float:
             f"rings={rings}, samples={samples} were asked: describe the query with the same "
             "rings and samples"
         )
+    radii = tuple(query.radii) or (query.radius,)
     if radius is None:
-        return query.radius
+        return radii
     radius = _check_radius(radius)
     if abs(radius - query.radius) > _RADIUS_TOLERANCE * query.radius:
         raise ParameterError(
             f"the query was described at radius {query.radius:.6g} but radius {radius:.6g} was "
             f"asked: describe the query at the same radius, or pass radius={query.radius:.6g}"
         )
-    return radius
+    return (*radii[:-1], radius)
 
 
 def locate(
@@ -435,6 +508,7 @@ def locate(
     threshold: float | None = None,
     quality: ArrayLike | None = None,
     progress: bool = False,
+    smooth: float | None = None,
 ) -> LocateResult:
     """Where on a mesh the pattern of ``query`` is.
 
@@ -496,8 +570,16 @@ def locate(
     histogram is normalised per ring by its admissible count, as :class:`~edgelbp.Descriptor`
     is.
     """
-    radius = _check_query(query, radius, rings, samples)
+    radii = _check_query(query, radius, rings, samples)
+    radius = radii[-1]
     window = _check_window(window)
+    if smooth is None:
+        smooth = window
+    if isinstance(smooth, bool) or not isinstance(smooth, numbers.Real) or not smooth >= 0:
+        raise ParameterError(
+            f"smooth must be a length >= 0 in model units (0: no averaging), got {smooth!r}"
+        )
+    smooth = _check_window(smooth) if smooth > 0 else 0.0
     metric = _check_metric(metric)
     if min_vertices is None:
         min_vertices = 4 * (samples + 1)
@@ -526,17 +608,20 @@ def locate(
         values = compute_signal(
             signal, topo.vertices, topo.faces, colors=colors, quality=quality, radius=radius
         )
-    codes = edge_lbp(
-        topo,
-        None,
-        values,
-        radius,
-        rings=rings,
-        samples=samples,
-        hole_tolerance=query.hole_tolerance,
-    )
+    every = [
+        edge_lbp(
+            topo, None, values, r, rings=rings, samples=samples,
+            hole_tolerance=query.hole_tolerance,
+        )
+        for r in radii
+    ]  # fmt: skip
+    codes = every[-1]
+    # The codes of all radii side by side (smallest first, as the query's rows), each column
+    # counted over the vertices admissible at its radius.
+    labels = np.hstack([c.values for c in every])
+    admissible = np.repeat(np.stack([c.admissible for c in every], axis=1), rings, axis=1)
     counts, window_count = pool_windows(
-        topo, None, codes.values, codes.admissible, samples + 1, window, progress=progress
+        topo, None, labels, admissible, samples + 1, window, progress=progress
     )
     distance = window_distance(counts, window_count, query, metric, min_vertices)
     background = None
@@ -545,9 +630,13 @@ def locate(
         region, t = threshold_region(distance, "otsu" if threshold is None else threshold)
     else:
         score, region, t, background = background_score(
-            counts, window_count, codes.values, codes.admissible, query, metric, min_vertices,
+            counts, window_count, labels, admissible, query, metric, min_vertices,
             distance=distance,
         )  # fmt: skip
+        if smooth > 0:
+            score = window_mean(topo, None, score, smooth)
+            score[np.isnan(distance)] = np.nan  # too few vertices: no score either
+            region, t = threshold_region(score, "otsu")
     return LocateResult(
         distance=distance,
         score=score,
@@ -558,6 +647,8 @@ def locate(
         codes=codes,
         radius=radius,
         window=window,
+        radii=radii,
+        smooth=smooth if threshold is None and rule == "background" else 0.0,
         rings=rings,
         samples=samples,
         signal=query.signal if h is None else "custom",

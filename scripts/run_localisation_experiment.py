@@ -51,6 +51,7 @@ from select_radius import split_shapes  # noqa: E402
 import edgelbp  # noqa: E402
 from edgelbp._files import atomic_write_text  # noqa: E402
 from edgelbp.io import load_mesh  # noqa: E402
+from edgelbp.locate import QUERY_SCALES as SCALES  # noqa: E402
 from edgelbp.locate import pool_windows, threshold_region, window_distance  # noqa: E402
 from edgelbp.signals import lightness  # noqa: E402
 
@@ -100,13 +101,22 @@ def score(truth: np.ndarray, value: np.ndarray, region: np.ndarray) -> dict:
     }
 
 
-def run_model(folder: Path, entry: dict, radius: float, window: float, metric: str) -> dict:
+def best_iou(value: np.ndarray, truth: np.ndarray) -> float:
+    """The IoU of the best cut ``value <= t`` over all t (NaN values outside)."""
+    order = np.argsort(np.nan_to_num(value, nan=np.inf), kind="stable")
+    inside = np.cumsum(truth[order])
+    return float((inside / (truth.sum() + np.arange(1, truth.size + 1) - inside)).max())
+
+
+def run_model(folder: Path, entry: dict, radii: list[float], window: float, metric: str) -> dict:
     mesh = load_mesh(folder / entry["file"])
     truth = read_truth(folder / entry["file"])
     query_mesh = load_mesh(folder / entry["query"])
     query = edgelbp.describe(
-        query_mesh.vertices, query_mesh.faces, colors=query_mesh.colors, radius=radius
-    )
+        query_mesh.vertices, query_mesh.faces, colors=query_mesh.colors,
+        radius=radii if len(radii) > 1 else radii[0],
+    )  # fmt: skip
+    radius = radii[-1]
     started = time.perf_counter()
     res = edgelbp.locate(
         mesh.vertices,
@@ -136,7 +146,7 @@ def run_model(folder: Path, entry: dict, radius: float, window: float, metric: s
         "query_kind": entry["query_kind"],
         "region_fraction": entry["region_fraction"],
         "n_vertices": mesh.n_vertices,
-        "edgelbp": score(truth, res.score, res.region),
+        "edgelbp": score(truth, res.score, res.region) | {"best_iou": best_iou(res.score, truth)},
         "edgelbp_otsu": score(truth, res.distance, threshold_region(res.distance, "otsu")[0]),
         "baseline": score(truth, base_d, base_region),
         "threshold": res.threshold,
@@ -149,7 +159,7 @@ def _mean(rows: list[dict], method: str, key: str) -> float:
     return float(np.nanmean([r[method][key] for r in rows])) if rows else float("nan")
 
 
-def summary(rows: list[dict]) -> dict:
+def _groups(rows: list[dict]) -> dict[str, list[dict]]:
     groups = {"all": rows}
     for kind in sorted({r["query_kind"] for r in rows}):
         groups[f"query: {kind}"] = [r for r in rows if r["query_kind"] == kind]
@@ -157,10 +167,41 @@ def summary(rows: list[dict]) -> dict:
     if pick and test:
         groups["pick half"] = [r for r in rows if r["shape"] in pick]
         groups["test half"] = [r for r in rows if r["shape"] in test]
+    return groups
+
+
+def _means(groups: dict[str, list[dict]]) -> dict:
+    keys = {m: [k for k in ("auc", "iou", "best_iou") if k in groups["all"][0][m]] for m in METHODS}
     return {
-        name: {m: {k: _mean(g, m, k) for k in ("auc", "iou")} | {"n": len(g)} for m in METHODS}
+        name: {m: {k: _mean(g, m, k) for k in keys[m]} | {"n": len(g)} for m in METHODS}
         for name, g in groups.items()
+        if g
     }
+
+
+def summary(rows: list[dict]) -> dict:
+    """Means overall, per query kind and per half of the base shapes."""
+    return _means(_groups(rows))
+
+
+def per_pattern(rows: list[dict]) -> dict:
+    """Means over the models where each pattern is the inner or the outer one."""
+    patterns = sorted({r["inner"] for r in rows} | {r["outer"] for r in rows})
+    groups = {p: [r for r in rows if p in (r["inner"], r["outer"])] for p in patterns}
+    return _means({"all": rows} | groups)
+
+
+def _mean_table(means: dict, first: str) -> list[str]:
+    lines = [
+        f"| {first} | "
+        + " | ".join(f"{LABELS[m]} AUC | {LABELS[m]} IoU" for m in METHODS)
+        + " | edgeLBP best cut |",
+        "|---|" + "---|---|" * len(METHODS) + "---|",
+    ]
+    for name, m in means.items():
+        cells = " | ".join(f"{m[k]['auc']:.3f} | {m[k]['iou']:.3f}" for k in METHODS)
+        lines.append(f"| {name} ({m['edgelbp']['n']}) | {cells} | {m['edgelbp']['best_iou']:.3f} |")
+    return lines
 
 
 def markdown(rows: list[dict], means: dict, params: dict, pictures: list[str]) -> str:
@@ -170,20 +211,21 @@ def markdown(rows: list[dict], means: dict, params: dict, pictures: list[str]) -
         f"Dataset `{params['dataset']}` ({params['variant']} patterns, {len(rows)} models, "
         f"about {params['target_vertices']:,} vertices). edgeLBP radius {params['radius']:g}, "
         f"window {params['window']:g} (model units), {params['metric']} distance. edgeLBP: "
-        "the default rule (score d(w, query) - d(w, background), region by Otsu's threshold of "
-        "the score); edgeLBP, "
-        "Otsu: the distance to the query, region by Otsu's threshold (`rule='otsu'`). "
+        "the default rule (score d(w, query) - d(w, background) averaged over the window, "
+        "region by Otsu's threshold of it; best cut: the IoU of the best threshold of the "
+        "same score, the region rule's ceiling); edgeLBP, "
+        "Otsu: the distance to the query, region by Otsu's threshold (`rule='otsu'`); "
+        f"codes of the radii {', '.join(f'{r:g}' for r in params['radii'])} pooled side by "
+        f"side (the query described at them), the score averaged over each window. "
         f"Baseline: {L_BINS}-bin L* histograms of the same windows, Bhattacharyya distance to "
         "the query's L* histogram, Otsu's threshold. "
         f"{params['seconds']:.0f} s in all on {params['cpu']} ({params['threads']} Numba "
         f"threads, {params['numba_target']}).",
         "",
-        "| models | " + " | ".join(f"{LABELS[m]} AUC | {LABELS[m]} IoU" for m in METHODS) + " |",
-        "|---|" + "---|---|" * len(METHODS),
     ]
-    for name, m in means.items():
-        cells = " | ".join(f"{m[k]['auc']:.3f} | {m[k]['iou']:.3f}" for k in METHODS)
-        lines.append(f"| {name} ({m['edgelbp']['n']}) | {cells} |")
+    lines += _mean_table(means, "models")
+    lines += ["", "Per pattern (the models where it is the inner or the outer pattern):", ""]
+    lines += _mean_table(per_pattern(rows), "pattern")
     lines += [
         "",
         "Per model (region fraction: of the surface area; finite: vertices whose window has "
@@ -191,11 +233,12 @@ def markdown(rows: list[dict], means: dict, params: dict, pictures: list[str]) -
         "",
         "| model | query | region | finite | "
         + " | ".join(f"{LABELS[m]} AUC | IoU" for m in METHODS)
-        + " |",
-        "|---|---|---|---|" + "---|---|" * len(METHODS),
+        + " | best cut |",
+        "|---|---|---|---|" + "---|---|" * len(METHODS) + "---|",
     ]
     for r in rows:
         cells = " | ".join(f"{r[k]['auc']:.3f} | {r[k]['iou']:.3f}" for k in METHODS)
+        cells += f" | {r['edgelbp']['best_iou']:.3f}"
         lines.append(
             f"| {r['name']} | {r['query_kind']} | {r['region_fraction']:.2f} | "
             f"{r['edgelbp']['finite']:.3f} | {cells} |"
@@ -229,6 +272,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tag", default="localisation")
     parser.add_argument("--radius", type=float, default=None, help="default 0.4 period")
     parser.add_argument("--window", type=float, default=None, help="default 3.75 radius")
+    parser.add_argument(
+        "--scales",
+        default=",".join(f"{x:g}" for x in SCALES),
+        help="radii of the query and of the codes pooled, as fractions of the radius "
+        "(default 0.5,1: the held-out choice; 1 for one radius)",
+    )
     parser.add_argument("--metric", default="bhattacharyya", choices=edgelbp.METRICS)
     parser.add_argument("--pictures", type=int, default=4, help="models pictured (default 4)")
     parser.add_argument("--quiet", action="store_true")
@@ -241,11 +290,18 @@ def main(argv: list[str] | None = None) -> int:
         )
     entries = {m["name"]: m for m in meta["models"]}
     radius = args.radius if args.radius is not None else default_radius(meta)
+    try:
+        scales = sorted({float(x) for x in args.scales.split(",")})
+    except ValueError:
+        raise SystemExit(f"--scales must be comma-separated numbers, got {args.scales!r}") from None
+    if not scales or scales[0] <= 0 or scales[-1] != 1.0:
+        raise SystemExit(f"--scales must be positive fractions ending in 1, got {args.scales!r}")
+    radii = [x * radius for x in scales]
     window = args.window if args.window is not None else WINDOW_RADII * radius
     args.output.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     rows = [
-        run_model(args.dataset, entries[n], radius, window, args.metric)
+        run_model(args.dataset, entries[n], radii, window, args.metric)
         for n in tqdm(names, disable=args.quiet, desc="models")
     ]
     pictures = []
@@ -268,6 +324,7 @@ def main(argv: list[str] | None = None) -> int:
         "variant": meta.get("variant"),
         "target_vertices": meta.get("target_vertices", 0),
         "radius": radius,
+        "radii": radii,
         "window": window,
         "metric": args.metric,
         "seconds": time.perf_counter() - started,

@@ -17,7 +17,7 @@ from scipy.sparse.csgraph import connected_components
 import edgelbp
 from edgelbp.errors import ParameterError
 from edgelbp.io import load_mesh
-from edgelbp.locate import otsu_threshold, pool_windows
+from edgelbp.locate import otsu_threshold, pool_windows, window_mean
 from edgelbp.synthetic import grid_mesh, icosphere
 
 SAMPLES = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes"
@@ -111,10 +111,11 @@ def test_locate_finds_a_cap_of_another_pattern(cap_sphere):
 
 def test_background_rule_is_the_nearer_of_query_and_background(cap_sphere):
     # By definition: score = d(w, q) - d(w, b), b the code histogram of the vertices outside
-    # the region, region = score <= Otsu's threshold of the score (a fixed point).
+    # the region, region = score <= Otsu's threshold of the score (a fixed point); smooth=0:
+    # the score is not averaged over the windows.
     v, f, h, cap, query = cap_sphere
-    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25)
-    assert res.threshold_rule == "background"
+    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, smooth=0)
+    assert res.threshold_rule == "background" and res.smooth == 0.0
     outside = res.codes.admissible & ~res.region
     b = np.stack([np.bincount(res.codes.values[outside, k], minlength=16) for k in range(5)])
     # A fixed point up to a 2-cycle of Otsu's cut: b is the histogram outside the region, to
@@ -127,6 +128,60 @@ def test_background_rule_is_the_nearer_of_query_and_background(cap_sphere):
     assert res.threshold == otsu_threshold(res.score)
     np.testing.assert_array_equal(res.region, res.score <= res.threshold)
     assert not res.region[~cap].all() and res.region[cap].mean() > 0.9
+
+
+def test_default_score_is_the_raw_score_averaged_over_each_window(cap_sphere):
+    v, f, h, cap, query = cap_sphere
+    raw = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, smooth=0)
+    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25)
+    assert res.smooth == 0.25 and res.parameters["smooth"] == 0.25
+    np.testing.assert_array_equal(res.distance, raw.distance)
+    # By definition, at a few vertices: the mean of the raw score over the window (a ball on
+    # a sphere: connected).
+    for i in (0, 100, 5000, 10000):
+        inside = np.linalg.norm(v - v[i], axis=1) < 0.25
+        assert res.score[i] == pytest.approx(np.nanmean(raw.score[inside]), abs=1e-12)
+    np.testing.assert_array_equal(res.score, window_mean(v, f, raw.score, 0.25))
+    assert res.threshold == otsu_threshold(res.score)
+    np.testing.assert_array_equal(res.region, res.score <= res.threshold)
+    # Averaging steadies the score: fewer isolated vertices out of the cap are in the region.
+    iou = [(r.region & cap).sum() / (r.region | cap).sum() for r in (raw, res)]
+    assert iou[1] >= iou[0] - 0.005 and iou[1] > 0.8
+    with pytest.raises(ParameterError, match="smooth must be a length >= 0"):
+        edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, smooth=-1.0)
+
+
+def test_query_of_two_radii_pools_both(cap_sphere):
+    v, f, h, cap, _ = cap_sphere
+    whole = _two_patterns(v, np.ones(len(v), bool), 0.25)
+    query = edgelbp.describe(v, f, h=whole, radius=[0.05, 0.1])
+    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, metric="emd")
+    assert res.radii == (0.05, 0.1) and res.radius == 0.1 and res.background.shape == (10, 16)
+    assert _auc(-res.score, cap) > 0.95
+    # The distance of a window is that of the two-radius descriptor of its vertices, each
+    # radius counted over its own admissible vertices.
+    i = int(np.flatnonzero(cap)[0])
+    inside = np.linalg.norm(v - v[i], axis=1) < 0.25
+    stacked = []
+    for r in (0.05, 0.1):
+        codes = edgelbp.edge_lbp(v, f, h, r)
+        stacked.append(edgelbp.histogram_matrix(codes.values, inside & codes.admissible, 15))
+    d = edgelbp.distance(query, np.vstack(stacked), "emd")
+    assert res.distance[i] == pytest.approx(d, abs=1e-12)
+    # Per-label admissibility in pool_windows is each label's own pooling (a sphere has every
+    # vertex admissible at both radii: take out some at the larger one).
+    a = edgelbp.edge_lbp(v, f, h, 0.05)
+    b_adm = res.codes.admissible & (np.random.default_rng(0).random(len(v)) > 0.3)
+    both, n_both = pool_windows(
+        v, f, np.hstack([a.values, res.codes.values]),
+        np.repeat(np.stack([a.admissible, b_adm], 1), 5, axis=1), 16, 0.25,
+    )  # fmt: skip
+    for part, codes, adm in (
+        (both[:, :5], a.values, a.admissible),
+        (both[:, 5:], res.codes.values, b_adm),
+    ):
+        np.testing.assert_array_equal(part, pool_windows(v, f, codes, adm, 16, 0.25)[0])
+    np.testing.assert_array_equal(n_both, both[:, 5].sum(axis=1))  # the fewer: b's
 
 
 def test_distance_is_the_descriptor_distance_of_the_window(cap_sphere):
@@ -178,11 +233,10 @@ def test_queries_of_other_parameters_are_refused(cap_sphere):
         edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, rule="kmeans")
     with pytest.raises(ParameterError, match="threshold must be a finite distance"):
         edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, threshold="otsu")
-    # Descriptors locate cannot pool: several radii, riu2 codes, three channels.
+    # Descriptors locate cannot pool: riu2 codes, three channels.
     whole = _two_patterns(v, np.ones(len(v), bool), 0.25)
     rgb = np.random.default_rng(0).random((len(v), 3))
     for kwargs, named in (
-        ({"h": whole, "radius": [0.05, 0.1]}, "2 radii"),
         ({"h": whole, "radius": 0.1, "codes": "riu2"}, "codes='riu2'"),
         ({"colors": rgb, "radius": 0.1, "signal": "lab"}, "channels=['L', 'a', 'b']"),
     ):

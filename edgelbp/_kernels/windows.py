@@ -50,15 +50,21 @@ def ball_walk(v, V, adj_ptr, adj_idx, r2, stamp, queue):
 @njit(cache=True, error_model="numpy")
 def _pool_one(v, V, adj_ptr, adj_idx, codes, admissible, w2, nbins, stamp, queue, out):
     # Integer counts: the same histogram whatever the order the walk visits the window in.
+    # Column k counts the vertices admissible for it (several radii: each its own); returns
+    # the fewest admissible vertices of any column.
     rings = codes.shape[1]
-    count = 0
     for i in range(ball_walk(v, V, adj_ptr, adj_idx, w2, stamp, queue)):
         u = queue[i]
-        if admissible[u]:
-            count += 1
-            for k in range(rings):
+        for k in range(rings):
+            if admissible[u, k]:
                 out[k * nbins + codes[u, k]] += 1
-    return count
+    fewest = np.int32(2**31 - 1)
+    for k in range(rings):
+        count = np.int32(0)
+        for c in range(nbins):
+            count += out[k * nbins + c]
+        fewest = min(fewest, count)
+    return fewest
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -70,9 +76,11 @@ def pool_counts(V, adj_ptr, adj_idx, codes, admissible, window, nbins, chunk, nb
     V : float64 (n, 3)
     adj_ptr, adj_idx : int64 (n + 1,), int32 (2 E,)
         Vertex adjacency over the mesh edges (CSR).
-    codes : int16 (n, rings)
-        Per-vertex codes, values in 0..nbins - 1 where admissible.
-    admissible : bool (n,)
+    codes : int16 (n, k)
+        Per-vertex codes (one column per ring, of each radius), values in 0..nbins - 1
+        where admissible.
+    admissible : bool (n, k)
+        Which vertices count in each column.
     window : float
         Radius of the ball.
     nbins : int
@@ -84,10 +92,12 @@ def pool_counts(V, adj_ptr, adj_idx, codes, admissible, window, nbins, chunk, nb
 
     Returns
     -------
-    counts : int32 (m, rings * nbins)
-        Row i, entry k * nbins + c: admissible vertices of the window with code c on ring k.
+    counts : int32 (m, k * nbins)
+        Row i, entry j * nbins + c: vertices of the window admissible for column j with code
+        c there.
     n_in : int32 (m,)
-        Admissible vertices in the window.
+        The fewest admissible vertices of any column in the window (all columns alike for
+        one radius).
     """
     n = V.shape[0]
     m = chunk.shape[0]
@@ -115,3 +125,44 @@ def pool_counts(V, adj_ptr, adj_idx, codes, admissible, window, nbins, chunk, nb
                 counts[i],
             )
     return counts, n_in
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def mean_over_windows(V, adj_ptr, adj_idx, values, window, chunk, nblocks):
+    """Mean of the finite ``values`` over the window of each vertex of ``chunk``.
+
+    Parameters
+    ----------
+    V, adj_ptr, adj_idx
+        As in :func:`pool_counts`.
+    values : float64 (n,)
+        Per-vertex values; NaN ones are left out.
+    window : float
+        Radius of the ball.
+    chunk : int64 (m,)
+    nblocks : int
+
+    Returns
+    -------
+    mean : float64 (m,)
+        NaN where the window holds no finite value. Each window is summed in its walk order,
+        which depends on the mesh alone: the same bits for any thread count.
+    """
+    n = V.shape[0]
+    m = chunk.shape[0]
+    out = np.empty(m, np.float64)
+    w2 = window * window
+    step = (m + nblocks - 1) // nblocks
+    for b in prange(nblocks):
+        stamp = np.zeros(n, np.int32)
+        queue = np.empty(n, np.int32)
+        for i in range(b * step, min(m, (b + 1) * step)):
+            total = 0.0
+            count = 0
+            for j in range(ball_walk(chunk[i], V, adj_ptr, adj_idx, w2, stamp, queue)):
+                x = values[queue[j]]
+                if x == x:
+                    total += x
+                    count += 1
+            out[i] = total / count if count else np.nan
+    return out

@@ -618,7 +618,8 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
     ----------
     query : int | str | Descriptor = -1
         *Query*: the pattern sought: the id of another mesh of the MeshSet (a sample or a
-        hand-cut fragment, described here with the same parameters), a descriptor ``.npz``
+        hand-cut fragment, described here with the same parameters, at the radius and half
+        of it), a descriptor ``.npz``
         file (``Descriptor.save``, ``edgelbp describe``) or a Descriptor.
     window : PercentageValue | PureValue | float = 15%
         *Window*: radius of each vertex's window, a percentage of the current mesh's
@@ -651,7 +652,7 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
         max of the defined distances), and the parameters ``radius`` and ``window`` (absolute),
         ``rings``, ``samples``, ``signal``, ``metric``, ``min_vertices``, ``query``.
     """
-    from edgelbp.locate import locate
+    from edgelbp.locate import locate, query_radii
     from edgelbp.radius import parse_radius
 
     name = "compute_scalar_by_edgelbp_pattern_distance_per_vertex"
@@ -665,7 +666,8 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
         mesh = self.current_mesh()
         data = _mesh_data(mesh, mesh.label())
         absolute = parse_radius(radius).resolve(data.vertices)
-        q = _query_descriptor(self, query, absolute, rings, samples, signal, holetolerance)
+        radii = query_radii(absolute)  # a mesh query: described at R/2 and R
+        q = _query_descriptor(self, query, radii, rings, samples, signal, holetolerance)
         result = locate(
             data.vertices,
             data.faces,
