@@ -34,15 +34,27 @@ split of the scores' histogram into two classes of least within-class variance):
   with this mesh (its own sampling, palette and fragment) and the noise of the window's small
   sample; both terms carry the small-sample part, and only b shares the mesh, so the
   difference ranks windows by pattern rather than by those.
+  Then two steps refine it (both chosen on half of the photograph two-pattern set):
+  ``smooth``, the score is averaged over each vertex's window of that radius (default the
+  window) and cut again by Otsu, which steadies it where the window's sample is noisy; and
+  ``signal_weight`` (default 1), the tones: the histograms of the signal itself (16 bins over
+  its range on the mesh) inside and outside that region, learned on this mesh, give each
+  vertex a log-likelihood ratio, averaged over its window (:func:`signal_score`); the final
+  score is the averaged score minus its threshold over its standard deviation, minus
+  ``signal_weight`` times the tones over theirs, cut by Otsu. The codes find the region from
+  the query; the tones, which the query cannot give (another mesh has other colours), come
+  from the mesh once the region is roughly known.
 - ``'otsu'``: score = distance, the region its Otsu cut (the rule before the two-model score).
 
-On the photograph two-pattern set (``docs/results/localisation-metrics.md``, window 3.75
-R_max, chosen on half of its base shapes) the background rule lifts the mean ROC AUC from
-0.782 to 0.861 and the IoU from 0.404 to 0.546 (0.709 to 0.825 and 0.394 to 0.530 on the
-held-out half). Both rules assume the mesh carries the
-pattern *and* something else; on a mesh covered by one pattern they still split it in two, so
-pass a fixed ``threshold`` there (a distance, e.g. one measured between two samples of the
-pattern).
+Several radii. A query described at several radii (``describe(..., radius=[r1, r2])``) has
+the codes of each radius pooled side by side, each counted over the vertices admissible at
+its radius, as :func:`~edgelbp.describe` stacks them. The CLI, the plugin and the viewer
+describe a sample mesh at R_max / 2 and R_max (:data:`QUERY_SCALES`): the finer codes tell
+some photographs apart that R_max alone confuses.
+
+RESULTS_PLACEHOLDER Both rules assume the mesh carries the pattern *and* something else; on a
+mesh covered by one pattern they still split it in two, so pass a fixed ``threshold`` there
+(a distance, e.g. one measured between two samples of the pattern).
 """
 
 from __future__ import annotations
@@ -90,6 +102,7 @@ RULES = ("background", "otsu")
 #: plugin, the viewer, the experiment): R_max / 2 and R_max (module docstring).
 QUERY_SCALES = (0.5, 1.0)
 _ITERATIONS = 10  # most two-class reassignments (one distance pass each)
+_SIGNAL_BINS = 16  # bins of the signal's histograms in and out of the region (signal_score)
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,8 +117,10 @@ class LocateResult:
         ``min_vertices`` admissible vertices.
     score : ndarray of float64, shape (n,)
         The per-vertex score the region thresholds (lower: more likely in the region; NaN
-        where the distance is). Rule 'background': ``distance - d(w_v, background)``; rules
-        'otsu' and 'fixed': ``distance`` itself. Rank vertices by it (e.g. for a ROC AUC).
+        where the distance is). Rule 'background': ``distance - d(w_v, background)``,
+        averaged over each window of radius ``smooth`` and, with ``signal_weight`` > 0,
+        standardised with the signal's tones subtracted (module docstring); rules 'otsu' and
+        'fixed': ``distance`` itself. Rank vertices by it (e.g. for a ROC AUC).
     region : ndarray of bool, shape (n,)
         ``score <= threshold``; False where the distance is NaN.
     threshold : float
@@ -125,6 +140,9 @@ class LocateResult:
     smooth : float
         Radius of the windows the 'background' score was averaged over before the cut (0: not
         averaged; module docstring).
+    signal_weight : float
+        Weight of the signal's tones, learned on the mesh, in the 'background' score (0: codes
+        only; module docstring).
     rings, samples : int
     signal, metric : str
     min_vertices : int
@@ -145,6 +163,7 @@ class LocateResult:
     window: float
     radii: tuple[float, ...]
     smooth: float
+    signal_weight: float
     rings: int
     samples: int
     signal: str
@@ -157,7 +176,7 @@ class LocateResult:
     def parameters(self) -> dict[str, Any]:
         """The parameters as plain Python values (for files and reports)."""
         names = ("radius", "window", "rings", "samples", "signal", "metric", "min_vertices")
-        names += ("radii", "smooth")
+        names += ("radii", "smooth", "signal_weight")
         out = {name: getattr(self, name) for name in names}
         out.update(threshold=self.threshold, threshold_rule=self.threshold_rule, query=self.query)
         return out
@@ -459,6 +478,31 @@ def background_score(
     return score, region, t, background
 
 
+def signal_score(
+    topo: Topology,
+    values: np.ndarray,
+    region: np.ndarray,
+    window: float,
+    bins: int = _SIGNAL_BINS,
+) -> np.ndarray:
+    """Window mean of the per-vertex log-likelihood ratio of the signal, region against rest.
+
+    The signal's values are cut into ``bins`` equal bins over their range on the mesh; the
+    histograms of the bins inside ``region`` and outside (plus one per bin, so no bin is
+    empty) give each vertex log p_in(bin) - log p_out(bin), averaged over its window
+    (:func:`window_mean`). High: the vertex's surroundings have the tones of the region.
+    """
+    x = np.asarray(values, dtype=np.float64)
+    finite = np.isfinite(x)
+    lo, hi = float(x[finite].min()), float(x[finite].max())
+    label = np.clip(((x - lo) / max(hi - lo, 1e-300) * bins).astype(np.int64), 0, bins - 1)
+    label[~finite] = 0
+    p_in = np.bincount(label[finite & region], minlength=bins) + 1.0
+    p_out = np.bincount(label[finite & ~region], minlength=bins) + 1.0
+    ratio = np.log(p_in / p_in.sum()) - np.log(p_out / p_out.sum())
+    return window_mean(topo, None, np.where(finite, ratio[label], np.nan), window)
+
+
 def _check_query(query: Any, radius: Any, rings: int, samples: int) -> tuple[float, ...]:
     """The query's radii (increasing, one or several), checked against ``radius``."""
     if not isinstance(query, Descriptor):
@@ -509,6 +553,7 @@ def locate(
     quality: ArrayLike | None = None,
     progress: bool = False,
     smooth: float | None = None,
+    signal_weight: float = 1.0,
 ) -> LocateResult:
     """Where on a mesh the pattern of ``query`` is.
 
@@ -580,6 +625,14 @@ def locate(
             f"smooth must be a length >= 0 in model units (0: no averaging), got {smooth!r}"
         )
     smooth = _check_window(smooth) if smooth > 0 else 0.0
+    if (
+        isinstance(signal_weight, bool)
+        or not isinstance(signal_weight, numbers.Real)
+        or not 0 <= signal_weight < math.inf
+    ):
+        raise ParameterError(
+            f"signal_weight must be a finite number >= 0 (0: codes only), got {signal_weight!r}"
+        )
     metric = _check_metric(metric)
     if min_vertices is None:
         min_vertices = 4 * (samples + 1)
@@ -625,7 +678,8 @@ def locate(
     )
     distance = window_distance(counts, window_count, query, metric, min_vertices)
     background = None
-    if threshold is not None or rule == "otsu":
+    background_rule = threshold is None and rule == "background"
+    if not background_rule:
         score = distance
         region, t = threshold_region(distance, "otsu" if threshold is None else threshold)
     else:
@@ -637,6 +691,14 @@ def locate(
             score = window_mean(topo, None, score, smooth)
             score[np.isnan(distance)] = np.nan  # too few vertices: no score either
             region, t = threshold_region(score, "otsu")
+        if signal_weight > 0 and region.any() and not region[np.isfinite(score)].all():
+            # Both patterns' tones, learned on this mesh from the region found so far.
+            tones = signal_score(topo, values, region, window)
+            spread = float(np.nanstd(score)), float(np.nanstd(tones))
+            if spread[0] > 0 and spread[1] > 0:
+                score = (score - t) / spread[0] - signal_weight * tones / spread[1]
+                score[np.isnan(distance)] = np.nan
+                region, t = threshold_region(score, "otsu")
     return LocateResult(
         distance=distance,
         score=score,
@@ -648,7 +710,8 @@ def locate(
         radius=radius,
         window=window,
         radii=radii,
-        smooth=smooth if threshold is None and rule == "background" else 0.0,
+        smooth=smooth if background_rule else 0.0,
+        signal_weight=float(signal_weight) if background_rule else 0.0,
         rings=rings,
         samples=samples,
         signal=query.signal if h is None else "custom",

@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
-"""Cost of localisation's pooling (edgelbp.locate) against edge_lbp itself.
+"""Cost of localisation (edgelbp.locate) against edge_lbp itself.
 
 On a 100K-vertex torus (noisy stripes, R_max = 6 mean edge lengths), best of a few rounds with
-the steps alternating in one process: ``edge_lbp``, then the window pooling
-(:func:`edgelbp.locate.pool_windows`), the distances to a query
-(:func:`edgelbp.locate.window_distance`) and the default rule's two-model score
-(:func:`edgelbp.locate.background_score`, its reassignments included) at window = 2, 3 and
-4 x R_max. The target is pooling + distances + score at most 3x ``edge_lbp`` at window =
-2 R_max, i.e. the whole of ``locate`` at most 4x ``edge_lbp``. Prints the CPU model (lscpu)
-and Numba's threading layer and thread count.
+the steps alternating in one process: ``edge_lbp`` at R_max and at R_max / 2, then the whole
+of :func:`edgelbp.locate` with its default query, described at R_max / 2 and R_max
+(:func:`edgelbp.locate.query_radii`), and with a one-radius query, at window = 2, 3 and 4 x
+R_max. What locate adds to its ``edge_lbp`` calls (pooling both radii, the distances, the
+two-model score's reassignments, the averaging over the windows and the tones) is compared
+with ``edge_lbp`` itself; the target is at most 3x at window = 2 R_max. Prints the CPU model
+(lscpu), the load average and Numba's threading layer and thread count.
 
 Usage::
 
@@ -37,10 +37,12 @@ def cpu_model() -> str:
 
 
 def main() -> None:
+    import os
+
     import numba
 
     import edgelbp
-    from edgelbp.locate import background_score, pool_windows, window_distance
+    from edgelbp.locate import query_radii
     from edgelbp.synthetic import torus
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -53,37 +55,45 @@ def main() -> None:
     h = 50 + 40 * np.sin(v[:, 0] * 40) + rng.normal(0, 5, len(v))
     topo = edgelbp.topology(v, f)
     radius = 6 * edgelbp.mean_edge_length(v, f)
-    query = edgelbp.describe(v, f, h=h, radius=radius)
-    codes = edgelbp.edge_lbp(topo, None, h, radius)  # compiles
+    queries = {
+        "two radii": edgelbp.describe(v, f, h=h, radius=query_radii(radius)),
+        "one radius": edgelbp.describe(v, f, h=h, radius=radius),
+    }
     factors = (2.0, 3.0, 4.0)
-    best = {"edge_lbp": np.inf} | {k: np.inf for k in factors}
+    best = {"edge_lbp": np.inf, "edge_lbp half": np.inf}
+    best |= {(q, k): np.inf for q in queries for k in factors}
     sizes = {}
-    for _ in range(args.rounds):
+    for step in range(args.rounds + 1):  # the first round compiles and is not counted
         t = time.perf_counter()
-        codes = edgelbp.edge_lbp(topo, None, h, radius)
-        best["edge_lbp"] = min(best["edge_lbp"], time.perf_counter() - t)
-        for k in factors:
-            t = time.perf_counter()
-            counts, n_in = pool_windows(topo, None, codes.values, codes.admissible, 16, k * radius)
-            d = window_distance(counts, n_in, query, "bhattacharyya", 64)
-            background_score(
-                counts, n_in, codes.values, codes.admissible, query, "bhattacharyya", 64, d
-            )
-            best[k] = min(best[k], time.perf_counter() - t)
-            sizes[k] = float(n_in.mean())
+        edgelbp.edge_lbp(topo, None, h, radius)
+        lap = {"edge_lbp": time.perf_counter() - t}
+        t = time.perf_counter()
+        edgelbp.edge_lbp(topo, None, h, radius / 2)
+        lap["edge_lbp half"] = time.perf_counter() - t
+        for name, query in queries.items():
+            for k in factors:
+                t = time.perf_counter()
+                res = edgelbp.locate(v, f, query, h=h, radius=radius, window=k * radius)
+                lap[name, k] = time.perf_counter() - t
+                sizes[k] = float(res.window_count.mean())
+        if step:
+            best = {key: min(best[key], lap[key]) for key in best}
     layer = numba.threading_layer()
     print(f"CPU: {cpu_model()}; numba {numba.__version__}, {layer} layer, "
-          f"{numba.get_num_threads()} threads")  # fmt: skip
+          f"{numba.get_num_threads()} threads; load average {os.getloadavg()[0]:.1f}")  # fmt: skip
     print(f"{len(v):,}-vertex torus, R_max = {radius:.4g} (6 mean edges), best of {args.rounds}")
-    print(f"  edge_lbp                      : {best['edge_lbp']:.3f} s")
-    for k in factors:
-        ratio = best[k] / best["edge_lbp"]
-        print(
-            f"  pooling + distances + score, window {k:g} R: {best[k]:.3f} s = {ratio:.2f}x "
-            "edge_lbp "
-            f"(mean window {sizes[k]:,.0f} vertices)"
-        )
-    print("  target: pooling + distances + score <= 3x edge_lbp at window 2 R")
+    print(f"  edge_lbp at R_max       : {best['edge_lbp']:.3f} s")
+    print(f"  edge_lbp at R_max / 2   : {best['edge_lbp half']:.3f} s")
+    for name in queries:
+        own = best["edge_lbp"] + (best["edge_lbp half"] if name == "two radii" else 0.0)
+        for k in factors:
+            total = best[name, k]
+            print(
+                f"  locate, {name}, window {k:g} R: {total:.3f} s; beyond its edge_lbp calls "
+                f"{total - own:.3f} s = {(total - own) / own:.2f}x them "
+                f"(mean window {sizes[k]:,.0f} vertices)"
+            )
+    print("  target: what locate adds <= 3x edge_lbp at window 2 R")
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ import edgelbp
 import edgelbp.plugin  # noqa: F401  # binds the filters to MeshSet
 from edgelbp.cli import main
 from edgelbp.io import colored_ply_bytes, load_mesh
+from edgelbp.locate import query_radii
 from edgelbp.radius import DEFAULT_RADIUS
 from edgelbp.synthetic import icosphere
 
@@ -37,9 +38,12 @@ def files(tmp_path_factory):
     return folder, mesh, sample, cap
 
 
-def _library(mesh_path, sample_path, **kwargs):
+def _library(mesh_path, sample_path, radii=None, **kwargs):
+    # A mesh query is described at the radius and half of it, as the CLI and plugin do.
     mesh, sample = load_mesh(mesh_path), load_mesh(sample_path)
-    q = edgelbp.describe(sample.vertices, sample.faces, colors=sample.colors, radius=RADIUS)
+    radii = query_radii(RADIUS) if radii is None else radii
+    q = edgelbp.describe(sample.vertices, sample.faces, colors=sample.colors, radius=radii)
+    assert q.radii == ((RADIUS / 2, RADIUS) if len(radii) == 2 else ())
     return edgelbp.locate(
         mesh.vertices, mesh.faces, q, colors=mesh.colors, radius=RADIUS, window=WINDOW, **kwargs
     )
@@ -101,7 +105,8 @@ def test_cli_descriptor_query_and_bad_queries(files, capsys):
     assert main(["locate", str(mesh), "-q", str(npz), "-o", str(out), "-w", str(WINDOW)]) == 0
     capsys.readouterr()
     vertex = plyfile.PlyData.read(str(out))["vertex"]
-    np.testing.assert_array_equal(vertex["edgelbp_region"] == 1, _library(mesh, sample).region)
+    one = _library(mesh, sample, radii=[RADIUS])  # the descriptor's one radius
+    np.testing.assert_array_equal(vertex["edgelbp_region"] == 1, one.region)
     bad = folder / "bad.npz"
     bad.write_bytes(b"not an archive")
     cases = [
