@@ -503,6 +503,16 @@ def signal_score(
     return window_mean(topo, None, np.where(finite, ratio[label], np.nan), window)
 
 
+def _separation(x: np.ndarray, region: np.ndarray) -> float:
+    """|mean in - mean out| of the finite x over their pooled standard deviation (Fisher's d')."""
+    ok = np.isfinite(x)
+    a, b = x[ok & region], x[ok & ~region]
+    if a.size < 2 or b.size < 2:
+        return 0.0
+    pooled = math.sqrt(0.5 * (float(a.var()) + float(b.var())))
+    return abs(float(a.mean()) - float(b.mean())) / pooled if pooled > 0 else 0.0
+
+
 def _check_query(query: Any, radius: Any, rings: int, samples: int) -> tuple[float, ...]:
     """The query's radii (increasing, one or several), checked against ``radius``."""
     if not isinstance(query, Descriptor):
@@ -695,8 +705,12 @@ def locate(
             # Both patterns' tones, learned on this mesh from the region found so far.
             tones = signal_score(topo, values, region, window)
             spread = float(np.nanstd(score)), float(np.nanstd(tones))
+            # As much as the codes at most; less where the tones separate the region less
+            # than half as well as the codes (none where both patterns share their tones).
+            ratio = _separation(tones, region) / max(_separation(score, region), 1e-300)
+            weight = signal_weight * min(1.0, 2.0 * ratio)
             if spread[0] > 0 and spread[1] > 0:
-                score = (score - t) / spread[0] - signal_weight * tones / spread[1]
+                score = (score - t) / spread[0] - weight * tones / spread[1]
                 score[np.isnan(distance)] = np.nan
                 region, t = threshold_region(score, "otsu")
     return LocateResult(

@@ -98,19 +98,15 @@ def cap_sphere():
 
 def test_locate_finds_a_cap_of_another_pattern(cap_sphere):
     v, f, h, cap, query = cap_sphere
-    # Stripes and checks of one black and one white share their tones: the default's tones
-    # term is noise there (measured AUC 0.92 with it), signal_weight=0 leaves the codes alone.
-    for rule, weight, floor in (
-        ("background", 1.0, 0.9),
-        ("background", 0, 0.95),
-        ("otsu", 1.0, 0.95),
-    ):
+    # Stripes and checks of one black and one white share their tones: the default weighs
+    # them by how well they separate the region, next to nothing here (AUC 0.92 at full weight).
+    for rule, weight in (("background", 1.0), ("background", 0), ("otsu", 1.0)):
         res = edgelbp.locate(
             v, f, query, h=h, radius=None, window=0.25, rule=rule, signal_weight=weight
         )
         ok = np.isfinite(res.distance)
         assert ok.all()
-        assert _auc(-res.score, cap) > floor
+        assert _auc(-res.score, cap) > 0.95
         iou = (res.region & cap).sum() / (res.region | cap).sum()
         assert iou > 0.7
         assert res.parameters["window"] == 0.25 and res.radius == 0.1
@@ -162,7 +158,8 @@ def test_default_score_is_the_raw_score_averaged_over_each_window(cap_sphere):
 
 def test_tones_learned_on_the_mesh_join_the_default_score(cap_sphere):
     # By definition: the averaged code score minus its cut over its spread, minus the window
-    # mean of the signal's log-likelihood ratio (region against rest) over its spread.
+    # mean of the signal's log-likelihood ratio (region against rest) over its spread, times
+    # min(1, 2 x the tones' Fisher separation of the region over the codes').
     v, f, _, cap, query = cap_sphere
     # The cap is checked and brighter (60/100 against 0/100 outside): tones tell it too.
     h = _two_patterns(v, cap, 0.25) * np.where(cap, 0.4, 1.0) + np.where(cap, 60.0, 0.0)
@@ -171,7 +168,14 @@ def test_tones_learned_on_the_mesh_join_the_default_score(cap_sphere):
     assert res.signal_weight == 1.0 and codes.signal_weight == 0.0
     tones = signal_score(edgelbp.topology(v, f), h, codes.region, 0.25)
     spread = np.nanstd(codes.score), np.nanstd(tones)
-    expected = (codes.score - codes.threshold) / spread[0] - tones / spread[1]
+
+    def separation(x):
+        a, b = x[codes.region], x[~codes.region]
+        return abs(a.mean() - b.mean()) / np.sqrt(0.5 * (a.var() + b.var()))
+
+    weight = min(1.0, 2 * separation(tones) / separation(codes.score))
+    assert 0.1 < weight  # the tones tell the cap here
+    expected = (codes.score - codes.threshold) / spread[0] - weight * tones / spread[1]
     np.testing.assert_allclose(res.score, expected, rtol=0, atol=1e-12)
     assert res.threshold == otsu_threshold(res.score)
     assert _auc(-res.score, cap) > _auc(-codes.score, cap) > 0.9
