@@ -320,22 +320,22 @@ def _generator():
     return gen
 
 
-@pytest.fixture(scope="module")
-def two_tiny(tmp_path_factory):
-    out = tmp_path_factory.mktemp("two")
+def _tiny_set(tmp_path_factory, variant: str):
+    out = tmp_path_factory.mktemp(f"two_{variant}")
     meta = _generator().make_two_pattern_dataset(
-        out, size="tiny", variant="bw", vertices=3000, progress=False
+        out, size="tiny", variant=variant, vertices=3000, progress=False
     )
     return out, meta
+
+
+@pytest.fixture(scope="module")
+def two_tiny(tmp_path_factory):
+    return _tiny_set(tmp_path_factory, "bw")
 
 
 @pytest.fixture(scope="module")
 def two_photo(tmp_path_factory):
-    out = tmp_path_factory.mktemp("two_photo")
-    meta = _generator().make_two_pattern_dataset(
-        out, size="tiny", variant="photo", vertices=3000, progress=False
-    )
-    return out, meta
+    return _tiny_set(tmp_path_factory, "photo")
 
 
 def test_each_step_of_the_default_helps_on_photograph_patterns(two_photo):

@@ -9,7 +9,10 @@ inside the ball that contains v. So a window never jumps a thin gap between two 
 vertices are in the ball but not connected to v inside it). Each window is grown by a
 breadth-first walk from v, so its cost is proportional to its size (never to the mesh), and
 its code histogram is counted over the vertices reached: an integer count per (ring, value), so the
-result does not depend on the visiting order, the block split or the thread count.
+result does not depend on the visiting order, the block split or the thread count. Each code
+column (a ring of one radius) counts the vertices admissible for it, so the codes of several
+radii pool in one walk. :func:`mean_over_windows` averages a float per vertex over the same
+windows (the score's averaging), summed in walk order, which the mesh alone fixes.
 """
 
 from __future__ import annotations
