@@ -478,8 +478,8 @@ def _locate_arguments(parser: argparse.ArgumentParser) -> None:
         "--rule",
         choices=("background", "otsu"),
         default="background",
-        help="the region: windows nearer the query than the mesh's background (default), or "
-        "Otsu's threshold of the distances",
+        help="the region: windows nearer the query than the mesh's background, averaged, with "
+        "the mesh's own tones (default), or Otsu's threshold of the distances",
     )
     parser.add_argument(
         "--threshold",

@@ -52,7 +52,11 @@ its radius, as :func:`~edgelbp.describe` stacks them. The CLI, the plugin and th
 describe a sample mesh at R_max / 2 and R_max (:data:`QUERY_SCALES`): the finer codes tell
 some photographs apart that R_max alone confuses.
 
-RESULTS_PLACEHOLDER Both rules assume the mesh carries the pattern *and* something else; on a
+On the photograph two-pattern set (``docs/results/localisation-metrics.md``, window 3.75
+R_max, each step chosen on half of its base shapes) the default lifts the mean ROC AUC from
+0.861 (the two-model score alone, one radius) to 0.903 and the IoU from 0.546 to 0.622 (0.825
+to 0.866 and 0.530 to 0.606 on the held-out half), short of the targets (0.95, 0.8):
+docs/method.md says why. Both rules assume the mesh carries the pattern *and* something else; on a
 mesh covered by one pattern they still split it in two, so pass a fixed ``threshold`` there
 (a distance, e.g. one measured between two samples of the pattern).
 """

@@ -637,7 +637,8 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
         *Distance*: 'bhattacharyya', 'euclidean' or 'emd'.
     rule : str = 'background'
         *Region rule*: 'background', the windows nearer the query than a background model of
-        the mesh (:func:`edgelbp.locate`); 'otsu', Otsu's threshold of the distances.
+        the mesh, averaged over the window, with the tones learned on the mesh
+        (:func:`edgelbp.locate`); 'otsu', Otsu's threshold of the distances.
     threshold : float = -1
         *Threshold*: a fixed distance at or below which a vertex is in the region; -1 uses
         ``rule``.
