@@ -40,10 +40,13 @@ split of the scores' histogram into two classes of least within-class variance):
   ``signal_weight`` (default 1), the tones: the histograms of the signal itself (16 bins over
   its range on the mesh) inside and outside that region, learned on this mesh, give each
   vertex a log-likelihood ratio, averaged over its window (:func:`signal_score`); the final
-  score is the averaged score minus its threshold over its standard deviation, minus
-  ``signal_weight`` times the tones over theirs, cut by Otsu. The codes find the region from
-  the query; the tones, which the query cannot give (another mesh has other colours), come
-  from the mesh once the region is roughly known.
+  score is the averaged score minus its threshold over its standard deviation, minus w times
+  the tones over theirs, cut by Otsu, with w = ``signal_weight`` x min(1, 2 d'(tones) /
+  d'(score)), d' Fisher's separation of the region (|mean in - mean out| / pooled standard
+  deviation): the tones weigh as much as the codes at most, and next to nothing where both
+  patterns share their tones. The codes find the region from the query; the tones, which the
+  query cannot give (another mesh has other colours), come from the mesh once the region is
+  roughly known.
 - ``'otsu'``: score = distance, the region its Otsu cut (the rule before the two-model score).
 
 Several radii. A query described at several radii (``describe(..., radius=[r1, r2])``) has
@@ -56,9 +59,9 @@ On the photograph two-pattern set (``docs/results/localisation-metrics.md``, win
 R_max, each step chosen on half of its base shapes) the default lifts the mean ROC AUC from
 0.861 (the two-model score alone, one radius) to 0.903 and the IoU from 0.546 to 0.622 (0.825
 to 0.866 and 0.530 to 0.606 on the held-out half), short of the targets (0.95, 0.8):
-docs/method.md says why. Both rules assume the mesh carries the pattern *and* something else; on a
-mesh covered by one pattern they still split it in two, so pass a fixed ``threshold`` there
-(a distance, e.g. one measured between two samples of the pattern).
+docs/method.md says why. Both rules assume the mesh carries the pattern *and* something
+else; on a mesh covered by one pattern they still split it in two, so pass a fixed
+``threshold`` there (a distance, e.g. one measured between two samples of the pattern).
 """
 
 from __future__ import annotations
@@ -134,7 +137,7 @@ class LocateResult:
         Rule 'background': the background model b, the per-ring code histogram of the
         admissible vertices outside the region; None for the other rules.
     window_count : ndarray of int32, shape (n,)
-        Admissible vertices in each window.
+        Admissible vertices in each window (the fewest of any radius, for several).
     codes : EdgeLBPResult
         The per-vertex codes that were pooled (of the largest radius, for a query of several).
     radius, window : float
@@ -576,7 +579,8 @@ def locate(
     vertices : array_like, shape (n, 3)
     faces : array_like, shape (m, 3)
     query : Descriptor
-        The pattern sought, e.g. ``describe`` of a sample mesh or of a hand-cut fragment.
+        The pattern sought, e.g. ``describe`` of a sample mesh or of a hand-cut fragment, at
+        one radius or several (``radius=query_radii(R)``: R / 2 and R, the CLI's choice).
     colors : array_like, shape (n, 3) or (n, 4), optional
         Vertex colours, for a colour ``signal``.
     h : array_like, shape (n,), optional
@@ -607,6 +611,12 @@ def locate(
         Per-vertex quality, for ``signal='quality'``.
     progress : bool
         Show a tqdm bar while pooling.
+    smooth : float, optional
+        Rule 'background': radius of the windows the score is averaged over before its cut
+        (model units); default ``window``, 0 for none.
+    signal_weight : float
+        Rule 'background': weight of the tones learned on the mesh (module docstring), at
+        most that of the codes; 0 for the codes alone.
 
     Returns
     -------
@@ -622,10 +632,12 @@ def locate(
 
     Notes
     -----
-    Cost: one :func:`~edgelbp.edge_lbp` call plus one walk per window
-    (``scripts/bench_locate.py``: the pooling and distances cost 1.2x ``edge_lbp`` at
-    window = 2 radius on a 100K-vertex torus, 2.3x at 3 radius, 2 threads; the background
-    rule adds one distance pass per reassignment, a few in all). Each window's
+    Cost: one :func:`~edgelbp.edge_lbp` call per radius, one walk per window for the pooling
+    (all radii at once), one for the averaging and one for the tones, one distance pass per
+    reassignment (``scripts/bench_locate.py``, 50K-vertex torus, window = 2 radius, 2
+    threads on a loaded machine: 2.1x its ``edge_lbp`` calls for a two-radius query, 2.6x
+    for one radius; a profile of one call: pooling 0.71x, averaging 0.39x, distances 0.13x
+    ``edge_lbp``). Each window's
     histogram is normalised per ring by its admissible count, as :class:`~edgelbp.Descriptor`
     is.
     """

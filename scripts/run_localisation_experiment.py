@@ -10,9 +10,11 @@ per-vertex distance, score and region, and they are scored against the PLY's ``t
   outside the region for the IoU);
 - IoU of ``region`` with the truth.
 
-Two rules of edgeLBP are scored from the one :func:`edgelbp.locate` call: ``edgelbp``, the
-default two-model rule (score = d(w, query) - d(w, background), region by Otsu's threshold of
-the score), and
+Two rules of edgeLBP are scored from the one :func:`edgelbp.locate` call, the query described
+at the radius and half of it (``--scales``, :data:`edgelbp.locate.QUERY_SCALES`): ``edgelbp``,
+the default two-model rule (score = d(w, query) - d(w, background), averaged over the window,
+with the tones learned on the mesh; region by Otsu's threshold of the score; also the IoU of
+its best threshold, the ceiling of any cut of that score), and
 ``edgelbp_otsu``, the earlier rule (score = the distance to the query, region by Otsu's
 threshold), which is ``rule="otsu"``.
 
