@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numba
 import numpy as np
+import plyfile
 import pymeshlab
 import pytest
 from scipy.sparse import coo_matrix
@@ -17,7 +18,7 @@ from scipy.sparse.csgraph import connected_components
 import edgelbp
 from edgelbp.errors import ParameterError
 from edgelbp.io import load_mesh
-from edgelbp.locate import otsu_threshold, pool_windows
+from edgelbp.locate import otsu_threshold, pool_windows, signal_score, window_mean
 from edgelbp.synthetic import grid_mesh, icosphere
 
 SAMPLES = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes"
@@ -97,8 +98,12 @@ def cap_sphere():
 
 def test_locate_finds_a_cap_of_another_pattern(cap_sphere):
     v, f, h, cap, query = cap_sphere
-    for rule in ("background", "otsu"):
-        res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, rule=rule)
+    # Stripes and checks of one black and one white share their tones: the default weighs
+    # them by how well they separate the region, next to nothing here (AUC 0.92 at full weight).
+    for rule, weight in (("background", 1.0), ("background", 0), ("otsu", 1.0)):
+        res = edgelbp.locate(
+            v, f, query, h=h, radius=None, window=0.25, rule=rule, signal_weight=weight
+        )
         ok = np.isfinite(res.distance)
         assert ok.all()
         assert _auc(-res.score, cap) > 0.95
@@ -111,10 +116,11 @@ def test_locate_finds_a_cap_of_another_pattern(cap_sphere):
 
 def test_background_rule_is_the_nearer_of_query_and_background(cap_sphere):
     # By definition: score = d(w, q) - d(w, b), b the code histogram of the vertices outside
-    # the region, region = score <= Otsu's threshold of the score (a fixed point).
+    # the region, region = score <= Otsu's threshold of the score (a fixed point); smooth=0,
+    # signal_weight=0: the score is not averaged over the windows, nor the tones added.
     v, f, h, cap, query = cap_sphere
-    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25)
-    assert res.threshold_rule == "background"
+    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, smooth=0, signal_weight=0)
+    assert res.threshold_rule == "background" and res.smooth == 0.0
     outside = res.codes.admissible & ~res.region
     b = np.stack([np.bincount(res.codes.values[outside, k], minlength=16) for k in range(5)])
     # A fixed point up to a 2-cycle of Otsu's cut: b is the histogram outside the region, to
@@ -127,6 +133,87 @@ def test_background_rule_is_the_nearer_of_query_and_background(cap_sphere):
     assert res.threshold == otsu_threshold(res.score)
     np.testing.assert_array_equal(res.region, res.score <= res.threshold)
     assert not res.region[~cap].all() and res.region[cap].mean() > 0.9
+
+
+def test_default_score_is_the_raw_score_averaged_over_each_window(cap_sphere):
+    v, f, h, cap, query = cap_sphere
+    raw = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, smooth=0, signal_weight=0)
+    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, signal_weight=0)
+    assert res.smooth == 0.25 and res.parameters["smooth"] == 0.25
+    np.testing.assert_array_equal(res.distance, raw.distance)
+    # By definition, at a few vertices: the mean of the raw score over the window (a ball on
+    # a sphere: connected).
+    for i in (0, 100, 5000, 10000):
+        inside = np.linalg.norm(v - v[i], axis=1) < 0.25
+        assert res.score[i] == pytest.approx(np.nanmean(raw.score[inside]), abs=1e-12)
+    np.testing.assert_array_equal(res.score, window_mean(v, f, raw.score, 0.25))
+    assert res.threshold == otsu_threshold(res.score)
+    np.testing.assert_array_equal(res.region, res.score <= res.threshold)
+    # Averaging steadies the score: fewer isolated vertices out of the cap are in the region.
+    iou = [(r.region & cap).sum() / (r.region | cap).sum() for r in (raw, res)]
+    assert iou[1] >= iou[0] - 0.005 and iou[1] > 0.8
+    with pytest.raises(ParameterError, match="smooth must be a length >= 0"):
+        edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, smooth=-1.0)
+
+
+def test_tones_learned_on_the_mesh_join_the_default_score(cap_sphere):
+    # By definition: the averaged code score minus its cut over its spread, minus the window
+    # mean of the signal's log-likelihood ratio (region against rest) over its spread, times
+    # min(1, 2 x the tones' Fisher separation of the region over the codes').
+    v, f, _, cap, query = cap_sphere
+    # The cap is checked and brighter (60/100 against 0/100 outside): tones tell it too.
+    h = _two_patterns(v, cap, 0.25) * np.where(cap, 0.4, 1.0) + np.where(cap, 60.0, 0.0)
+    codes = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, signal_weight=0)
+    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25)
+    assert res.signal_weight == 1.0 and codes.signal_weight == 0.0
+    tones = signal_score(edgelbp.topology(v, f), h, codes.region, 0.25)
+    spread = np.nanstd(codes.score), np.nanstd(tones)
+
+    def separation(x):
+        a, b = x[codes.region], x[~codes.region]
+        return abs(a.mean() - b.mean()) / np.sqrt(0.5 * (a.var() + b.var()))
+
+    weight = min(1.0, 2 * separation(tones) / separation(codes.score))
+    assert 0.1 < weight  # the tones tell the cap here
+    expected = (codes.score - codes.threshold) / spread[0] - weight * tones / spread[1]
+    np.testing.assert_allclose(res.score, expected, rtol=0, atol=1e-12)
+    assert res.threshold == otsu_threshold(res.score)
+    assert _auc(-res.score, cap) > _auc(-codes.score, cap) > 0.9
+    with pytest.raises(ParameterError, match="signal_weight must be a finite number >= 0"):
+        edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, signal_weight=-1)
+
+
+def test_query_of_two_radii_pools_both(cap_sphere):
+    v, f, h, cap, _ = cap_sphere
+    whole = _two_patterns(v, np.ones(len(v), bool), 0.25)
+    query = edgelbp.describe(v, f, h=whole, radius=[0.05, 0.1])
+    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, metric="emd", signal_weight=0)
+    assert res.radii == (0.05, 0.1) and res.radius == 0.1 and res.background.shape == (10, 16)
+    assert _auc(-res.score, cap) > 0.95
+    # The distance of a window is that of the two-radius descriptor of its vertices, each
+    # radius counted over its own admissible vertices.
+    i = int(np.flatnonzero(cap)[0])
+    inside = np.linalg.norm(v - v[i], axis=1) < 0.25
+    stacked = []
+    for r in (0.05, 0.1):
+        codes = edgelbp.edge_lbp(v, f, h, r)
+        stacked.append(edgelbp.histogram_matrix(codes.values, inside & codes.admissible, 15))
+    d = edgelbp.distance(query, np.vstack(stacked), "emd")
+    assert res.distance[i] == pytest.approx(d, abs=1e-12)
+    # Per-label admissibility in pool_windows is each label's own pooling (a sphere has every
+    # vertex admissible at both radii: take out some at the larger one).
+    a = edgelbp.edge_lbp(v, f, h, 0.05)
+    b_adm = res.codes.admissible & (np.random.default_rng(0).random(len(v)) > 0.3)
+    both, n_both = pool_windows(
+        v, f, np.hstack([a.values, res.codes.values]),
+        np.repeat(np.stack([a.admissible, b_adm], 1), 5, axis=1), 16, 0.25,
+    )  # fmt: skip
+    for part, codes, adm in (
+        (both[:, :5], a.values, a.admissible),
+        (both[:, 5:], res.codes.values, b_adm),
+    ):
+        np.testing.assert_array_equal(part, pool_windows(v, f, codes, adm, 16, 0.25)[0])
+    np.testing.assert_array_equal(n_both, both[:, 5].sum(axis=1))  # the fewer: b's
 
 
 def test_distance_is_the_descriptor_distance_of_the_window(cap_sphere):
@@ -178,11 +265,10 @@ def test_queries_of_other_parameters_are_refused(cap_sphere):
         edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, rule="kmeans")
     with pytest.raises(ParameterError, match="threshold must be a finite distance"):
         edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, threshold="otsu")
-    # Descriptors locate cannot pool: several radii, riu2 codes, three channels.
+    # Descriptors locate cannot pool: riu2 codes, three channels.
     whole = _two_patterns(v, np.ones(len(v), bool), 0.25)
     rgb = np.random.default_rng(0).random((len(v), 3))
     for kwargs, named in (
-        ({"h": whole, "radius": [0.05, 0.1]}, "2 radii"),
         ({"h": whole, "radius": 0.1, "codes": "riu2"}, "codes='riu2'"),
         ({"colors": rgb, "radius": 0.1, "signal": "lab"}, "channels=['L', 'a', 'b']"),
     ):
@@ -234,18 +320,58 @@ def _generator():
     return gen
 
 
-@pytest.fixture(scope="module")
-def two_tiny(tmp_path_factory):
-    out = tmp_path_factory.mktemp("two")
+def _tiny_set(tmp_path_factory, variant: str):
+    out = tmp_path_factory.mktemp(f"two_{variant}")
     meta = _generator().make_two_pattern_dataset(
-        out, size="tiny", variant="bw", vertices=3000, progress=False
+        out, size="tiny", variant=variant, vertices=3000, progress=False
     )
     return out, meta
 
 
-def test_two_pattern_dataset_truth_and_queries(two_tiny):
-    import plyfile
+@pytest.fixture(scope="module")
+def two_tiny(tmp_path_factory):
+    return _tiny_set(tmp_path_factory, "bw")
 
+
+@pytest.fixture(scope="module")
+def two_photo(tmp_path_factory):
+    return _tiny_set(tmp_path_factory, "photo")
+
+
+def test_each_step_of_the_default_helps_on_photograph_patterns(two_photo):
+    # One radius, the raw two-model score (the rule before); + the codes of R/2 and the score
+    # averaged over the window; + the tones learned on the mesh (the default). Measured on
+    # this set: AUC 0.864, 0.905, 0.945; IoU 0.499, 0.598, 0.683.
+    from scipy.stats import rankdata
+
+    out, meta = two_photo
+    steps = {
+        "before": ([0.04], {"smooth": 0, "signal_weight": 0}),
+        "codes": ([0.02, 0.04], {"signal_weight": 0}),
+        "default": ([0.02, 0.04], {}),
+    }
+    scores = {k: [] for k in steps}
+    for m in meta["models"]:
+        mesh, sample = load_mesh(out / m["file"]), load_mesh(out / m["query"])
+        truth = np.asarray(plyfile.PlyData.read(str(out / m["file"]))["vertex"]["truth"]) > 0
+        for name, (radii, kwargs) in steps.items():
+            q = edgelbp.describe(sample.vertices, sample.faces, colors=sample.colors, radius=radii)
+            res = edgelbp.locate(
+                mesh.vertices, mesh.faces, q, colors=mesh.colors, radius=None, window=0.15,
+                **kwargs,
+            )  # fmt: skip
+            assert res.radii == tuple(radii)
+            ok = np.isfinite(res.score)
+            r, t = rankdata(-res.score[ok]), truth[ok]
+            auc = (r[t].sum() - t.sum() * (t.sum() + 1) / 2) / (t.sum() * (~t).sum())
+            scores[name].append((auc, (res.region & truth).sum() / (res.region | truth).sum()))
+    auc, iou = ({k: np.mean(scores[k], axis=0)[j] for k in steps} for j in (0, 1))
+    assert auc["default"] > auc["codes"] + 0.02 and auc["codes"] > auc["before"] + 0.02
+    assert iou["default"] > iou["codes"] + 0.04 and iou["codes"] > iou["before"] + 0.04
+    assert auc["default"] > 0.9 and iou["default"] > 0.6
+
+
+def test_two_pattern_dataset_truth_and_queries(two_tiny):
     out, meta = two_tiny
     assert len(meta["models"]) == 4
     kinds = {m["query_kind"] for m in meta["models"]}
