@@ -8,11 +8,10 @@ from __future__ import annotations
 
 import sys
 
-# Cold compile of what edge_lbp needs (topology and ring kernels, fresh cache), process CPU
-# time on a 2-vCPU AMD EPYC (Zen 1, Numba target znver1): 14.7-15.5 s on a loaded machine
-# (load average 7-9), where the previous kernels took 20.4 s in the same runs and 24.3 s of
-# CPU on an idle one. Compiling is single-threaded, so that is about the wall time when idle.
-COLD_COMPILE = "about 15-20 s"
+# Cold compile of what edge_lbp needs (topology and ring kernels, fresh cache) on a 2-vCPU AMD
+# EPYC (Zen 1, Numba target znver1): 12.4 s wall, 12.7 s of CPU idle (bench_kernel.py); 14.7-15.5
+# s of CPU at load 7-9. Slower CPUs and loaded machines take longer.
+COLD_COMPILE = "about 15 s"
 _announced = False
 
 
