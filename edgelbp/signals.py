@@ -21,11 +21,13 @@ References
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import MeshError, SignalError
-from .mesh import clean_faces, validate_mesh, vertex_normals
+from .mesh import Topology, clean_faces, validate_mesh, vertex_normals
 
 __all__ = [
     "CHANNEL_SIGNALS",
@@ -635,9 +637,10 @@ def relief(
             f"smoothing must be a finite fraction of the scale >= 0, got {smoothing!r}: e.g. "
             "0.5, or 0 for the unsmoothed height"
         )
-    fits, setup = _relief_fits(vertices, faces, scale)
-    h = fits[:, RELIEF_FITS[fit]].copy()
-    return h if smoothing == 0 else _ball_mean(setup, h, smoothing * setup[3])
+    walk = _ball_walks(vertices, faces)
+    scale = _relief_scale(scale, walk.topo)
+    h = _fit_relief(walk, scale)[:, RELIEF_FITS[fit]].copy()
+    return h if smoothing == 0 else _smooth_ball(walk, h, smoothing * scale)
 
 
 def ball_mean(vertices: ArrayLike, faces: ArrayLike, h: ArrayLike, radius: float) -> np.ndarray:
@@ -674,17 +677,8 @@ def ball_mean(vertices: ArrayLike, faces: ArrayLike, h: ArrayLike, radius: float
         raise ParameterError(
             f"radius must be a positive finite length in model units, got {radius!r}: a few edges"
         ) from None
-    setup = _relief_fits(vertices, faces, radius, fit=False)[1]
-    return _ball_mean(setup, _per_vertex(h, setup[0].n_vertices, "h"), radius)
-
-
-def _ball_mean(setup: tuple, h: np.ndarray, radius: float) -> np.ndarray:
-    from ._kernels.cache import announce_compile
-    from ._kernels.relief import smooth_ball
-
-    topo, adj_ptr, adj_idx, _, blocks = setup
-    announce_compile(smooth_ball)
-    return smooth_ball(topo.vertices, adj_ptr, adj_idx, np.asarray(h, np.float64), radius, blocks)
+    walk = _ball_walks(vertices, faces)
+    return _smooth_ball(walk, _per_vertex(h, walk.topo.n_vertices, "h"), radius)
 
 
 def relief_fits(vertices: ArrayLike, faces: ArrayLike, scale: float | None = None) -> np.ndarray:
@@ -697,38 +691,65 @@ def relief_fits(vertices: ArrayLike, faces: ArrayLike, scale: float | None = Non
     numpy.ndarray, shape (n, 3), float64
         Columns: plane height, quadric height (both / ``scale``), normal deviation (radians).
     """
-    return _relief_fits(vertices, faces, scale)[0]
+    walk = _ball_walks(vertices, faces)
+    return _fit_relief(walk, _relief_scale(scale, walk.topo))
 
 
-def _relief_fits(vertices: ArrayLike, faces: ArrayLike, scale: float | None, fit: bool = True):
-    # The fits (None without fit), and what the low-pass reuses: topology, adjacency, the
-    # scale, the block count.
+class _BallWalks(NamedTuple):
+    # What the ball-walk kernels of _kernels.relief read: the mesh, its vertex adjacency
+    # (CSR) and the blocks the vertices are split into.
+    topo: Topology
+    adj_ptr: np.ndarray
+    adj_idx: np.ndarray
+    blocks: int
+
+
+def _ball_walks(vertices: ArrayLike, faces: ArrayLike) -> _BallWalks:
     import numba
 
-    from ._kernels.cache import announce_compile
-    from ._kernels.relief import fit_relief
-    from ._parameters import check_radius
-    from .errors import ParameterError
     from .locate import _vertex_adjacency
     from .mesh import topology
-    from .radius import DEFAULT_RADIUS
 
     topo = topology(vertices, faces)
+    adj_ptr, adj_idx = _vertex_adjacency(topo)
+    # Each block allocates two n-vectors once; the vertices are independent, so the split
+    # changes nothing in the result.
+    blocks = max(1, min(topo.n_vertices // 256, 8 * numba.get_num_threads()))
+    return _BallWalks(topo, adj_ptr, adj_idx, blocks)
+
+
+def _relief_scale(scale: float | None, topo: Topology) -> float:
+    # The fits' scale as given, or RELIEF_SCALE x the default radius of this mesh.
+    from ._parameters import check_radius
+    from .errors import ParameterError
+    from .radius import DEFAULT_RADIUS
+
     if scale is None:
         scale = RELIEF_SCALE * DEFAULT_RADIUS.resolve(topo.vertices)
     try:
-        scale = check_radius(scale)
+        return check_radius(scale)
     except ParameterError:
         raise ParameterError(
             f"scale must be a positive finite length in model units, got {scale!r}: a few "
             "edges, e.g. edgeLBP's R_max"
         ) from None
-    adj_ptr, adj_idx = _vertex_adjacency(topo)
-    # Each block allocates two n-vectors once; the vertices are independent, so the split
-    # changes nothing in the result.
-    blocks = max(1, min(topo.n_vertices // 256, 8 * numba.get_num_threads()))
-    setup = (topo, adj_ptr, adj_idx, scale, blocks)
-    if not fit:
-        return None, setup
+
+
+def _fit_relief(walk: _BallWalks, scale: float) -> np.ndarray:
+    from ._kernels.cache import announce_compile
+    from ._kernels.relief import fit_relief
+
     announce_compile(fit_relief)
-    return fit_relief(topo.vertices, topo.normals, adj_ptr, adj_idx, scale, blocks), setup
+    topo = walk.topo
+    return fit_relief(topo.vertices, topo.normals, walk.adj_ptr, walk.adj_idx, scale, walk.blocks)
+
+
+def _smooth_ball(walk: _BallWalks, h: np.ndarray, radius: float) -> np.ndarray:
+    from ._kernels.cache import announce_compile
+    from ._kernels.relief import smooth_ball
+
+    announce_compile(smooth_ball)
+    return smooth_ball(
+        walk.topo.vertices, walk.adj_ptr, walk.adj_idx, np.asarray(h, np.float64), radius,
+        walk.blocks,
+    )  # fmt: skip
