@@ -355,12 +355,10 @@ def window_mean(
     if x.shape != (topo.n_vertices,):
         raise ParameterError(f"values must have shape ({topo.n_vertices},), got {x.shape}")
     ptr, adj = _vertex_adjacency(topo)
-    out = np.empty(topo.n_vertices)
+    # One call for all vertices: unlike pooled counts, the means take one float each.
+    every = np.arange(topo.n_vertices, dtype=np.int64)
     blocks = 4 * numba.get_num_threads()
-    for s in range(0, topo.n_vertices, _CHUNK):
-        chunk = np.arange(s, min(topo.n_vertices, s + _CHUNK), dtype=np.int64)
-        out[chunk] = _kernels.mean_over_windows(topo.vertices, ptr, adj, x, window, chunk, blocks)
-    return out
+    return _kernels.mean_over_windows(topo.vertices, ptr, adj, x, window, every, blocks)
 
 
 def window_distance(
