@@ -358,7 +358,7 @@ def window_mean(
     # One call for all vertices: unlike pooled counts, the means take one float each.
     every = np.arange(topo.n_vertices, dtype=np.int64)
     blocks = 4 * numba.get_num_threads()
-    return _kernels.mean_over_windows(topo.vertices, ptr, adj, x, window, every, blocks)
+    return _kernels.mean_over_windows(topo.vertices, ptr, adj, x, window, every, blocks, False)
 
 
 def window_distance(

@@ -746,10 +746,11 @@ def _fit_relief(walk: _BallWalks, scale: float) -> np.ndarray:
 
 def _smooth_ball(walk: _BallWalks, h: np.ndarray, radius: float) -> np.ndarray:
     from ._kernels.cache import announce_compile
-    from ._kernels.relief import smooth_ball
+    from ._kernels.windows import mean_over_windows
 
-    announce_compile(smooth_ball)
-    return smooth_ball(
+    announce_compile(mean_over_windows)
+    every = np.arange(walk.topo.n_vertices, dtype=np.int64)
+    return mean_over_windows(
         walk.topo.vertices, walk.adj_ptr, walk.adj_idx, np.asarray(h, np.float64), radius,
-        walk.blocks,
+        every, walk.blocks, True,
     )  # fmt: skip

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .windows import ball_walk
+from .windows import ball_position, ball_walk
 
 
 @njit(cache=True, error_model="numpy")
@@ -56,16 +56,6 @@ def _solve6(a, b):
 
 
 @njit(cache=True, error_model="numpy")
-def _local(V, u, vx, vy, vz, r):
-    # Position of vertex u about (vx, vy, vz) in units of r, and its weight (1 - d^2/r^2)^2.
-    p0 = (V[u, 0] - vx) / r
-    p1 = (V[u, 1] - vy) / r
-    p2 = (V[u, 2] - vz) / r
-    q = 1.0 - (p0 * p0 + p1 * p1 + p2 * p2)
-    return p0, p1, p2, q * q
-
-
-@njit(cache=True, error_model="numpy")
 def _fit_one(v, V, N, adj_ptr, adj_idx, r, stamp, queue, out):
     vx, vy, vz = V[v, 0], V[v, 1], V[v, 2]
     nv = N[v]
@@ -76,7 +66,7 @@ def _fit_one(v, V, N, adj_ptr, adj_idx, r, stamp, queue, out):
     wsum = 0.0
     c = np.zeros(3)
     for i in range(tail):
-        p0, p1, p2, w = _local(V, queue[i], vx, vy, vz, r)
+        p0, p1, p2, w = ball_position(V, queue[i], vx, vy, vz, r)
         wsum += w
         c[0] += w * p0
         c[1] += w * p1
@@ -85,7 +75,7 @@ def _fit_one(v, V, N, adj_ptr, adj_idx, r, stamp, queue, out):
     cov = np.zeros((3, 3))
     p = np.empty(3)
     for i in range(tail):
-        p0, p1, p2, w = _local(V, queue[i], vx, vy, vz, r)
+        p0, p1, p2, w = ball_position(V, queue[i], vx, vy, vz, r)
         p[0], p[1], p[2] = p0 - c[0], p1 - c[1], p2 - c[2]
         for a in range(3):
             for b in range(3):
@@ -111,7 +101,7 @@ def _fit_one(v, V, N, adj_ptr, adj_idx, r, stamp, queue, out):
     atz = np.zeros(6)
     row = np.empty(6)
     for i in range(tail):
-        p0, p1, p2, w = _local(V, queue[i], vx, vy, vz, r)
+        p0, p1, p2, w = ball_position(V, queue[i], vx, vy, vz, r)
         x = p0 * t1[0] + p1 * t1[1] + p2 * t1[2]
         y = p0 * t2[0] + p1 * t2[1] + p2 * t2[2]
         z = p0 * n[0] + p1 * n[1] + p2 * n[2]
@@ -154,46 +144,4 @@ def fit_relief(V, N, adj_ptr, adj_idx, r, nblocks):
         queue = np.empty(n, np.int32)
         for v in range(b * step, min(n, (b + 1) * step)):
             _fit_one(v, V, N, adj_ptr, adj_idx, r, stamp, queue, out[v])
-    return out
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def smooth_ball(V, adj_ptr, adj_idx, h, r, nblocks):
-    """Weighted mean of ``h`` over each vertex's ball of radius ``r`` (the relief's low-pass).
-
-    Parameters
-    ----------
-    V : float64 (n, 3)
-        Positions.
-    adj_ptr, adj_idx : int64 (n + 1,), int32 (2 E,)
-        Vertex adjacency over the mesh edges (CSR).
-    h : float64 (n,)
-        The values to smooth.
-    r : float
-        Radius of the ball; each vertex u reached from v inside it weighs (1 - d^2 / r^2)^2.
-    nblocks : int
-        Number of blocks the vertices are split into.
-
-    Returns
-    -------
-    float64 (n,)
-        Summed in the order of each vertex's breadth-first walk, so the same bits whatever
-        the thread count.
-    """
-    n = V.shape[0]
-    out = np.empty(n)
-    step = (n + nblocks - 1) // nblocks
-    for b in prange(nblocks):
-        stamp = np.zeros(n, np.int32)
-        queue = np.empty(n, np.int32)
-        for v in range(b * step, min(n, (b + 1) * step)):
-            vx, vy, vz = V[v, 0], V[v, 1], V[v, 2]
-            s = 0.0
-            wsum = 0.0
-            for i in range(ball_walk(v, V, adj_ptr, adj_idx, r * r, stamp, queue)):
-                u = queue[i]
-                _, _, _, w = _local(V, u, vx, vy, vz, r)
-                s += w * h[u]
-                wsum += w
-            out[v] = s / wsum
     return out

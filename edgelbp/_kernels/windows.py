@@ -12,7 +12,8 @@ its code histogram is counted over the vertices reached: an integer count per (r
 result does not depend on the visiting order, the block split or the thread count. Each code
 column (a ring of one radius) counts the vertices admissible for it, so the codes of several
 radii pool in one walk. :func:`mean_over_windows` averages a float per vertex over the same
-windows (the score's averaging), summed in walk order, which the mesh alone fixes.
+windows (locate's score averaging; weighted, the relief's low-pass), summed in walk order,
+which the mesh alone fixes.
 """
 
 from __future__ import annotations
@@ -130,9 +131,21 @@ def pool_counts(V, adj_ptr, adj_idx, codes, admissible, window, nbins, chunk, nb
     return counts, n_in
 
 
+@njit(cache=True, error_model="numpy")
+def ball_position(V, u, vx, vy, vz, r):
+    """Position of vertex u about (vx, vy, vz) in units of r, and its weight (1 - d^2/r^2)^2."""
+    p0 = (V[u, 0] - vx) / r
+    p1 = (V[u, 1] - vy) / r
+    p2 = (V[u, 2] - vz) / r
+    q = 1.0 - (p0 * p0 + p1 * p1 + p2 * p2)
+    return p0, p1, p2, q * q
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
-def mean_over_windows(V, adj_ptr, adj_idx, values, window, chunk, nblocks):
-    """Mean of the finite ``values`` over the window of each vertex of ``chunk``.
+def mean_over_windows(V, adj_ptr, adj_idx, values, window, chunk, nblocks, weighted):
+    """Mean of the finite ``values`` over the window of each vertex of ``chunk``: plain
+    (locate's score averaging), or ``weighted`` by (1 - d^2 / window^2)^2 as the relief's fits
+    weigh their ball (the relief's low-pass).
 
     Parameters
     ----------
@@ -144,6 +157,7 @@ def mean_over_windows(V, adj_ptr, adj_idx, values, window, chunk, nblocks):
         Radius of the ball.
     chunk : int64 (m,)
     nblocks : int
+    weighted : bool
 
     Returns
     -------
@@ -160,12 +174,20 @@ def mean_over_windows(V, adj_ptr, adj_idx, values, window, chunk, nblocks):
         stamp = np.zeros(n, np.int32)
         queue = np.empty(n, np.int32)
         for i in range(b * step, min(m, (b + 1) * step)):
+            v = chunk[i]
+            vx, vy, vz = V[v, 0], V[v, 1], V[v, 2]
             total = 0.0
-            count = 0
-            for j in range(ball_walk(chunk[i], V, adj_ptr, adj_idx, w2, stamp, queue)):
-                x = values[queue[j]]
+            wsum = 0.0
+            for j in range(ball_walk(v, V, adj_ptr, adj_idx, w2, stamp, queue)):
+                u = queue[j]
+                x = values[u]
                 if x == x:
-                    total += x
-                    count += 1
-            out[i] = total / count if count else np.nan
+                    if weighted:
+                        w = ball_position(V, u, vx, vy, vz, window)[3]
+                        total += w * x
+                        wsum += w
+                    else:
+                        total += x
+                        wsum += 1.0
+            out[i] = total / wsum if wsum > 0.0 else np.nan
     return out
