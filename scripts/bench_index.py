@@ -38,6 +38,14 @@ Usage::
     python scripts/bench_index.py --data fragments --dataset data/cpp30k --sizes 1000000
     python scripts/bench_index.py --data fragments --dataset D --index pq:30,60 hnsw:32:100:128
     python scripts/bench_index.py --data fragments dirichlet --dataset D --index auto
+    python scripts/bench_index.py --sizes 1000000 --bound --index   # what any index can reach
+
+``--bound`` adds, per archive, what faiss can reach at all without edgelbp's wrapper: the
+recall@10 of an inverted file (IVF-Flat, exact distances inside the cells) by share of cells
+scanned, i.e. of the partition alone; and the rate of a scan of every 4-bit PQ code (10, 20 and
+40 bytes a descriptor) with the recall@10 it reaches after an exact float32 re-rank of 40, 100
+and 400 candidates per neighbour. On unclustered archives these bound every index: a partition
+must scan most cells, a scan's rate falls as its codes grow fine enough to rank.
 
 Each index spec is built once, calibrated as ``edgelbp index build`` does (its choice is
 printed), then searched at each listed value of its knob (``auto``: at the calibrated one). The
@@ -58,7 +66,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench_locate import cpu_model  # noqa: E402  # scripts/ is on the path of a script
 
-from edgelbp.distances import distance_matrix  # noqa: E402
+from edgelbp.distances import _embedding, distance_matrix  # noqa: E402
 from edgelbp.index import (  # noqa: E402
     CALIBRATION_QUERIES,
     DescriptorIndex,
@@ -282,6 +290,41 @@ def bench(name, archive, queries, metric, args, tag, exclude=None) -> None:
         del index
 
 
+def bound(name, archive, queries, metric, tag) -> None:  # noqa: ANN001
+    """What an inverted file and a full scan of PQ codes reach on this archive (raw faiss)."""
+    faiss = require_faiss()
+    n = len(archive)
+    x = _embedding(archive, metric).astype(np.float32)
+    q = _embedding(queries, metric).astype(np.float32)
+    exact = faiss.IndexFlatL2(x.shape[1])
+    exact.add(x)
+    truth = exact.search(q, K)[1]
+    print(f"\n== bound: {name}, {n:,} descriptors, {len(q)} queries", flush=True)
+    nlist = max(16, int(round(np.sqrt(n))) // 4 * 4)
+    ivf = faiss.IndexIVFFlat(faiss.IndexFlatL2(x.shape[1]), x.shape[1], nlist)
+    ivf.train(x[: min(n, 100 * nlist)])
+    ivf.add(x)
+    for share in (16, 8, 4, 2):
+        ivf.nprobe = nlist // share
+        found = ivf.search(q, K)[1]
+        print(f"  IVF-Flat {nlist} cells, 1/{share} scanned: recall@10 "
+              f"{recall_at(found, truth):.4f}  {tag}", flush=True)  # fmt: skip
+    for m in (10, 20, 40):
+        pq = faiss.index_factory(x.shape[1], f"PQ{m}x4fs")
+        pq.train(x[: min(n, 100_000)])
+        pq.add(x)
+        for kf in (40, 100, 400):
+            start, cpu = time.perf_counter(), time.process_time()
+            found = pq.search(q, K * kf)[1]
+            scan = len(q) / (time.perf_counter() - start)
+            per_cpu = len(q) / (time.process_time() - cpu)
+            d = np.stack([((x[f] - v) ** 2).sum(1) for f, v in zip(found, q, strict=True)])
+            top = np.take_along_axis(found, np.argsort(d, axis=1)[:, :K], 1)
+            print(f"  PQ{m}x4fs ({m // 2} bytes), scan of all codes for {K * kf} candidates: "
+                  f"{scan:,.0f} q/s batched ({per_cpu:,.0f}/CPU-s; the scan alone), recall@10 "
+                  f"after re-rank {recall_at(top, truth):.4f}  {tag}", flush=True)  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", nargs="+", default=["dirichlet"],
@@ -299,6 +342,8 @@ def main(argv: list[str] | None = None) -> int:
                         )  # fmt: skip
     parser.add_argument("--real", type=Path, default=None, help="a describe collection .npz")
     parser.add_argument("--quick", action="store_true", help="10K Dirichlet, few settings")
+    parser.add_argument("--bound", action="store_true",
+                        help="also what IVF and PQ scans reach (raw faiss)")  # fmt: skip
     args = parser.parse_args(argv)
     if args.quick:
         args.sizes, args.queries, args.sample, args.single = [10_000], 300, 20, 30
@@ -333,6 +378,8 @@ def main(argv: list[str] | None = None) -> int:
                 name = (f"fragments of {args.dataset.name} ({len(fields)} models, R_max "
                         f"{args.radius:g}, made in {made:.0f} s)")  # fmt: skip
             bench(name, archive, queries, args.metric, args, tag)
+            if args.bound:
+                bound(name, archive, queries, args.metric, tag)
             del archive
     return 0
 
