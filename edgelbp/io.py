@@ -191,15 +191,171 @@ def keep_working_directory() -> Iterator[None]:
             os.chdir(cwd)
 
 
+#: Compressed mesh files read by decompressing them first (``scan.ply.gz``).
+_COMPRESSED = {".gz": "gzip"}
+#: PLY vertex colour properties, in RGBA order.
+_PLY_COLOURS = ("red", "green", "blue", "alpha")
+
+
+def _ply_header(path: Path) -> tuple[str, dict[str, str]] | None:
+    """The format (``ascii``, ``binary_little_endian``...) and vertex properties of a PLY.
+
+    ``None`` when the file does not start like a PLY (PyMeshLab then says what is wrong).
+    """
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(1 << 16)
+    except OSError:
+        return None
+    if not head.startswith(b"ply"):
+        return None
+    lines = head.split(b"end_header", 1)[0].decode("ascii", "replace").splitlines()
+    fmt, element, props = "", "", {}
+    for line in lines:
+        words = line.split()
+        if len(words) >= 2 and words[0] == "format":
+            fmt = words[1]
+        elif len(words) >= 2 and words[0] == "element":
+            element = words[1]
+        elif len(words) == 3 and words[0] == "property" and element == "vertex":
+            props[words[2]] = words[1]
+    return fmt, props
+
+
+@contextlib.contextmanager
+def _readable_copy(p: Path) -> Iterator[tuple[Path, list[str]]]:
+    """The file PyMeshLab should read for ``p``, and notes on what was done to get it.
+
+    Two kinds of file PyMeshLab misreads are passed through a temporary copy: a gzipped mesh
+    (``scan.ply.gz``; PyMeshLab picks its reader by the last extension and knows no ``.gz``) is
+    decompressed, and a binary big-endian PLY (which PyMeshLab reads as little-endian, giving
+    garbage coordinates without an error) is rewritten little-endian with plyfile.
+    """
+    import tempfile
+
+    notes: list[str] = []
+    source = p
+    with contextlib.ExitStack() as stack:
+        if p.suffix.lower() in _COMPRESSED:
+            inner = Path(p.stem)
+            if not inner.suffix:
+                raise MeshError(
+                    f"{p} is compressed but its name does not say the format inside: name it "
+                    f"e.g. {inner.name}.ply{p.suffix}"
+                )
+            folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="edgelbp-")))
+            source = folder / inner.name
+            import gzip
+
+            try:
+                with gzip.open(p, "rb") as fh, open(source, "wb") as out:
+                    while block := fh.read(1 << 20):
+                        out.write(block)
+            except (OSError, EOFError) as exc:
+                raise MeshError(
+                    f"cannot decompress {p} ({exc}): the file is damaged or not gzip; "
+                    "decompress it yourself (gunzip) or export it again"
+                ) from None
+        header = _ply_header(source) if source.suffix.lower() == ".ply" else None
+        if header is not None and header[0] == "binary_big_endian":
+            import plyfile
+
+            try:
+                data = plyfile.PlyData.read(str(source))
+            except (plyfile.PlyParseError, ValueError, OSError, EOFError) as exc:
+                raise MeshError(
+                    f"cannot read {p} ({exc}): the file is damaged, truncated or not a valid "
+                    "PLY file; export it again"
+                ) from None
+            data.byte_order = "<"
+            folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="edgelbp-")))
+            source = folder / (p.stem if p.suffix.lower() in _COMPRESSED else p.name)
+            data.write(str(source))
+        yield source, notes
+
+
+def _ply_colours(path: Path, props: dict[str, str], n: int) -> tuple[np.ndarray | None, str]:
+    """Vertex colours of a PLY that PyMeshLab does not read (16-bit or float), in [0, 1].
+
+    PyMeshLab keeps only 8-bit (``uchar``) colours and silently drops the others. Integer
+    colours are scaled by their type's maximum (65535 for ``ushort``), float colours are taken
+    as [0, 1] (or as 0..255 when they go above 1). Returns ``(rgba, '')``, or ``(None, why)``
+    when they cannot be used.
+    """
+    import plyfile
+
+    vertex = plyfile.PlyData.read(str(path))["vertex"].data
+    if len(vertex) != n:
+        return None, "the file's vertex count differs from what MeshLab read"
+    channels = [name for name in _PLY_COLOURS if name in props]
+    raw = np.column_stack([np.asarray(vertex[c]) for c in channels])
+    if np.issubdtype(raw.dtype, np.integer):
+        top = np.iinfo(raw.dtype).max
+        rgba = raw.astype(np.float64) / top
+        if raw.min() < 0:
+            return None, f"its {raw.dtype} colours have negative values"
+    else:
+        rgba = raw.astype(np.float64)
+        bad = ~np.isfinite(rgba).all(axis=1)
+        if bad.any():
+            return None, (
+                f"{int(bad.sum()):,} of its vertices have NaN or infinite colours (first: "
+                f"vertex {int(np.flatnonzero(bad)[0])}); repair them to use the colours"
+            )
+        if rgba.min() < 0 or rgba.max() > 255:
+            return None, (
+                f"its float colours span [{rgba.min():.4g}, {rgba.max():.4g}], neither [0, 1] "
+                "nor 0..255"
+            )
+        if rgba.max() > 1:
+            rgba = rgba / 255.0
+    if rgba.shape[1] == 3:
+        rgba = np.column_stack([rgba, np.ones(n)])
+    return rgba, ""
+
+
+_OBJ_LINE = re.compile(rb"^[ \t]*(v|f)[ \t]+([^\r\n#]*)", re.M)
+_OBJ_FACE = re.compile(rb"^[ \t]*f[ \t]", re.M)
+
+
+def _obj_bad_face(path: Path) -> str | None:
+    """The first face of an OBJ that names a vertex that does not exist, as a phrase; or None.
+
+    MeshLab drops such a triangle without a word (and keeps such a polygon with a wrong
+    index), so a file with a broken face list would otherwise give codes of another surface.
+    Indices are 1-based; negative ones count back from the last vertex so far.
+    """
+    data = path.read_bytes()
+    vertices = 0
+    for match in _OBJ_LINE.finditer(data):
+        if match.group(1) == b"v":
+            vertices += 1
+            continue
+        for token in match.group(2).split():
+            try:
+                index = int(token.split(b"/", 1)[0])
+            except ValueError:
+                continue
+            if index == 0 or not -vertices <= index <= vertices:
+                line = data.count(b"\n", 0, match.start()) + 1
+                return (
+                    f"line {line} is a face on vertex {index}, but the file has {vertices} "
+                    "vertices before it"
+                )
+    return None
+
+
 def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshData:
     """Read a triangle mesh with PyMeshLab.
 
     Parameters
     ----------
     path : str or path-like
-        Any format PyMeshLab reads (PLY, OBJ with its MTL and texture, OFF, STL, ...).
+        Any format PyMeshLab reads (PLY, OBJ with its MTL and texture, OFF, STL, ...), also
+        gzipped (``scan.ply.gz``). Binary big-endian PLYs, which PyMeshLab misreads, and PLY
+        colours PyMeshLab drops (16-bit or float) are read with plyfile.
     name : str, optional
-        Label of the mesh; default: the file's stem.
+        Label of the mesh; default: the file's stem (without ``.gz``).
 
     Returns
     -------
@@ -223,30 +379,40 @@ def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshD
             f"{p} has no extension, and the reader is chosen by extension: rename it, e.g. "
             f"to {p.name}.ply"
         )
-    label = p.stem if name is None else name
+    if p.stat().st_size == 0:
+        raise MeshError(f"{p} is an empty file (0 bytes): export the mesh again")
+    stem = Path(p.stem).stem if p.suffix.lower() in _COMPRESSED else p.stem
+    label = stem if name is None else name
+    with _readable_copy(p) as (source, notes):
+        return _load_source(p, source, label, notes)
+
+
+def _load_source(p: Path, source: Path, label: str, notes: list[str]) -> MeshData:
+    """:func:`load_mesh` of ``source`` (``p`` itself or a readable copy of it)."""
     import pymeshlab  # imported here: loading it takes a while and only I/O needs it
 
+    ext = source.suffix
     ms = pymeshlab.MeshSet()
     try:
         try:
             with keep_working_directory():
-                ms.load_new_mesh(str(p.resolve()))
+                ms.load_new_mesh(str(source.resolve()))
         except pymeshlab.PyMeshLabException as exc:
             message = _pymeshlab_message(exc)
             if message.startswith("Unknown format for load"):
                 raise MeshError(
-                    f"unsupported mesh format '{p.suffix}' ({p}): use a format PyMeshLab "
+                    f"unsupported mesh format '{ext}' ({p}): use a format PyMeshLab "
                     "reads, such as PLY, OBJ, OFF or STL"
                 ) from None
             raise MeshError(
                 f"cannot read {p} ({message}): the file is damaged, truncated or not a valid "
-                f"{p.suffix.lstrip('.').upper()} file; export it again"
+                f"{ext.lstrip('.').upper()} file; export it again"
             ) from None
         mesh = ms.current_mesh()
         n = mesh.vertex_number()
         if n == 0:
             raise MeshError(f"{p} holds an empty mesh (no vertices): pass a mesh with a surface")
-        declared = _declared_vertex_count(p)
+        declared = _declared_vertex_count(source)
         if declared is not None and n < declared:
             raise MeshError(
                 f"{p}: {declared - n} of its {declared} vertices have NaN or infinite "
@@ -257,16 +423,33 @@ def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshD
                 f"{p} is a point cloud ({n} vertices, no faces): edgeLBP needs a triangle "
                 "mesh; reconstruct a surface first (e.g. MeshLab's screened Poisson filter)"
             )
-        notes: list[str] = []
-        source = "none"
+        raw_f = mesh.face_matrix()
+        if ext.lower() == ".obj" and (
+            raw_f.max() >= n or mesh.face_number() < len(_OBJ_FACE.findall(source.read_bytes()))
+        ):
+            bad = _obj_bad_face(source)
+            if bad is not None:
+                raise MeshError(
+                    f"{p}: {bad} (MeshLab would drop or misread that face): the face list is "
+                    "damaged; export the mesh again"
+                )
+        source_name = "none"
+        header = _ply_header(source) if ext.lower() == ".ply" else None
+        ply_colours = None
         if mesh.has_vertex_color():
-            source = "vertex"
+            source_name = "vertex"
+        elif header is not None and {"red", "green", "blue"} <= header[1].keys():
+            ply_colours, why = _ply_colours(source, header[1], n)
+            if ply_colours is None:
+                notes.append(f"the vertex colours of {p.name} are not used: {why}")
+            else:
+                source_name = "vertex"
         elif mesh.texture_number() > 0 and (
             mesh.has_wedge_tex_coord() or mesh.has_vertex_tex_coord()
         ):
             # A failed PyMeshLab filter can leave the MeshSet in a state that crashes later,
             # so the texture images are checked before the filter runs.
-            missing = _texture_missing(mesh, p.resolve().parent)
+            missing = _texture_missing(mesh, source.resolve().parent)
             if missing:
                 notes.append(
                     f"the texture image of {p.name} was not found beside it (MeshLab "
@@ -278,14 +461,17 @@ def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshD
                     ms.compute_texcoord_transfer_vertex_to_wedge()
                 with keep_working_directory():
                     ms.compute_color_from_texture_per_vertex()
-                source = "texture"
+                source_name = "texture"
         elif mesh.has_face_color():
             ms.compute_color_transfer_face_to_vertex()
-            source = "face"
+            source_name = "face"
         mesh = ms.current_mesh()
-        colors = (
-            np.array(mesh.vertex_color_matrix(), dtype=np.float64) if source != "none" else None
-        )
+        if ply_colours is not None:
+            colors = ply_colours
+        elif source_name != "none":
+            colors = np.array(mesh.vertex_color_matrix(), dtype=np.float64)
+        else:
+            colors = None
         quality = (
             np.array(mesh.vertex_scalar_array(), dtype=np.float64)
             if mesh.has_vertex_scalar()
@@ -309,7 +495,7 @@ def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshD
         quality=quality,
         name=label,
         path=p,
-        color_source=source,
+        color_source=source_name,
         notes=tuple(notes),
     )
 
@@ -425,6 +611,32 @@ def _component_count(n: int, faces: np.ndarray) -> int:
     return int(np.unique(labels[np.unique(faces)]).size)
 
 
+def _cut_vertices(topo: Any) -> tuple[int, int]:
+    """Boundary vertices lying exactly on another boundary vertex, and all boundary vertices.
+
+    Two faces that meet at a position but not at a vertex are not joined: duplicated vertices
+    (a triangle soup as STL-like exporters write it, a scan exported in pieces) cut the surface
+    along them, and every ring that reaches the cut counts as touching a boundary.
+    """
+    edges = topo.edges[topo.boundary_edges]
+    ends = np.unique(edges)
+    if len(ends) == 0:
+        return 0, 0
+    _, inverse, count = np.unique(
+        topo.vertices[ends], axis=0, return_inverse=True, return_counts=True
+    )
+    return int((count[inverse.ravel()] > 1).sum()), len(ends)
+
+
+def _cut_text(cut: int) -> str:
+    return (
+        f"{cut:,} boundary vertices lie exactly on another vertex, so the surface is cut "
+        "there (unmerged duplicate vertices, or a triangle soup) and rings that reach the cut "
+        "are not admissible: merge them first (PyMeshLab meshing_remove_duplicate_vertices, "
+        "MeshLab Cleaning and Repairing > Remove Duplicate Vertices)"
+    )
+
+
 def _reasons_text(counts: dict[str, int]) -> str:
     return ", ".join(
         f"{name.replace('_', ' ')} {count:,}"
@@ -502,16 +714,33 @@ def compute_codes(
         from .errors import NoAdmissibleVertexError
 
         edge = mean_edge_length(mesh.vertices, mesh.faces)
+        problem = f"{label}: no vertex of the {n:,}-vertex mesh is admissible at radius "
+        problem += f"{absolute:.4g} ({spec}; not admissible: {_reasons_text(counts)})"
+        cut, on_boundary = _cut_vertices(topo)
+        if cut:
+            raise NoAdmissibleVertexError(f"{problem}: {_cut_text(cut)}")
+        if on_boundary == int(topo.referenced.sum()):
+            raise NoAdmissibleVertexError(
+                f"{problem}: every vertex of its faces lies on the mesh boundary (a single "
+                "face or a strip), so no ring closes at any radius: pass a surface with "
+                "interior vertices"
+            )
+        advice = (
+            f"use a smaller radius, e.g. a few mean edge lengths ({3 * edge:.4g} is 3 mean edges)"
+            if 3 * edge < absolute
+            else "the mesh has no interior at this scale: check that it is a closed or "
+            "large enough surface"
+        )
         raise NoAdmissibleVertexError(
-            f"{label}: no vertex of the {n:,}-vertex mesh is admissible at radius {absolute:.4g}"
-            f" ({spec}; not admissible: {_reasons_text(counts)}): the radius is too large for "
-            f"the mesh or the mesh has no interior; use a smaller radius, e.g. a few mean edge "
-            f"lengths ({3 * edge:.4g} is 3 mean edges)"
+            f"{problem}: the radius is too large for the mesh or the mesh has no interior; {advice}"
         )
     # The most varied channel: an isoluminant pattern has a flat L* but is not uninformative.
     h = channels_h[:, int(np.argmax(np.ptp(channels_h, axis=0)))]
     _warn_if_uninformative(label, signal, h, n_adm, n, spec)
     warnings = []
+    cut, _ = _cut_vertices(topo) if counts.get("boundary", 0) else (0, 0)
+    if cut:
+        warnings.append(f"{label}: {_cut_text(cut)}")
     nonmanifold = int(topo.nonmanifold_edges.sum())
     components = _component_count(n, topo.faces)
     if nonmanifold or components > 1:
