@@ -19,7 +19,13 @@ from typing import IO, Any
 
 import numpy as np
 
-__all__ = ["atomic_save_npz", "atomic_write_bytes", "atomic_write_text", "atomic_writer"]
+__all__ = [
+    "atomic_save_npz",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "atomic_writer",
+    "check_writable_folder",
+]
 
 _MODES = ("wb", "w", "wt")
 
@@ -35,6 +41,10 @@ def _open_temporary(path: Path) -> tuple[int, Path]:
             return os.open(tmp, flags, 0o666), tmp
         except FileExistsError:
             continue
+        except OSError as exc:  # name the output, not the temporary file nobody asked for
+            raise type(exc)(
+                exc.errno, f"cannot write in {path.parent} ({exc.strerror})", str(path)
+            ) from None
     raise FileExistsError(f"could not create a temporary file next to {path}")  # pragma: no cover
 
 
@@ -102,6 +112,22 @@ def atomic_writer(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO
             os.unlink(tmp)
         raise
     _fsync_directory(path.parent)
+
+
+def check_writable_folder(path: str | os.PathLike[str]) -> str | None:
+    """Why no file can be created next to ``path`` (e.g. 'Permission denied'), or None.
+
+    Tried for real (a temporary file created and removed): permission bits say nothing for
+    root, nor about read-only mounts or immutable folders.
+    """
+    try:
+        fd, tmp = _open_temporary(Path(path))
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(tmp)
+    return None
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:

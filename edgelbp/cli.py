@@ -518,7 +518,13 @@ def _locate_query(args: argparse.Namespace, radius: float | None) -> Any:
 
 
 def _locate_run(args: argparse.Namespace) -> int:
-    from .io import check_output_path, load_mesh, package_version, save_located_ply
+    from .io import (
+        check_output_path,
+        check_signal_source,
+        load_mesh,
+        package_version,
+        save_located_ply,
+    )
     from .locate import locate
     from .radius import DEFAULT_RADIUS, parse_radius
 
@@ -531,6 +537,7 @@ def _locate_run(args: argparse.Namespace) -> int:
         mesh = load_mesh(args.mesh)
         for note in mesh.notes:
             _say(note)
+        check_signal_source(mesh.name, args.signal, mesh)
         # One default radius (docs/method.md), taken from the searched mesh so that the sample
         # is described at the same absolute radius; a descriptor query brings its own.
         spec = args.radius
@@ -557,6 +564,17 @@ def _locate_run(args: argparse.Namespace) -> int:
             )
         except ParameterError as exc:
             raise ParameterError(f"query {args.query}: {exc}") from None
+        if result.codes.n_admissible == 0:  # nothing to locate: say why, write nothing
+            from .io import no_admissible_error
+            from .mesh import topology
+
+            raise no_admissible_error(
+                mesh.name,
+                topology(mesh.vertices, mesh.faces),
+                result.codes.reason_counts(),
+                result.radius,
+                f"{result.radius:.6g}",
+            )
         bar.update()
         p = result.parameters
         save_located_ply(

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._files import atomic_writer
+from ._files import atomic_writer, check_writable_folder
 from .descriptor import Descriptor
 from .errors import EdgeLBPError, MeshError, ParameterError
 from .mesh import validate_mesh
@@ -48,6 +48,8 @@ __all__ = [
     "colored_ply_bytes",
     "code_colors",
     "check_output_path",
+    "check_signal_source",
+    "no_admissible_error",
     "file_sha256",
     "package_version",
     "keep_working_directory",
@@ -503,7 +505,7 @@ def _load_source(p: Path, source: Path, label: str, notes: list[str]) -> MeshDat
 # --- codes of one mesh ---------------------------------------------------------------------
 
 
-def _check_signal_source(label: str, signal: Any, mesh: MeshData) -> None:
+def check_signal_source(label: str, signal: Any, mesh: MeshData) -> None:
     """A named signal the mesh cannot give, with the alternatives this mesh does have."""
     from .errors import SignalError
 
@@ -637,6 +639,40 @@ def _cut_text(cut: int) -> str:
     )
 
 
+def no_admissible_error(
+    label: str, topo: Any, counts: dict[str, int], radius: float, spec: str
+) -> EdgeLBPError:
+    """The error for a mesh none of whose vertices is admissible, with what to do about it.
+
+    The advice follows the cause: unmerged duplicate vertices (merge them), a surface that is
+    all boundary (no radius helps), else a radius too large for the mesh (a smaller one).
+    """
+    from .errors import NoAdmissibleVertexError
+    from .mesh import mean_edge_length
+
+    n = topo.n_vertices
+    problem = f"{label}: no vertex of the {n:,}-vertex mesh is admissible at radius "
+    problem += f"{radius:.4g} ({spec}; not admissible: {_reasons_text(counts)})"
+    cut, on_boundary = _cut_vertices(topo)
+    if cut:
+        return NoAdmissibleVertexError(f"{problem}: {_cut_text(cut)}")
+    if on_boundary == int(topo.referenced.sum()):
+        return NoAdmissibleVertexError(
+            f"{problem}: every vertex of its faces lies on the mesh boundary (a single face or "
+            "a strip), so no ring closes at any radius: pass a surface with interior vertices"
+        )
+    edge = mean_edge_length(topo.vertices, topo.faces)
+    advice = (
+        f"use a smaller radius, e.g. a few mean edge lengths ({3 * edge:.4g} is 3 mean edges)"
+        if 3 * edge < radius
+        else "the mesh has no interior at this scale: check that it is a closed or large "
+        "enough surface"
+    )
+    return NoAdmissibleVertexError(
+        f"{problem}: the radius is too large for the mesh or the mesh has no interior; {advice}"
+    )
+
+
 def _reasons_text(counts: dict[str, int]) -> str:
     return ", ".join(
         f"{name.replace('_', ' ')} {count:,}"
@@ -680,7 +716,7 @@ def compute_codes(
         No vertex is admissible (the message gives the reasons and a smaller radius to try).
     """
     from .descriptor import as_radii, check_codes, ring_codes, stack_results, stacked_matrix
-    from .mesh import mean_edge_length, topology
+    from .mesh import topology
     from .radius import parse_radii, radius_text
     from .signals import CHANNEL_SIGNALS, compute_channels
 
@@ -688,7 +724,7 @@ def compute_codes(
     specs = parse_radii(radius)
     spec = radius_text(specs)
     channels = CHANNEL_SIGNALS.get(signal, ()) if isinstance(signal, str) else ()
-    _check_signal_source(label, "lightness" if channels else signal, mesh)
+    check_signal_source(label, "lightness" if channels else signal, mesh)
     try:
         radii = as_radii([s.resolve(mesh.vertices) for s in specs])
         absolute = radii[-1]
@@ -711,29 +747,7 @@ def compute_codes(
     counts = result.reason_counts()
     n = mesh.n_vertices
     if n_adm == 0:
-        from .errors import NoAdmissibleVertexError
-
-        edge = mean_edge_length(mesh.vertices, mesh.faces)
-        problem = f"{label}: no vertex of the {n:,}-vertex mesh is admissible at radius "
-        problem += f"{absolute:.4g} ({spec}; not admissible: {_reasons_text(counts)})"
-        cut, on_boundary = _cut_vertices(topo)
-        if cut:
-            raise NoAdmissibleVertexError(f"{problem}: {_cut_text(cut)}")
-        if on_boundary == int(topo.referenced.sum()):
-            raise NoAdmissibleVertexError(
-                f"{problem}: every vertex of its faces lies on the mesh boundary (a single "
-                "face or a strip), so no ring closes at any radius: pass a surface with "
-                "interior vertices"
-            )
-        advice = (
-            f"use a smaller radius, e.g. a few mean edge lengths ({3 * edge:.4g} is 3 mean edges)"
-            if 3 * edge < absolute
-            else "the mesh has no interior at this scale: check that it is a closed or "
-            "large enough surface"
-        )
-        raise NoAdmissibleVertexError(
-            f"{problem}: the radius is too large for the mesh or the mesh has no interior; {advice}"
-        )
+        raise no_admissible_error(label, topo, counts, absolute, spec)
     # The most varied channel: an isoluminant pattern has a flat L* but is not uninformative.
     h = channels_h[:, int(np.argmax(np.ptp(channels_h, axis=0)))]
     _warn_if_uninformative(label, signal, h, n_adm, n, spec)
@@ -815,8 +829,8 @@ def check_output_path(
     Raises
     ------
     ParameterError
-        The output is an input, its folder does not exist, it exists already (without
-        ``force``), it is a folder, or it has the wrong extension.
+        The output is an input, its folder does not exist or cannot be written in, it exists
+        already (without ``force``), it is a folder, or it has the wrong extension.
     """
     out = Path(path)
     # One stat per input (an archive of 10K files is checked in milliseconds): the same inode,
@@ -849,6 +863,12 @@ def check_output_path(
         raise ParameterError(
             f"the output {out} exists already: pass force=True to replace it, or "
             "choose another name"
+        )
+    why = check_writable_folder(out)
+    if why is not None:
+        raise ParameterError(
+            f"cannot write in the output folder {out.parent} ({why}): choose another folder "
+            "or make it writable"
         )
     return out
 

@@ -1,18 +1,38 @@
-"""Messy scan files for tests/test_messy_scans.py: real files, made from pymeshlab's samples.
+"""Messy scans: every entry point on real damaged or unusual mesh files.
 
-Each maker takes a folder and writes one damaged (or merely unusual) mesh file into it, the way
-scanners, exporters and hand-edits produce them, and returns its path.
+The makers below (:data:`MESSES`) each write one file, the way scanners, exporters and
+hand-edits produce them, from pymeshlab's sample bone (painted, so that the colour codes say
+something): holes, non-manifold fins, triangle soups, cracks of unmerged vertices, duplicated and
+zero-area faces, stray vertices, several components, georeferenced or rescaled coordinates,
+16-bit, float, NaN or RGBA colours, big-endian, ASCII and gzipped PLYs, polygons, broken OBJ
+face lists, empty files. The tests run the command line, the Python loaders and the PyMeshLab
+filters on them: what the method can handle gives codes (non-admissible vertices -1 with their
+reason, and a warning naming the defect); what it cannot is refused in one line that says what
+to do, with nothing written and the input untouched.
 """
 
 from __future__ import annotations
 
 import gzip
+import hashlib
+import os
+import subprocess
+import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import plyfile
 import pymeshlab
+import pytest
+
+import edgelbp
+import edgelbp.archive
+import edgelbp.plugin as plugin
+from edgelbp.cli import main
+from edgelbp.errors import MeshError
+from edgelbp.io import compute_codes, load_codes, load_mesh
 
 SAMPLES = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes"
 
@@ -400,3 +420,324 @@ MESSES: dict[str, Callable[[Path], Path]] = {
     "OBJ index out of range": bad_index_obj,
     "OBJ NaN vertex": nan_obj,
 }
+
+
+# === the tests ==============================================================================
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def digest(folder: Path) -> dict[str, str]:
+    return {
+        p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in folder.rglob("*") if p.is_file()
+    }
+
+
+def run_cli(capsys, *args: object) -> tuple[int, list[str], str]:
+    """``edgelbp ARGS`` in this process: exit code, its ``edgelbp:`` stderr lines, stdout."""
+    code = main([str(a) for a in args])
+    captured = capsys.readouterr()
+    lines = [x for x in captured.err.splitlines() if "compiling the kernels once" not in x]
+    return code, lines, captured.out
+
+
+@pytest.fixture(scope="module")
+def plain(tmp_path_factory) -> Path:
+    """The painted bone as a plain little-endian PLY with 8-bit colours: the reference."""
+    return _bone_ply("bone.ply", lambda *a: a)(tmp_path_factory.mktemp("plain"))
+
+
+@pytest.fixture(scope="module")
+def plain_codes(plain, tmp_path_factory):
+    out = tmp_path_factory.mktemp("plain_codes") / "codes.ply"
+    assert main(["codes", str(plain), "-o", str(out)]) == 0
+    return load_codes(out)
+
+
+# The same surface and colours, in files PyMeshLab alone misreads or drops colours of: the
+# codes must be those of the plain file, vertex for vertex.
+SAME_CODES = {
+    "big-endian PLY": big_endian,  # was: "vertices all coincide" (PyMeshLab read ~1e-312)
+    "16-bit colours": MESSES["16-bit colours"],  # was: "needs per-vertex colours"
+    "gzipped PLY": gzipped,  # was: "unsupported mesh format '.gz'"
+    "upper-case extension": wrong_case,
+    "ASCII PLY": ascii_ply,
+    "extra properties": extra_properties(),
+    "RGBA colours": MESSES["RGBA colours"],
+}
+
+
+@pytest.mark.parametrize("kind", sorted(SAME_CODES))
+def test_codes_of_a_file_pymeshlab_misreads_equal_the_plain_files(
+    kind, tmp_path, capsys, plain_codes
+):
+    source = SAME_CODES[kind](tmp_path)
+    before = digest(tmp_path)
+    out = tmp_path.parent / f"{tmp_path.name}-codes.ply"
+    code, lines, stdout = run_cli(capsys, "codes", source, "-o", out)
+    assert code == 0, lines
+    assert lines == []  # nothing to warn about: these are the plain bone's data
+    got = load_codes(out)
+    assert np.array_equal(got.values, plain_codes.values)
+    assert np.array_equal(got.reason, plain_codes.reason)
+    assert digest(tmp_path) == before
+
+
+def test_float_colours_are_read_and_give_nearly_the_plain_codes(tmp_path, capsys, plain_codes):
+    # float32 colours c / 255 round L* by ~1e-6: codes may differ only where a sample ties.
+    out = tmp_path / "codes.ply"
+    code, lines, _ = run_cli(capsys, "codes", MESSES["float colours"](tmp_path), "-o", out)
+    assert code == 0, lines
+    got = load_codes(out)
+    assert np.array_equal(got.admissible, plain_codes.admissible)
+    assert (got.values == plain_codes.values).mean() > 0.99
+
+
+def _codes_of(path: Path) -> np.ndarray:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return compute_codes(load_mesh(path), radius="4%").result.values
+
+
+@pytest.mark.parametrize("kind", ["1e6 offset", "millimetres", "1e-6 scale"])
+def test_georeferenced_and_rescaled_scans_keep_their_codes(kind, tmp_path, plain):
+    # The radius is a share of the diagonal, so a translated or uniformly scaled scan has
+    # the same rings: the codes are equal (measured: not one differs on the painted bone,
+    # whose flat bands are full of SPEC's exact ties).
+    assert np.array_equal(_codes_of(MESSES[kind](tmp_path)), _codes_of(plain))
+
+
+def test_translation_invariance_of_the_array_api():
+    v, f, c = bone()
+    h = edgelbp.lightness(c)
+    base = edgelbp.edge_lbp(v, f, h, radius=0.04)
+    for shift in (1e6, np.array([6.5e5, -4.2e6, 312.25])):
+        moved = edgelbp.edge_lbp(v + shift, f, h, radius=0.04)
+        assert np.array_equal(moved.values, base.values)
+        assert np.array_equal(moved.reason, base.reason)
+
+
+# Meshes the method handles: codes for every vertex, non-admissible ones -1 with their reason,
+# and a warning line where the defect is what made vertices not admissible.
+HANDLED = {
+    # kind: (warning expected on stderr, or None)
+    "holes": None,
+    "duplicated faces": None,
+    "zero-area slivers": None,
+    "coincident corners": None,
+    "unreferenced vertices": None,
+    "non-manifold fin": "10 non-manifold edges",
+    "two components": "2 connected components",
+    "tiny component": "2 connected components",
+    # was: no warning; the cut's vertices were only "boundary"
+    "duplicated vertices": "lie exactly on another vertex",
+}
+
+
+@pytest.mark.parametrize("kind", sorted(HANDLED))
+def test_handled_defects_give_codes_and_reasons(kind, tmp_path, capsys):
+    source = MESSES[kind](tmp_path)
+    before = digest(tmp_path)
+    out = tmp_path.parent / f"{tmp_path.name}-codes.ply"
+    code, lines, stdout = run_cli(capsys, "codes", source, "-o", out)
+    assert code == 0, lines
+    expected = HANDLED[kind]
+    if expected is None:
+        assert lines == []
+    else:
+        assert any(expected in x for x in lines), lines
+        assert all(x.startswith("edgelbp: warning: ") for x in lines)
+    got = load_codes(out)
+    n = len(got.values)
+    assert n == load_mesh(source).n_vertices
+    assert ((got.values >= 0) == got.admissible[:, None]).all()  # -1 exactly where not admissible
+    assert ((got.values >= -1) & (got.values <= 15)).all()
+    assert 0 < got.admissible.sum() < n
+    assert digest(tmp_path) == before
+
+
+def test_unreferenced_and_isolated_vertices_are_reported_as_such(tmp_path):
+    mesh = load_mesh(MESSES["unreferenced vertices"](tmp_path))
+    res = compute_codes(mesh, radius="4%").result
+    assert (res.reason[-50:] == edgelbp.Reason.UNREFERENCED).all()
+    assert (res.values[-50:] == -1).all()
+
+
+def test_a_cut_scan_names_the_cut_in_python_too(tmp_path):
+    codes = compute_codes(load_mesh(MESSES["duplicated vertices"](tmp_path)), radius="4%")
+    assert any("meshing_remove_duplicate_vertices" in w for w in codes.warnings)
+
+
+# Inputs refused with one line that says what is wrong and what to do; nothing written.
+REFUSED = {
+    # kind: (extra arguments, what the line says); "was:" what it said before
+    "triangle soup": ((), "merge them first"),  # was: "use a smaller radius"
+    "OBJ relative indices": (("--signal", "shape_index"), "merge them first"),  # a soup too
+    "one face": ((), "lies on the mesh boundary"),  # was: "smaller radius, e.g." a larger one
+    "NaN colours": ((), "NaN or infinite colours"),  # was: "does not have" colours
+    "empty PLY file": ((), "empty file (0 bytes)"),  # was: "Eof in header"
+    "empty OBJ file": ((), "empty file (0 bytes)"),  # was: "Error while loading OBJ mask"
+    # was: codes of the mesh without that face (MeshLab dropped it)
+    "OBJ index out of range": (("--signal", "shape_index"), "is a face on vertex 1883"),
+    "PLY index out of range": ((), "Bad vertex index in face"),
+    "OBJ NaN vertex": (("--signal", "shape_index"), "NaN or infinite coordinates"),
+    "point cloud PLY": ((), "is a point cloud"),
+    "directory": ((), "is not a file"),
+    "missing texture": ((), "texture image"),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(REFUSED))
+def test_refused_inputs_fail_in_one_line_and_write_nothing(kind, tmp_path, capsys, plain):
+    inputs, outputs = tmp_path / "in", tmp_path / "out"
+    inputs.mkdir()
+    outputs.mkdir()
+    source = MESSES[kind](inputs)
+    before = digest(inputs)
+    extra, message = REFUSED[kind]
+    for command in (
+        ["codes", source, "-o", outputs / "c.ply"],
+        ["describe", source, "-o", outputs / "d.npz", "--strict"],
+        # was (soup, one face): exit 0 and a PLY with no distance anywhere
+        ["locate", source, "--query", plain, "-o", outputs / "l.ply", "-w", "15%"],
+    ):
+        code, lines, stdout = run_cli(capsys, *command, *extra)
+        errors = [x for x in lines if x.startswith("edgelbp: error: ")]
+        assert code == 2 and len(errors) == 1 and message in errors[0], (command, lines)
+        assert stdout == ""
+        assert list(outputs.iterdir()) == []
+    assert digest(inputs) == before
+
+
+def test_describe_of_a_folder_of_messy_scans_skips_what_it_cannot_use(tmp_path, capsys):
+    inputs = tmp_path / "scans"
+    inputs.mkdir()
+    kinds = ["holes", "triangle soup", "big-endian PLY", "gzipped PLY", "empty PLY file"]
+    paths = [MESSES[k](inputs) for k in kinds]
+    out = tmp_path / "d.npz"
+    code, lines, stdout = run_cli(capsys, "describe", *paths, "-o", out)
+    assert code == 0, lines
+    collection = edgelbp.archive.load_descriptor_collection(out)
+    assert list(collection.names) == ["holes", "bigendian", "bone"]
+    skipped = [x for x in lines if "skip" in x.lower() or "error" in x.lower()]
+    assert any("soup" in x and "merge them first" in x for x in skipped), lines
+    assert any("empty.ply" in x and "empty file" in x for x in skipped), lines
+
+
+@pytest.fixture
+def unwritable(tmp_path):
+    """A folder no process can create files in, root included (chattr +i), removed after."""
+    folder = tmp_path / "locked"
+    folder.mkdir()
+    if os.geteuid() == 0:
+        subprocess.run(["chattr", "+i", str(folder)], check=True)
+    else:
+        folder.chmod(0o555)
+    yield folder
+    if os.geteuid() == 0:
+        subprocess.run(["chattr", "-i", str(folder)], check=True)
+    folder.chmod(0o755)
+
+
+@pytest.mark.parametrize("command", ["codes", "describe", "locate"])
+def test_unwritable_output_folder_is_refused_before_any_work(command, plain, unwritable, capsys):
+    target = unwritable / ("o.npz" if command == "describe" else "o.ply")
+    args = {
+        "codes": ["codes", plain, "-o", target],
+        "describe": ["describe", plain, "-o", target],
+        "locate": ["locate", plain, "--query", plain, "-o", target, "-w", "15%"],
+    }[command]
+    code, lines, stdout = run_cli(capsys, *args)
+    # was: exit 1 after all the work, naming a temporary file (".o.ply.<hex>.tmp")
+    assert code == 2 and len(lines) == 1, lines
+    assert "cannot write in the output folder" in lines[0] and ".tmp" not in lines[0]
+    assert stdout == "" and list(unwritable.iterdir()) == []
+
+
+# --- the PyMeshLab filters on MeshSets loaded from messy files -------------------------------
+
+
+def _meshset(path: Path) -> pymeshlab.MeshSet:
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(path))
+    return ms
+
+
+@pytest.mark.parametrize(
+    "kind, expected",
+    [
+        ("holes", None),
+        ("two components", "2 connected components"),
+        ("non-manifold fin", "non-manifold edges"),
+        ("duplicated vertices", "meshing_remove_duplicate_vertices"),
+    ],
+)
+def test_filter_handles_defects_and_says_which(kind, expected, tmp_path):
+    ms = _meshset(MESSES[kind](tmp_path))
+    out = ms.compute_scalar_by_edgelbp_per_vertex()
+    # was: no "warnings" in the filter's result, the defect unsaid
+    assert [w for w in out["warnings"] if expected in w] if expected else out["warnings"] == []
+    assert 0 < out["n_admissible"] < out["n_vertices"]
+    saved = plugin.save(ms, tmp_path / "o.ply")
+    assert load_codes(saved).values.shape == (out["n_vertices"], 5)
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+
+
+@pytest.mark.parametrize(
+    "kind, message",
+    [("triangle soup", "merge them first"), ("one face", "lies on the mesh boundary")],
+)
+def test_filter_refuses_a_surface_without_interior_and_says_why(kind, message, tmp_path):
+    ms = _meshset(MESSES[kind](tmp_path))
+    with pytest.raises(pymeshlab.PyMeshLabException, match=message):
+        ms.compute_scalar_by_edgelbp_per_vertex()
+
+
+def test_plugin_save_into_an_unwritable_folder_fails_cleanly(plain, unwritable):
+    ms = _meshset(plain)
+    ms.compute_scalar_by_edgelbp_per_vertex()
+    # was: PyMeshLab's "Can't open file"; now the filter error, before PyMeshLab writes
+    with pytest.raises(plugin.FilterError, match="cannot write in"):
+        plugin.save(ms, unwritable / "o.ply")
+
+
+def test_plugin_save_replaces_a_file_atomically(plain, tmp_path):
+    ms = _meshset(plain)
+    ms.compute_scalar_by_edgelbp_per_vertex()
+    target = tmp_path / "o.ply"
+    target.write_bytes(b"old")
+    plugin.save(ms, target)
+    assert load_codes(target).values.shape[1] == 5
+    assert [p.name for p in tmp_path.iterdir()] == ["o.ply"]  # no temporary file left
+
+
+# --- the Python loaders --------------------------------------------------------------------
+
+
+def test_load_mesh_reports_colours_it_cannot_use(tmp_path):
+    mesh = load_mesh(MESSES["NaN colours"](tmp_path))
+    assert mesh.colors is None and "NaN or infinite colours" in " ".join(mesh.notes)
+    # the geometry is fine: a relief signal still works
+    assert compute_codes(mesh, radius="4%", signal="shape_index").descriptor.n_admissible > 0
+
+
+def test_load_mesh_of_a_gzip_that_is_not_one(tmp_path):
+    path = tmp_path / "scan.ply.gz"
+    path.write_bytes(b"ply\nformat ascii 1.0\n")
+    with pytest.raises(MeshError, match="cannot decompress"):
+        load_mesh(path)
+
+
+def test_the_command_line_speaks_one_line_in_a_real_process(tmp_path):
+    source = MESSES["triangle soup"](tmp_path)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), str(REPO / "plugin")])}
+    proc = subprocess.run(
+        [sys.executable, "-m", "edgelbp", "codes", str(source), "-o", str(tmp_path / "o.ply")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
+    lines = [x for x in proc.stderr.splitlines() if "compiling the kernels once" not in x]
+    assert proc.returncode == 2 and len(lines) == 1 and "Traceback" not in proc.stderr
+    assert not (tmp_path / "o.ply").exists()

@@ -9,13 +9,16 @@ name, colours, texture and every other attribute. A failure raises :class:`Filte
 
 from __future__ import annotations
 
+import contextlib
 import os
+import secrets
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pymeshlab
 
+from edgelbp._files import check_writable_folder
 from edgelbp.distances import distance_matrix
 from edgelbp.errors import EdgeLBPError
 from edgelbp.io import NOT_ADMISSIBLE, MeshData, compute_codes
@@ -231,7 +234,8 @@ def compute_scalar_by_edgelbp_per_vertex(
         codes over the admissible vertices), ``n_admissible``, ``n_vertices``,
         ``not_admissible`` (dict of reason to vertex count), and the parameters: ``radius``
         (absolute), ``radius_given``, ``rings``, ``samples``, ``signal``, ``ring``,
-        ``holetolerance``.
+        ``holetolerance``; ``warnings``: one line per defect of the mesh that made vertices
+        not admissible (several components, non-manifold edges, unmerged duplicate vertices).
 
     Notes
     -----
@@ -302,6 +306,7 @@ def compute_scalar_by_edgelbp_per_vertex(
         "ring": chosen,
         "holetolerance": codes.descriptor.hole_tolerance,
         "codes": codes.descriptor.mapping,
+        "warnings": list(codes.warnings),
     }
 
 
@@ -549,12 +554,28 @@ def save(ms: pymeshlab.MeshSet, path: str | os.PathLike[str], **kwargs: Any) -> 
             )
         if not out.resolve().parent.is_dir():
             raise EdgeLBPError(f"the folder {out.parent} does not exist: create it first")
+        if out.is_dir():
+            raise EdgeLBPError(f"{out} is a folder: give a file name inside it")
+        why = check_writable_folder(out.resolve())
+        if why is not None:
+            raise EdgeLBPError(
+                f"cannot write in {out.parent} ({why}): choose another folder or make it writable"
+            )
     except EdgeLBPError as exc:
         raise _fail("save", exc) from None
     flags = {f"__ca_vs__{name}": True for name in names}
     options = {"save_vertex_quality": ms.current_mesh().has_vertex_scalar(), **flags, **kwargs}
-    with keep_working_directory():
-        ms.save_current_mesh(str(out.resolve()), **options)
+    # Atomically: PyMeshLab writes a temporary .ply beside the output, renamed over it only
+    # once complete, so a failed or interrupted save never leaves half a file.
+    target = out.resolve()
+    tmp = target.with_name(f".{target.stem}.{secrets.token_hex(6)}.tmp.ply")
+    try:
+        with keep_working_directory():
+            ms.save_current_mesh(str(tmp), **options)
+        os.replace(tmp, target)
+    finally:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
     return out
 
 
