@@ -42,9 +42,7 @@ def _open_temporary(path: Path) -> tuple[int, Path]:
         except FileExistsError:
             continue
         except OSError as exc:  # name the output, not the temporary file nobody asked for
-            raise type(exc)(
-                exc.errno, f"cannot write in {path.parent} ({exc.strerror})", str(path)
-            ) from None
+            raise type(exc)(exc.errno, exc.strerror, str(path)) from None
     raise FileExistsError(f"could not create a temporary file next to {path}")  # pragma: no cover
 
 
