@@ -573,7 +573,7 @@ def _locate_run(args: argparse.Namespace) -> int:
                 topology(mesh.vertices, mesh.faces),
                 result.codes.reason_counts(),
                 result.radius,
-                f"{result.radius:.6g}",
+                spec or f"{result.radius:.6g}",
             )
         bar.update()
         p = result.parameters

@@ -194,7 +194,7 @@ def keep_working_directory() -> Iterator[None]:
 
 
 #: Compressed mesh files read by decompressing them first (``scan.ply.gz``).
-_COMPRESSED = {".gz": "gzip"}
+_COMPRESSED = (".gz",)
 #: PLY vertex colour properties, in RGBA order.
 _PLY_COLOURS = ("red", "green", "blue", "alpha")
 
@@ -225,8 +225,8 @@ def _ply_header(path: Path) -> tuple[str, dict[str, str]] | None:
 
 
 @contextlib.contextmanager
-def _readable_copy(p: Path) -> Iterator[tuple[Path, list[str]]]:
-    """The file PyMeshLab should read for ``p``, and notes on what was done to get it.
+def _readable_copy(p: Path) -> Iterator[Path]:
+    """The file PyMeshLab should read for ``p``: ``p`` itself, or a temporary copy.
 
     Two kinds of file PyMeshLab misreads are passed through a temporary copy: a gzipped mesh
     (``scan.ply.gz``; PyMeshLab picks its reader by the last extension and knows no ``.gz``) is
@@ -235,7 +235,6 @@ def _readable_copy(p: Path) -> Iterator[tuple[Path, list[str]]]:
     """
     import tempfile
 
-    notes: list[str] = []
     source = p
     with contextlib.ExitStack() as stack:
         if p.suffix.lower() in _COMPRESSED:
@@ -271,9 +270,9 @@ def _readable_copy(p: Path) -> Iterator[tuple[Path, list[str]]]:
                 ) from None
             data.byte_order = "<"
             folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="edgelbp-")))
-            source = folder / (p.stem if p.suffix.lower() in _COMPRESSED else p.name)
+            source = folder / source.name
             data.write(str(source))
-        yield source, notes
+        yield source
 
 
 def _ply_colours(path: Path, props: dict[str, str], n: int) -> tuple[np.ndarray | None, str]:
@@ -385,15 +384,16 @@ def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshD
         raise MeshError(f"{p} is an empty file (0 bytes): export the mesh again")
     stem = Path(p.stem).stem if p.suffix.lower() in _COMPRESSED else p.stem
     label = stem if name is None else name
-    with _readable_copy(p) as (source, notes):
-        return _load_source(p, source, label, notes)
+    with _readable_copy(p) as source:
+        return _load_source(p, source, label)
 
 
-def _load_source(p: Path, source: Path, label: str, notes: list[str]) -> MeshData:
+def _load_source(p: Path, source: Path, label: str) -> MeshData:
     """:func:`load_mesh` of ``source`` (``p`` itself or a readable copy of it)."""
     import pymeshlab  # imported here: loading it takes a while and only I/O needs it
 
     ext = source.suffix
+    notes: list[str] = []
     ms = pymeshlab.MeshSet()
     try:
         try:
