@@ -346,6 +346,28 @@ def _obj_bad_face(path: Path) -> str | None:
     return None
 
 
+#: Rounding step of 32-bit coordinates, as a share of the mean edge, above which it is said.
+FLOAT32_STEP_SHARE = 0.01
+
+
+def _float32_note(p: Path, vertices: np.ndarray, faces: np.ndarray) -> list[str]:
+    """A note when a file's 32-bit coordinates are too coarse for its edges, else nothing.
+
+    A georeferenced scan (coordinates of 1e6) stored as ``float`` steps by 0.0625 units: its
+    shape is rounded at the scale of its edges before edgelbp sees it.
+    """
+    largest = float(np.abs(vertices).max())
+    step = float(np.spacing(np.float32(largest)))
+    edge = float(np.linalg.norm(vertices[faces[:, 1]] - vertices[faces[:, 0]], axis=1).mean())
+    if not step > FLOAT32_STEP_SHARE * edge:
+        return []
+    return [
+        f"{p.name} stores its coordinates as 32-bit floats, which step by {step:.3g} at "
+        f"{largest:.4g}, {step / edge:.0%} of its mean edge length: the shape is rounded and "
+        "its codes are not the scan's; export it with double coordinates, or nearer the origin"
+    ]
+
+
 def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshData:
     """Read a triangle mesh with PyMeshLab.
 
@@ -487,6 +509,8 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
         vertices, faces = validate_mesh(raw_v, raw_f)
     except MeshError as exc:
         raise MeshError(f"{p}: {exc}") from None
+    if header is not None and header[1].get("x") in ("float", "float32"):
+        notes.extend(_float32_note(p, vertices, faces))
     if quality is not None and not np.isfinite(quality).all():
         notes.append(f"the vertex quality of {p.name} has NaN or infinite values; it is ignored")
         quality = None
@@ -726,6 +750,7 @@ def compute_codes(
     channels = CHANNEL_SIGNALS.get(signal, ()) if isinstance(signal, str) else ()
     check_signal_source(label, "lightness" if channels else signal, mesh)
     try:
+        validate_mesh(mesh.vertices, mesh.faces)  # a MeshData built by hand, e.g. a filter's
         radii = as_radii([s.resolve(mesh.vertices) for s in specs])
         absolute = radii[-1]
         channels_h = compute_channels(

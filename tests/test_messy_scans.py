@@ -383,7 +383,35 @@ def nan_obj(folder: Path) -> Path:
     return write_obj(folder / "nan.obj", v, f)
 
 
+_RGB = ("red", "green", "blue")
+
+
+def float32_offset(folder: Path) -> Path:
+    """Georeferenced and stored as 32-bit floats: 1e6 + x rounds to steps of 0.0625."""
+    v, f, c = bone()
+    vertex = np.empty(len(v), dtype=[(a, "f4") for a in "xyz"] + [(a, "u1") for a in _RGB])
+    vertex["x"], vertex["y"], vertex["z"] = (v + 1e6).T
+    for j, a in enumerate(_RGB):
+        vertex[a] = c[:, j]
+    face = np.empty(len(f), dtype=[("vertex_indices", "i4", (3,))])
+    face["vertex_indices"] = f
+    elements = [plyfile.PlyElement.describe(x, n) for x, n in ((vertex, "vertex"), (face, "face"))]
+    path = folder / "georef32.ply"
+    plyfile.PlyData(elements).write(str(path))
+    return path
+
+
+def nan_quality(folder: Path) -> Path:
+    """A per-vertex quality (a scanner's confidence) with NaN where the scanner had none."""
+    v, f, c = bone()
+    quality = np.linspace(0, 1, len(v))
+    quality[::100] = np.nan
+    return write_ply(folder / "qnan.ply", v, f, c, extra={"quality": quality})
+
+
 MESSES: dict[str, Callable[[Path], Path]] = {
+    "float32 1e6 offset": float32_offset,
+    "NaN quality": nan_quality,
     "holes": _bone_ply("holes.ply", holes),
     "non-manifold fin": _bone_ply("fin.ply", fin),
     "triangle soup": _bone_ply("soup.ply", soup),
@@ -531,6 +559,8 @@ HANDLED = {
     "tiny component": "2 connected components",
     # was: no warning; the cut's vertices were only "boundary"
     "duplicated vertices": "lie exactly on another vertex",
+    # was: no word, 26% of the codes those of the double-precision file
+    "float32 1e6 offset": "stores its coordinates as 32-bit floats",
 }
 
 
@@ -582,6 +612,7 @@ REFUSED = {
     "PLY index out of range": ((), "Bad vertex index in face"),
     "OBJ NaN vertex": (("--signal", "shape_index"), "NaN or infinite coordinates"),
     "point cloud PLY": ((), "is a point cloud"),
+    "NaN quality": (("--signal", "quality"), "quality of qnan.ply has NaN"),
     "directory": ((), "is not a file"),
     "missing texture": ((), "texture image"),
 }
@@ -691,6 +722,18 @@ def test_filter_refuses_a_surface_without_interior_and_says_why(kind, message, t
     ms = _meshset(MESSES[kind](tmp_path))
     with pytest.raises(pymeshlab.PyMeshLabException, match=message):
         ms.compute_scalar_by_edgelbp_per_vertex()
+
+
+def test_filter_on_a_meshset_with_nan_coordinates_names_them():
+    v, f, _ = bone()
+    v = v.copy()
+    v[3] = np.nan
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=v, face_matrix=f.astype(np.int32)), "scan")
+    # was: "a radius of 4% of the bounding-box diagonal is 0 for a mesh whose vertices all
+    # coincide" (the NaN diagonal)
+    with pytest.raises(plugin.FilterError, match="NaN or infinite coordinates"):
+        ms.compute_scalar_by_edgelbp_per_vertex(signal="shape_index")
 
 
 def test_plugin_save_into_an_unwritable_folder_fails_cleanly(plain, unwritable):
