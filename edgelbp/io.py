@@ -563,13 +563,14 @@ MIN_ADMISSIBLE_SHARE = 0.5
 
 
 def _warn_if_uninformative(
-    label: str, signal: Any, h: np.ndarray, n_adm: int, n: int, radius: str
+    label: str, signal: Any, h: np.ndarray, n_adm: int, n: int, radius: str, cut: bool = False
 ) -> None:
     """``warnings.warn`` (a :class:`CodesWarning`) when the codes carry little information.
 
     A constant signal makes every code 0 (the comparison is strict); a signal with one value on
     nearly every vertex makes nearly every code 0. Few admissible vertices mean the radius is
-    large for the mesh (or the mesh is mostly boundary). The command line prints these as
+    large for the mesh (or the mesh is mostly boundary, ``cut``: cut by unmerged duplicate
+    vertices, which a smaller radius does not help). The command line prints these as
     ``edgelbp: warning:`` lines.
     """
     import warnings
@@ -589,8 +590,8 @@ def _warn_if_uninformative(
     if n_adm < MIN_ADMISSIBLE_SHARE * n:
         warnings.warn(
             f"{label}: only {n_adm:,} of its {n:,} vertices ({100 * n_adm / n:.0f}%) are "
-            f"admissible at radius {radius}: the codes describe little of the mesh; use a "
-            "smaller radius",
+            f"admissible at radius {radius}: the codes describe little of the mesh; "
+            + ("merge its duplicate vertices" if cut else "use a smaller radius"),
             CodesWarning,
             stacklevel=3,
         )
@@ -775,11 +776,9 @@ def compute_codes(
         raise no_admissible_error(label, topo, counts, absolute, spec)
     # The most varied channel: an isoluminant pattern has a flat L* but is not uninformative.
     h = channels_h[:, int(np.argmax(np.ptp(channels_h, axis=0)))]
-    _warn_if_uninformative(label, signal, h, n_adm, n, spec)
-    warnings = []
     cut, _ = _cut_vertices(topo) if counts.get("boundary", 0) else (0, 0)
-    if cut:
-        warnings.append(f"{label}: {_cut_text(cut)}")
+    _warn_if_uninformative(label, signal, h, n_adm, n, spec, cut=cut > 0)
+    warnings = [f"{label}: {_cut_text(cut)}"] if cut else []
     nonmanifold = int(topo.nonmanifold_edges.sum())
     components = _component_count(n, topo.faces)
     if nonmanifold or components > 1:

@@ -32,7 +32,7 @@ import edgelbp.archive
 import edgelbp.plugin as plugin
 from edgelbp.cli import main
 from edgelbp.errors import MeshError
-from edgelbp.io import compute_codes, load_codes, load_mesh
+from edgelbp.io import CodesWarning, compute_codes, load_codes, load_mesh
 
 SAMPLES = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes"
 
@@ -594,7 +594,10 @@ def test_unreferenced_and_isolated_vertices_are_reported_as_such(tmp_path):
 
 
 def test_a_cut_scan_names_the_cut_in_python_too(tmp_path):
-    codes = compute_codes(load_mesh(MESSES["duplicated vertices"](tmp_path)), radius="4%")
+    mesh = load_mesh(MESSES["duplicated vertices"](tmp_path))
+    # was: "use a smaller radius", which does not close a cut
+    with pytest.warns(CodesWarning, match="admissible .* merge its duplicate vertices"):
+        codes = compute_codes(mesh, radius="4%")
     assert any("meshing_remove_duplicate_vertices" in w for w in codes.warnings)
 
 
@@ -705,7 +708,9 @@ def _meshset(path: Path) -> pymeshlab.MeshSet:
 )
 def test_filter_handles_defects_and_says_which(kind, expected, tmp_path):
     ms = _meshset(MESSES[kind](tmp_path))
-    out = ms.compute_scalar_by_edgelbp_per_vertex()
+    with warnings.catch_warnings():  # the cut scan's few admissible vertices: tested above
+        warnings.simplefilter("ignore", CodesWarning)
+        out = ms.compute_scalar_by_edgelbp_per_vertex()
     # was: no "warnings" in the filter's result, the defect unsaid
     assert [w for w in out["warnings"] if expected in w] if expected else out["warnings"] == []
     assert 0 < out["n_admissible"] < out["n_vertices"]
@@ -721,6 +726,13 @@ def test_filter_handles_defects_and_says_which(kind, expected, tmp_path):
 def test_filter_refuses_a_surface_without_interior_and_says_why(kind, message, tmp_path):
     ms = _meshset(MESSES[kind](tmp_path))
     with pytest.raises(pymeshlab.PyMeshLabException, match=message):
+        ms.compute_scalar_by_edgelbp_per_vertex()
+
+
+def test_filter_on_a_texture_whose_image_is_missing_says_so(tmp_path):
+    ms = _meshset(missing_texture(tmp_path))
+    # was: "run compute_color_from_texture_per_vertex() first", which then fails
+    with pytest.raises(plugin.FilterError, match="texture image was not found"):
         ms.compute_scalar_by_edgelbp_per_vertex()
 
 

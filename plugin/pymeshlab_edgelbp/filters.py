@@ -78,7 +78,12 @@ def _mesh_data(mesh: Any, name: str) -> MeshData:
         )
     colors = np.array(mesh.vertex_color_matrix()) if mesh.has_vertex_color() else None
     notes = ()
-    if colors is None and mesh.texture_number() > 0:
+    if colors is None and "dummy.png" in mesh.textures():  # MeshLab's stand-in for a missing image
+        notes = (
+            "its texture image was not found when it was loaded (MeshLab substituted "
+            "dummy.png): put the image beside the mesh file and load it again",
+        )
+    elif colors is None and mesh.texture_number() > 0:
         notes = ("the mesh is textured: run compute_color_from_texture_per_vertex() first",)
     return MeshData(
         vertices=np.array(mesh.vertex_matrix(), dtype=np.float64),
