@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import importlib
 import os
 import re
@@ -1092,8 +1093,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        0 on success, 2 on bad input (one ``edgelbp: error:`` line), 1 on an unexpected
-        error, 130 when interrupted.
+        0 on success, 2 on bad input (one ``edgelbp: error:`` line; also a place that cannot
+        be written in), 1 on an unexpected error, 130 when interrupted.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     with _one_line_warnings():
@@ -1109,6 +1110,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         except OSError as exc:
             target = f"{exc.filename}: " if exc.filename else ""
+            if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):  # the place, not a bug
+                _say(f"{target}{exc.strerror}: choose another place or make it writable", "error")
+                return 2
             _say(f"{target}{exc.strerror or exc}", "error")
             return 1
         except KeyboardInterrupt:

@@ -688,6 +688,23 @@ def test_unwritable_output_folder_is_refused_before_any_work(command, plain, unw
     assert stdout == "" and list(unwritable.iterdir()) == []
 
 
+@pytest.mark.parametrize("command", ["demo", "evaluate"])
+def test_an_output_folder_that_cannot_be_created_is_bad_input(command, unwritable, capsys, plain):
+    if command == "demo":
+        args = ["demo", "-o", unwritable / "demo"]
+    else:
+        archive = unwritable.parent / "a.npz"
+        assert main(["describe", str(plain), str(plain), "-o", str(archive)]) == 0
+        labels = unwritable.parent / "labels.csv"
+        labels.write_text("name,label\nbone,a\n")
+        args = ["evaluate", archive, "--labels", labels, "-o", unwritable / "report"]
+    capsys.readouterr()
+    code, lines, _ = run_cli(capsys, *args)
+    # was: exit 1, the bug-report code, with "Operation not permitted" and nothing to do
+    assert code == 2 and len(lines) == 1 and "make it writable" in lines[0], lines
+    assert list(unwritable.iterdir()) == []
+
+
 # --- the PyMeshLab filters on MeshSets loaded from messy files -------------------------------
 
 
