@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import importlib
 import os
 import re
@@ -518,7 +519,13 @@ def _locate_query(args: argparse.Namespace, radius: float | None) -> Any:
 
 
 def _locate_run(args: argparse.Namespace) -> int:
-    from .io import check_output_path, load_mesh, package_version, save_located_ply
+    from .io import (
+        check_output_path,
+        check_signal_source,
+        load_mesh,
+        package_version,
+        save_located_ply,
+    )
     from .locate import locate
     from .radius import DEFAULT_RADIUS, parse_radius
 
@@ -531,6 +538,7 @@ def _locate_run(args: argparse.Namespace) -> int:
         mesh = load_mesh(args.mesh)
         for note in mesh.notes:
             _say(note)
+        check_signal_source(mesh.name, args.signal, mesh)
         # One default radius (docs/method.md), taken from the searched mesh so that the sample
         # is described at the same absolute radius; a descriptor query brings its own.
         spec = args.radius
@@ -557,6 +565,17 @@ def _locate_run(args: argparse.Namespace) -> int:
             )
         except ParameterError as exc:
             raise ParameterError(f"query {args.query}: {exc}") from None
+        if result.codes.n_admissible == 0:  # nothing to locate: say why, write nothing
+            from .io import no_admissible_error
+            from .mesh import topology
+
+            raise no_admissible_error(
+                mesh.name,
+                topology(mesh.vertices, mesh.faces),
+                result.codes.reason_counts(),
+                result.radius,
+                spec or f"{result.radius:.6g}",
+            )
         bar.update()
         p = result.parameters
         save_located_ply(
@@ -1074,8 +1093,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        0 on success, 2 on bad input (one ``edgelbp: error:`` line), 1 on an unexpected
-        error, 130 when interrupted.
+        0 on success, 2 on bad input (one ``edgelbp: error:`` line; also a place that cannot
+        be written in), 1 on an unexpected error, 130 when interrupted.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     with _one_line_warnings():
@@ -1091,6 +1110,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         except OSError as exc:
             target = f"{exc.filename}: " if exc.filename else ""
+            if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):  # the place, not a bug
+                _say(f"{target}{exc.strerror}: choose another place or make it writable", "error")
+                return 2
             _say(f"{target}{exc.strerror or exc}", "error")
             return 1
         except KeyboardInterrupt:
