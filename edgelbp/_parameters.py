@@ -40,9 +40,17 @@ def check_radius(radius: Any) -> float:
     """R_max as a positive finite float; ``True``, None and strings are refused."""
     r = _as_float(radius)
     if not math.isfinite(r) or r <= 0:
+        # The command line and the plugin take shares of the diagonal; arrays take lengths.
+        share = isinstance(radius, str) and radius.strip().endswith("%")
+        hint = (
+            f"; for {radius.strip()} of the bounding-box diagonal pass "
+            f"{radius.strip()[:-1].strip()} / 100 * edgelbp.radius.bounding_box_diagonal(V)"
+            if share
+            else " (a few mean edge lengths is a good start)"
+        )
         raise ParameterError(
             f"radius must be a positive finite length, got {radius!r}: pass the radius of the "
-            "largest ring in model units (a few mean edge lengths is a good start)"
+            f"largest ring in model units{hint}"
         )
     return r
 

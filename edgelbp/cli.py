@@ -566,7 +566,7 @@ def _locate_run(args: argparse.Namespace) -> int:
         except ParameterError as exc:
             raise ParameterError(f"query {args.query}: {exc}") from None
         if result.codes.n_admissible == 0:  # nothing to locate: say why, write nothing
-            from .io import no_admissible_error
+            from .admissibility import no_admissible_error
             from .mesh import topology
 
             raise no_admissible_error(

@@ -32,6 +32,7 @@ from ._parameters import check_hole_tolerance as _check_hole_tolerance
 from ._parameters import check_int as _check_int
 from ._parameters import check_radius as _check_radius
 from ._parameters import check_ring_parameters
+from .admissibility import no_admissible_error
 from .errors import EdgeLBPError, NoAdmissibleVertexError, ParameterError
 from .signals import compute_signal
 
@@ -608,7 +609,7 @@ def describe(
     NoAdmissibleVertexError
         When no vertex is admissible (the message gives the reasons).
     """
-    from .mesh import mean_edge_length, topology, validate_mesh
+    from .mesh import topology, validate_mesh
     from .signals import CHANNEL_SIGNALS, compute_channels
 
     radii = as_radii(radius)
@@ -634,19 +635,12 @@ def describe(
         label = signal if isinstance(signal, str) else "custom"
     channels = CHANNEL_SIGNALS.get(label, ()) if h is None else ()
 
-    results = ring_codes(topology(v, f), values, radii, rings, samples, hole_tolerance)
+    topo = topology(v, f)
+    results = ring_codes(topo, values, radii, rings, samples, hole_tolerance)
     # Admissibility depends on the radius, not on the channel: the first channel's results say.
     for radius, result in zip(radii, results, strict=False):
-        if result.n_admissible:
-            continue
-        reasons = ", ".join(f"{k} {c}" for k, c in result.reason_counts().items())
-        raise NoAdmissibleVertexError(
-            f"no vertex of the {len(v)}-vertex mesh is admissible at radius {radius:g} "
-            f"(not admissible: {reasons}): the radius is too large for the mesh, or the mesh "
-            f"has no interior (an open patch narrower than 2 x radius); use a smaller radius, "
-            f"e.g. a few mean edge lengths (the mean edge length is "
-            f"{mean_edge_length(v, f):.4g})"
-        )
+        if not result.n_admissible:
+            raise no_admissible_error("", topo, result.reason_counts(), radius)
     matrix, n_adm = stacked_matrix(results, samples, codes)
     return Descriptor(
         matrix=matrix,

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._files import atomic_writer, check_writable_folder
+from .admissibility import cut_text, cut_vertices, no_admissible_error, reasons_text
 from .descriptor import Descriptor
 from .errors import EdgeLBPError, MeshError, ParameterError
 from .mesh import validate_mesh
@@ -49,7 +50,6 @@ __all__ = [
     "code_colors",
     "check_output_path",
     "check_signal_source",
-    "no_admissible_error",
     "file_sha256",
     "package_version",
     "keep_working_directory",
@@ -638,74 +638,6 @@ def _component_count(n: int, faces: np.ndarray) -> int:
     return int(np.unique(labels[np.unique(faces)]).size)
 
 
-def _cut_vertices(topo: Any) -> tuple[int, int]:
-    """Boundary vertices lying exactly on another boundary vertex, and all boundary vertices.
-
-    Two faces that meet at a position but not at a vertex are not joined: duplicated vertices
-    (a triangle soup as STL-like exporters write it, a scan exported in pieces) cut the surface
-    along them, and every ring that reaches the cut counts as touching a boundary.
-    """
-    edges = topo.edges[topo.boundary_edges]
-    ends = np.unique(edges)
-    if len(ends) == 0:
-        return 0, 0
-    _, inverse, count = np.unique(
-        topo.vertices[ends], axis=0, return_inverse=True, return_counts=True
-    )
-    return int((count[inverse.ravel()] > 1).sum()), len(ends)
-
-
-def _cut_text(cut: int) -> str:
-    return (
-        f"{cut:,} boundary vertices lie exactly on another vertex, so the surface is cut "
-        "there (unmerged duplicate vertices, or a triangle soup) and rings that reach the cut "
-        "are not admissible: merge them first (PyMeshLab meshing_remove_duplicate_vertices, "
-        "MeshLab Cleaning and Repairing > Remove Duplicate Vertices)"
-    )
-
-
-def no_admissible_error(
-    label: str, topo: Any, counts: dict[str, int], radius: float, spec: str
-) -> EdgeLBPError:
-    """The error for a mesh none of whose vertices is admissible, with what to do about it.
-
-    The advice follows the cause: unmerged duplicate vertices (merge them), a surface that is
-    all boundary (no radius helps), else a radius too large for the mesh (a smaller one).
-    """
-    from .errors import NoAdmissibleVertexError
-    from .mesh import mean_edge_length
-
-    n = topo.n_vertices
-    problem = f"{label}: no vertex of the {n:,}-vertex mesh is admissible at radius "
-    problem += f"{radius:.4g} ({spec}; not admissible: {_reasons_text(counts)})"
-    cut, on_boundary = _cut_vertices(topo)
-    if cut:
-        return NoAdmissibleVertexError(f"{problem}: {_cut_text(cut)}")
-    if on_boundary == int(topo.referenced.sum()):
-        return NoAdmissibleVertexError(
-            f"{problem}: every vertex of its faces lies on the mesh boundary (a single face or "
-            "a strip), so no ring closes at any radius: pass a surface with interior vertices"
-        )
-    edge = mean_edge_length(topo.vertices, topo.faces)
-    advice = (
-        f"use a smaller radius, e.g. a few mean edge lengths ({3 * edge:.4g} is 3 mean edges)"
-        if 3 * edge < radius
-        else "the mesh has no interior at this scale: check that it is a closed or large "
-        "enough surface"
-    )
-    return NoAdmissibleVertexError(
-        f"{problem}: the radius is too large for the mesh or the mesh has no interior; {advice}"
-    )
-
-
-def _reasons_text(counts: dict[str, int]) -> str:
-    return ", ".join(
-        f"{name.replace('_', ' ')} {count:,}"
-        for name, count in counts.items()
-        if name != "admissible"
-    )
-
-
 def compute_codes(
     mesh: MeshData,
     *,
@@ -776,9 +708,9 @@ def compute_codes(
         raise no_admissible_error(label, topo, counts, absolute, spec)
     # The most varied channel: an isoluminant pattern has a flat L* but is not uninformative.
     h = channels_h[:, int(np.argmax(np.ptp(channels_h, axis=0)))]
-    cut, _ = _cut_vertices(topo) if counts.get("boundary", 0) else (0, 0)
+    cut, _ = cut_vertices(topo) if counts.get("boundary", 0) else (0, 0)
     _warn_if_uninformative(label, signal, h, n_adm, n, spec, cut=cut > 0)
-    warnings = [f"{label}: {_cut_text(cut)}"] if cut else []
+    warnings = [f"{label}: {cut_text(cut)}"] if cut else []
     nonmanifold = int(topo.nonmanifold_edges.sum())
     components = _component_count(n, topo.faces)
     if nonmanifold or components > 1:
@@ -790,7 +722,7 @@ def compute_codes(
             parts.append(f"{nonmanifold:,} non-manifold edge{plural}")
         if n_adm < n:
             consequence = (
-                f"{n - n_adm:,} of its {n:,} vertices are not admissible ({_reasons_text(counts)})"
+                f"{n - n_adm:,} of its {n:,} vertices are not admissible ({reasons_text(counts)})"
                 f"; their codes are {NOT_ADMISSIBLE}"
             )
         else:

@@ -223,7 +223,7 @@ def test_describe_of_a_constant_signal_puts_everything_in_bin_zero(textured_grid
 
 def test_describe_errors(textured_grid):
     v, f, colors = textured_grid
-    with pytest.raises(NoAdmissibleVertexError, match=r"too large.*mean edge length is 1\.1"):
+    with pytest.raises(NoAdmissibleVertexError, match=r"too large.*is 3 mean edges"):
         describe(v, f, colors, radius=30.0)
     with pytest.raises(SignalError, match="needs per-vertex colours.*signal='quality'"):
         describe(v, f, radius=3.0)

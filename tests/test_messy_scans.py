@@ -30,8 +30,9 @@ import pytest
 import edgelbp
 import edgelbp.archive
 import edgelbp.plugin as plugin
+from edgelbp import describe
 from edgelbp.cli import main
-from edgelbp.errors import MeshError
+from edgelbp.errors import MeshError, NoAdmissibleVertexError
 from edgelbp.io import CodesWarning, compute_codes, load_codes, load_mesh
 
 SAMPLES = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes"
@@ -599,6 +600,19 @@ def test_a_cut_scan_names_the_cut_in_python_too(tmp_path):
     with pytest.warns(CodesWarning, match="admissible .* merge its duplicate vertices"):
         codes = compute_codes(mesh, radius="4%")
     assert any("meshing_remove_duplicate_vertices" in w for w in codes.warnings)
+
+
+@pytest.mark.parametrize(
+    ("mess", "message"),
+    [(soup, "merge them first"), (lambda v, f, c: (v[:3], f[:1] * 0 + [0, 1, 2], c[:3]),
+                                   "lies on the mesh boundary")],
+    ids=["triangle soup", "one face"],
+)  # fmt: skip
+def test_python_describe_gives_the_advice_of_the_cause(mess, message):
+    v, f, c = mess(*bone())
+    # was: "use a smaller radius", whatever the cause
+    with pytest.raises(NoAdmissibleVertexError, match=message):
+        describe(v, f, c, radius=0.05)
 
 
 # Inputs refused with one line that says what is wrong and what to do; nothing written.

@@ -16,6 +16,8 @@ BAD = [
     ({"radius": True}, "radius must be a positive finite length"),
     ({"radius": None}, "radius must be a positive finite length"),
     ({"radius": "1"}, "radius must be a positive finite length"),
+    # the command line's share of the diagonal: the array API says how to pass it
+    ({"radius": "4%"}, r"for 4% of the bounding-box diagonal pass 4 / 100 \* edgelbp\.radius"),
     ({"radius": float("inf")}, "radius must be a positive finite length"),
     ({"rings": None}, "rings must be an integer >= 1"),
     ({"rings": True}, "rings must be an integer >= 1"),
