@@ -1,0 +1,222 @@
+"""What PyMeshLab's mesh readers get wrong, noticed or worked around for edgelbp.io.
+
+MeshLab drops vertices with NaN coordinates and faces on missing vertices without a word,
+reads binary big-endian PLYs as little-endian and gzipped files not at all, and keeps only
+8-bit PLY colours. These read the file's own bytes (headers, ``v`` / ``f`` lines) to notice
+it, or give PyMeshLab a copy it reads right; :func:`edgelbp.io.load_mesh` calls them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import re
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from .errors import MeshError
+
+OBJ_VERTEX = re.compile(rb"^[ \t]*v[ \t]", re.M)
+
+
+def declared_vertex_count(path: Path) -> int | None:
+    """Number of vertices the file's header (or its ``v`` lines) declares; None if unknown.
+
+    MeshLab drops vertices with NaN or infinite coordinates (and their faces) while loading;
+    comparing with the declared count is how that damage is noticed.
+    """
+    ext = path.suffix.lower()
+    try:
+        if ext == ".ply":
+            with open(path, "rb") as fh:
+                head = fh.read(1 << 16)
+            header = head.split(b"end_header", 1)[0].decode("ascii", "replace")
+            match = re.search(r"^element\s+vertex\s+(\d+)", header, re.M)
+            return int(match.group(1)) if match else None
+        if ext == ".obj":
+            return len(OBJ_VERTEX.findall(path.read_bytes()))
+        if ext == ".off":
+            with open(path, "rb") as fh:
+                text = fh.read(1 << 16).decode("ascii", "replace")
+            tokens = " ".join(line.split("#", 1)[0] for line in text.splitlines()[:50]).split()
+            if tokens and tokens[0].upper().endswith("OFF") and len(tokens) > 1:
+                return int(tokens[1])
+    except (OSError, ValueError):
+        return None
+    return None
+
+
+#: Compressed mesh files read by decompressing them first (``scan.ply.gz``).
+COMPRESSED = (".gz",)
+#: PLY vertex colour properties, in RGBA order.
+PLY_COLOURS = ("red", "green", "blue", "alpha")
+
+
+def ply_header(path: Path) -> tuple[str, dict[str, str]] | None:
+    """The format (``ascii``, ``binary_little_endian``...) and vertex properties of a PLY.
+
+    ``None`` when the file does not start like a PLY (PyMeshLab then says what is wrong).
+    """
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(1 << 16)
+    except OSError:
+        return None
+    if not head.startswith(b"ply"):
+        return None
+    lines = head.split(b"end_header", 1)[0].decode("ascii", "replace").splitlines()
+    fmt, element, props = "", "", {}
+    for line in lines:
+        words = line.split()
+        if len(words) >= 2 and words[0] == "format":
+            fmt = words[1]
+        elif len(words) >= 2 and words[0] == "element":
+            element = words[1]
+        elif len(words) == 3 and words[0] == "property" and element == "vertex":
+            props[words[2]] = words[1]
+    return fmt, props
+
+
+@contextlib.contextmanager
+def readable_copy(p: Path) -> Iterator[Path]:
+    """The file PyMeshLab should read for ``p``: ``p`` itself, or a temporary copy.
+
+    Two kinds of file PyMeshLab misreads are passed through a temporary copy: a gzipped mesh
+    (``scan.ply.gz``; PyMeshLab picks its reader by the last extension and knows no ``.gz``) is
+    decompressed, and a binary big-endian PLY (which PyMeshLab reads as little-endian, giving
+    garbage coordinates without an error) is rewritten little-endian with plyfile.
+    """
+    import tempfile
+
+    source = p
+    with contextlib.ExitStack() as stack:
+        if p.suffix.lower() in COMPRESSED:
+            inner = Path(p.stem)
+            if not inner.suffix:
+                raise MeshError(
+                    f"{p} is compressed but its name does not say the format inside: name it "
+                    f"e.g. {inner.name}.ply{p.suffix}"
+                )
+            folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="edgelbp-")))
+            source = folder / inner.name
+            import gzip
+
+            try:
+                with gzip.open(p, "rb") as fh, open(source, "wb") as out:
+                    while block := fh.read(1 << 20):
+                        out.write(block)
+            except (OSError, EOFError) as exc:
+                raise MeshError(
+                    f"cannot decompress {p} ({exc}): the file is damaged or not gzip; "
+                    "decompress it yourself (gunzip) or export it again"
+                ) from None
+        header = ply_header(source) if source.suffix.lower() == ".ply" else None
+        if header is not None and header[0] == "binary_big_endian":
+            import plyfile
+
+            try:
+                data = plyfile.PlyData.read(str(source))
+            except (plyfile.PlyParseError, ValueError, OSError, EOFError) as exc:
+                raise MeshError(
+                    f"cannot read {p} ({exc}): the file is damaged, truncated or not a valid "
+                    "PLY file; export it again"
+                ) from None
+            data.byte_order = "<"
+            folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="edgelbp-")))
+            source = folder / source.name
+            data.write(str(source))
+        yield source
+
+
+def read_ply_colours(path: Path, props: dict[str, str], n: int) -> tuple[np.ndarray | None, str]:
+    """Vertex colours of a PLY that PyMeshLab does not read (16-bit or float), in [0, 1].
+
+    PyMeshLab keeps only 8-bit (``uchar``) colours and silently drops the others. Integer
+    colours are scaled by their type's maximum (65535 for ``ushort``), float colours are taken
+    as [0, 1] (or as 0..255 when they go above 1). Returns ``(rgba, '')``, or ``(None, why)``
+    when they cannot be used.
+    """
+    import plyfile
+
+    vertex = plyfile.PlyData.read(str(path))["vertex"].data
+    if len(vertex) != n:
+        return None, "the file's vertex count differs from what MeshLab read"
+    channels = [name for name in PLY_COLOURS if name in props]
+    raw = np.column_stack([np.asarray(vertex[c]) for c in channels])
+    if np.issubdtype(raw.dtype, np.integer):
+        top = np.iinfo(raw.dtype).max
+        rgba = raw.astype(np.float64) / top
+        if raw.min() < 0:
+            return None, f"its {raw.dtype} colours have negative values"
+    else:
+        rgba = raw.astype(np.float64)
+        bad = ~np.isfinite(rgba).all(axis=1)
+        if bad.any():
+            return None, (
+                f"{int(bad.sum()):,} of its vertices have NaN or infinite colours (first: "
+                f"vertex {int(np.flatnonzero(bad)[0])}); repair them to use the colours"
+            )
+        if rgba.min() < 0 or rgba.max() > 255:
+            return None, (
+                f"its float colours span [{rgba.min():.4g}, {rgba.max():.4g}], neither [0, 1] "
+                "nor 0..255"
+            )
+        if rgba.max() > 1:
+            rgba = rgba / 255.0
+    if rgba.shape[1] == 3:
+        rgba = np.column_stack([rgba, np.ones(n)])
+    return rgba, ""
+
+
+OBJ_LINE = re.compile(rb"^[ \t]*(v|f)[ \t]+([^\r\n#]*)", re.M)
+OBJ_FACE = re.compile(rb"^[ \t]*f[ \t]", re.M)
+
+
+def obj_bad_face(path: Path) -> str | None:
+    """The first face of an OBJ that names a vertex that does not exist, as a phrase; or None.
+
+    MeshLab drops such a triangle without a word (and keeps such a polygon with a wrong
+    index), so a file with a broken face list would otherwise give codes of another surface.
+    Indices are 1-based; negative ones count back from the last vertex so far.
+    """
+    data = path.read_bytes()
+    vertices = 0
+    for match in OBJ_LINE.finditer(data):
+        if match.group(1) == b"v":
+            vertices += 1
+            continue
+        for token in match.group(2).split():
+            try:
+                index = int(token.split(b"/", 1)[0])
+            except ValueError:
+                continue
+            if index == 0 or not -vertices <= index <= vertices:
+                line = data.count(b"\n", 0, match.start()) + 1
+                return (
+                    f"line {line} is a face on vertex {index}, but the file has {vertices} "
+                    "vertices before it"
+                )
+    return None
+
+
+#: Rounding step of 32-bit coordinates, as a share of the mean edge, above which it is said.
+FLOAT32_STEP_SHARE = 0.01
+
+
+def float32_note(p: Path, vertices: np.ndarray, faces: np.ndarray) -> list[str]:
+    """A note when a file's 32-bit coordinates are too coarse for its edges, else nothing.
+
+    A georeferenced scan (coordinates of 1e6) stored as ``float`` steps by 0.0625 units: its
+    shape is rounded at the scale of its edges before edgelbp sees it.
+    """
+    largest = float(np.abs(vertices).max())
+    step = float(np.spacing(np.float32(largest)))
+    edge = float(np.linalg.norm(vertices[faces[:, 1]] - vertices[faces[:, 0]], axis=1).mean())
+    if not step > FLOAT32_STEP_SHARE * edge:
+        return []
+    return [
+        f"{p.name} stores its coordinates as 32-bit floats, which step by {step:.3g} at "
+        f"{largest:.4g}, {step / edge:.0%} of its mean edge length: the shape is rounded and "
+        "its codes are not the scan's; export it with double coordinates, or nearer the origin"
+    ]
