@@ -90,11 +90,14 @@ __all__ = [
     "RULES",
     "LocateResult",
     "background_score",
+    "code_evidence",
     "code_histogram",
+    "cut_region",
     "locate",
     "otsu_threshold",
     "pool_windows",
     "query_radii",
+    "signal_ratio",
     "threshold_region",
     "window_distance",
     "window_mean",
@@ -104,12 +107,20 @@ _CHUNK = 1 << 16  # vertices pooled per kernel call: bounds the (chunk, rings * 
 _OTSU_BINS = 256
 _RADIUS_TOLERANCE = 1e-6  # relative: a radius read back from a file or a percentage
 #: The region rules of :func:`locate` (module docstring).
-RULES = ("background", "otsu")
+RULES = ("background", "otsu", "cut")
 #: The radii, as fractions of R_max, a sample mesh is described at to be a query (the CLI, the
 #: plugin, the viewer, the experiment): R_max / 2 and R_max (module docstring).
 QUERY_SCALES = (0.5, 1.0)
 _ITERATIONS = 10  # most two-class reassignments (one distance pass each)
 _SIGNAL_BINS = 16  # bins of the signal's histograms in and out of the region (signal_score)
+#: Rule 'cut' defaults (chosen on the pick half of the photograph two-pattern set, module
+#: docstring): the Potts weight per mesh edge, the evidence's smoothing radius in radii, the
+#: weight of the window score in the unary.
+CUT_BETA = 2.0
+CUT_SMOOTH_RADII = 0.5
+CUT_WINDOW_WEIGHT = 0.25
+_QUERY_FLOOR = 1e-3  # added to each bin of the query's histograms before the log (no log 0)
+_CUT_SCALE = 2**30  # the cut's capacities are integers summing to at most about this
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,12 +138,17 @@ class LocateResult:
         where the distance is). Rule 'background': ``distance - d(w_v, background)``,
         averaged over each window of radius ``smooth`` and, with ``signal_weight`` > 0,
         standardised with the signal's tones subtracted (module docstring); rules 'otsu' and
-        'fixed': ``distance`` itself. Rank vertices by it (e.g. for a ROC AUC).
+        'fixed': ``distance`` itself; rule 'cut': minus the cut's unary (the per-vertex
+        evidence, averaged over ``cut_smooth``, plus ``cut_window_weight`` times the
+        'background' score's margin below its threshold). Rank vertices by it (e.g. for a ROC
+        AUC).
     region : ndarray of bool, shape (n,)
-        ``score <= threshold``; False where the distance is NaN.
+        ``score <= threshold``, except for rule 'cut': the minimum cut of the Potts energy
+        with unary -score (:func:`cut_region`); False where the distance is NaN.
     threshold : float
         The cut on ``score``: Otsu's threshold of the scores for 'background' and of the
-        distances for 'otsu', the given distance for 'fixed'.
+        distances for 'otsu', the given distance for 'fixed'; 0 for 'cut' (the unary's
+        sign, the region at ``beta`` = 0).
     background : ndarray of float64, shape (rings, samples + 1), or None
         Rule 'background': the background model b, the per-ring code histogram of the
         admissible vertices outside the region; None for the other rules.
@@ -154,9 +170,13 @@ class LocateResult:
     signal, metric : str
     min_vertices : int
     threshold_rule : str
-        'background', 'otsu' or 'fixed' (module docstring).
+        'background', 'otsu', 'cut' or 'fixed' (module docstring).
     query : str
         The query descriptor's name.
+    beta, cut_smooth, cut_window_weight : float
+        Rule 'cut': the Potts weight per mesh edge, the radius the per-vertex evidence was
+        averaged over (0: none) and the weight of the window score in the unary (0 for the
+        other rules).
     """
 
     distance: np.ndarray
@@ -178,12 +198,15 @@ class LocateResult:
     min_vertices: int
     threshold_rule: str
     query: str
+    beta: float = 0.0
+    cut_smooth: float = 0.0
+    cut_window_weight: float = 0.0
 
     @property
     def parameters(self) -> dict[str, Any]:
         """The parameters as plain Python values (for files and reports)."""
         names = ("radius", "window", "rings", "samples", "signal", "metric", "min_vertices")
-        names += ("radii", "smooth", "signal_weight")
+        names += ("radii", "smooth", "signal_weight", "beta", "cut_smooth", "cut_window_weight")
         out = {name: getattr(self, name) for name in names}
         out.update(threshold=self.threshold, threshold_rule=self.threshold_rule, query=self.query)
         return out
@@ -483,19 +506,13 @@ def background_score(
     return score, region, t, background
 
 
-def signal_score(
-    topo: Topology,
-    values: np.ndarray,
-    region: np.ndarray,
-    window: float,
-    bins: int = _SIGNAL_BINS,
-) -> np.ndarray:
-    """Window mean of the per-vertex log-likelihood ratio of the signal, region against rest.
+def signal_ratio(values: ArrayLike, region: np.ndarray, bins: int = _SIGNAL_BINS) -> np.ndarray:
+    """Per-vertex log-likelihood ratio of the signal, region against rest (0 where not finite).
 
     The signal's values are cut into ``bins`` equal bins over their range on the mesh; the
     histograms of the bins inside ``region`` and outside (plus one per bin, so no bin is
-    empty) give each vertex log p_in(bin) - log p_out(bin), averaged over its window
-    (:func:`window_mean`). High: the vertex's surroundings have the tones of the region.
+    empty) give each vertex log p_in(bin) - log p_out(bin). High: the vertex has the tones of
+    the region.
     """
     x = np.asarray(values, dtype=np.float64)
     finite = np.isfinite(x)
@@ -505,7 +522,160 @@ def signal_score(
     p_in = np.bincount(label[finite & region], minlength=bins) + 1.0
     p_out = np.bincount(label[finite & ~region], minlength=bins) + 1.0
     ratio = np.log(p_in / p_in.sum()) - np.log(p_out / p_out.sum())
-    return window_mean(topo, None, np.where(finite, ratio[label], np.nan), window)
+    return np.where(finite, ratio[label], 0.0)
+
+
+def signal_score(
+    topo: Topology,
+    values: np.ndarray,
+    region: np.ndarray,
+    window: float,
+    bins: int = _SIGNAL_BINS,
+) -> np.ndarray:
+    """Window mean of :func:`signal_ratio` (the tones; NaN signal values left out)."""
+    ratio = signal_ratio(values, region, bins)
+    return window_mean(topo, None, np.where(np.isfinite(values), ratio, np.nan), window)
+
+
+def code_evidence(
+    labels: np.ndarray,
+    admissible: np.ndarray,
+    query: Descriptor | ArrayLike,
+    background_mask: np.ndarray,
+    nbins: int,
+) -> np.ndarray:
+    """Per-vertex log-likelihood ratio of its own codes, query against background.
+
+    sum over the code columns k admissible at v of log q_k(c_k(v)) - log b_k(c_k(v)): q the
+    query's per-ring histograms (plus 1e-3 per bin, renormalised: no log 0), b the code
+    histogram of the admissible vertices of ``background_mask`` (plus one count per bin),
+    naive Bayes over the rings (and radii) as if the codes were independent.
+
+    Parameters
+    ----------
+    labels, admissible : ndarray (n, k)
+        The pooled codes and which count (as :func:`background_score`).
+    query : Descriptor or (k, nbins) array
+    background_mask : ndarray of bool, shape (n,)
+        The vertices judged outside the region.
+    nbins : int
+
+    Returns
+    -------
+    ndarray of float64, shape (n,)
+        Positive where a vertex's codes are likelier under the query than the background.
+    """
+    q = np.asarray(query.matrix if isinstance(query, Descriptor) else query, np.float64)
+    q = (q + _QUERY_FLOOR) / (q + _QUERY_FLOOR).sum(axis=1, keepdims=True)
+    outside = admissible & background_mask[:, None]
+    b = np.stack(
+        [np.bincount(labels[outside[:, k], k], minlength=nbins) + 1.0 for k in range(q.shape[0])]
+    )
+    b /= b.sum(axis=1, keepdims=True)
+    ratio = np.log(q) - np.log(b)
+    column = np.arange(labels.shape[1])
+    return np.where(admissible, ratio[column, labels], 0.0).sum(axis=1)
+
+
+def cut_region(
+    vertices: ArrayLike | Topology,
+    faces: ArrayLike | None,
+    unary: ArrayLike,
+    beta: float,
+) -> np.ndarray:
+    """The labelling of least Potts energy over the mesh's edges, by one minimum s-t cut.
+
+    Minimises E(x) = sum_v [x_v = 0] max(u_v, 0) + [x_v = 1] max(-u_v, 0) + beta * (number of
+    mesh edges whose ends are labelled differently), x_v = 1 in the region, exactly: a
+    two-label Potts energy is a graph cut [1]_, [2]_ (source to v of capacity max(u_v, 0),
+    v to sink max(-u_v, 0), each mesh edge beta both ways). Only mesh edges join vertices, so
+    two sheets that share no edge are labelled independently, however close.
+
+    Parameters
+    ----------
+    vertices : array_like (n, 3) or Topology
+        The mesh (``faces`` is ignored for a Topology).
+    faces : array_like (m, 3) or None
+    unary : array_like of float, shape (n,)
+        Evidence for the region (positive: in); NaN counts as 0 (no evidence).
+    beta : float
+        Cost of each mesh edge cut by the region's border, in the unary's units (>= 0; 0:
+        ``unary > 0``).
+
+    Returns
+    -------
+    ndarray of bool, shape (n,)
+        The source side of the cut: the smallest labelling of least energy (unique).
+
+    Notes
+    -----
+    scipy's Dinic maximum flow takes integer capacities: they are the energies scaled so that
+    all capacities sum to about 2^30 and rounded, so E is minimised to about 1e-9 of its
+    scale. The source side of a minimum cut, the vertices reached from the source in the
+    residual graph of a maximum flow, is the same for every maximum flow: the result does
+    not depend on the solver's order, nor on any thread count.
+
+    References
+    ----------
+    .. [1] Y. Boykov and M.-P. Jolly, "Interactive graph cuts for optimal boundary & region
+       segmentation of objects in N-D images", ICCV 2001.
+    .. [2] Y. Boykov, O. Veksler and R. Zabih, "Fast approximate energy minimization via graph
+       cuts", IEEE TPAMI 23(11), 2001.
+    """
+    from scipy.sparse import csr_array
+    from scipy.sparse.csgraph import breadth_first_order, maximum_flow
+
+    beta = _check_beta(beta)
+    topo = vertices if isinstance(vertices, Topology) else topology(vertices, faces)
+    n = topo.n_vertices
+    u = np.nan_to_num(np.asarray(unary, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+    if u.shape != (n,):
+        raise ParameterError(f"unary must have shape ({n},), got {u.shape}")
+    edges = topo.edges
+    scale = _CUT_SCALE / max(float(np.abs(u).sum()) + 2.0 * beta * len(edges), 1e-300)
+    source, sink = n, n + 1
+    every = np.arange(n)
+    rows = np.concatenate([edges[:, 0], edges[:, 1], np.full(n, source), every])
+    cols = np.concatenate([edges[:, 1], edges[:, 0], every, np.full(n, sink)])
+    caps = np.concatenate(
+        [
+            np.full(2 * len(edges), round(beta * scale), np.int64),
+            np.rint(np.maximum(u, 0.0) * scale).astype(np.int64),
+            np.rint(np.maximum(-u, 0.0) * scale).astype(np.int64),
+        ]
+    )
+    keep = caps > 0
+    graph = csr_array((caps[keep].astype(np.int32), (rows[keep], cols[keep])), shape=(n + 2, n + 2))
+    flow = maximum_flow(graph, source, sink).flow
+    residual = (graph - flow).tocsr()  # >= 0 everywhere; a reverse edge's is its flow
+    residual.eliminate_zeros()  # the saturated edges
+    reached = breadth_first_order(residual, source, directed=True, return_predecessors=False)
+    side = np.zeros(n + 2, dtype=bool)
+    side[reached] = True
+    return side[:n]
+
+
+def _check_length(name: str, default: float, value: Any) -> float:
+    """A length >= 0 (0: none), ``default`` for None."""
+    if value is None:
+        return default
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not value >= 0:
+        raise ParameterError(
+            f"{name} must be a length >= 0 in model units (0: no averaging), got {value!r}"
+        )
+    return _check_window(value) if value > 0 else 0.0
+
+
+def _check_weight(name: str, value: Any, hint: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not 0 <= value < math.inf:
+        raise ParameterError(f"{name} must be a finite number >= 0 ({hint}), got {value!r}")
+    return float(value)
+
+
+def _check_beta(beta: Any) -> float:
+    return _check_weight(
+        "beta", beta, f"the cost of each mesh edge on the region's border, {CUT_BETA:g} by default"
+    )
 
 
 def _separation(x: np.ndarray, region: np.ndarray) -> float:
@@ -569,6 +739,9 @@ def locate(
     progress: bool = False,
     smooth: float | None = None,
     signal_weight: float = 1.0,
+    beta: float = CUT_BETA,
+    cut_smooth: float | None = None,
+    cut_window_weight: float = CUT_WINDOW_WEIGHT,
 ) -> LocateResult:
     """Where on a mesh the pattern of ``query`` is.
 
@@ -599,10 +772,13 @@ def locate(
     min_vertices : int, optional
         Fewest admissible vertices a window needs for a distance; default 4 (samples + 1)
         (module docstring).
-    rule : {'background', 'otsu'}
+    rule : {'background', 'otsu', 'cut'}
         The region's rule (module docstring): 'background', Otsu's cut of the two-model score
         (distance to the query minus distance to a background model of the same mesh);
-        'otsu', Otsu's cut of the distances (the rule before the two-model score).
+        'otsu', Otsu's cut of the distances (the rule before the two-model score); 'cut',
+        from the 'background' region, each vertex's own evidence (its codes and tones, query
+        against background) labelled by a minimum graph cut of a Potts energy over the mesh
+        edges (:func:`cut_region`), so the border is not blurred by the window.
     threshold : float, optional
         A fixed distance instead of the rule: the region is ``distance <= threshold``.
     quality : array_like, shape (n,), optional
@@ -613,8 +789,18 @@ def locate(
         Rule 'background': radius of the windows the score is averaged over before its cut
         (model units); default ``window``, 0 for none.
     signal_weight : float
-        Rule 'background': weight of the tones learned on the mesh (module docstring), at
-        most that of the codes; 0 for the codes alone.
+        Rules 'background' and 'cut': weight of the tones learned on the mesh (module
+        docstring), at most that of the codes; 0 for the codes alone.
+    beta : float
+        Rule 'cut': the Potts cost of each mesh edge on the region's border, in nats of the
+        per-vertex evidence (>= 0; 0 keeps the vertices of positive evidence); default 2.
+    cut_smooth : float, optional
+        Rule 'cut': radius of the windows the per-vertex evidence is averaged over before the
+        cut (model units; default half the radius, 0 for none).
+    cut_window_weight : float
+        Rule 'cut': weight of the 'background' rule's final score (its margin below its
+        threshold, in standard deviations) in the cut's unary (>= 0; default 0.25): the
+        window's steadier verdict on which pattern a vertex's surroundings carry.
 
     Returns
     -------
@@ -642,21 +828,13 @@ def locate(
     radii = _check_query(query, radius, rings, samples)
     radius = radii[-1]
     window = _check_window(window)
-    if smooth is None:
-        smooth = window
-    if isinstance(smooth, bool) or not isinstance(smooth, numbers.Real) or not smooth >= 0:
-        raise ParameterError(
-            f"smooth must be a length >= 0 in model units (0: no averaging), got {smooth!r}"
-        )
-    smooth = _check_window(smooth) if smooth > 0 else 0.0
-    if (
-        isinstance(signal_weight, bool)
-        or not isinstance(signal_weight, numbers.Real)
-        or not 0 <= signal_weight < math.inf
-    ):
-        raise ParameterError(
-            f"signal_weight must be a finite number >= 0 (0: codes only), got {signal_weight!r}"
-        )
+    smooth = _check_length("smooth", window, smooth)
+    signal_weight = _check_weight("signal_weight", signal_weight, "0: codes only")
+    beta = _check_beta(beta)
+    cut_smooth = _check_length("cut_smooth", CUT_SMOOTH_RADII * radius, cut_smooth)
+    cut_window_weight = _check_weight(
+        "cut_window_weight", cut_window_weight, "0: the per-vertex evidence alone"
+    )
     metric = _check_metric(metric)
     if min_vertices is None:
         min_vertices = 4 * (samples + 1)
@@ -702,7 +880,7 @@ def locate(
     )
     distance = window_distance(counts, window_count, query, metric, min_vertices)
     background = None
-    background_rule = threshold is None and rule == "background"
+    background_rule = threshold is None and rule in ("background", "cut")
     if not background_rule:
         score = distance
         region, t = threshold_region(distance, "otsu" if threshold is None else threshold)
@@ -727,6 +905,15 @@ def locate(
                 score = (score - t) / spread[0] - weight * tones / spread[1]
                 score[np.isnan(distance)] = np.nan
                 region, t = threshold_region(score, "otsu")
+        if rule == "cut" and region.any() and not region[np.isfinite(score)].all():
+            score, region = _cut_score(
+                topo, labels, admissible, query, values, score, region, t, samples + 1,
+                signal_weight, beta, cut_smooth, cut_window_weight,
+            )  # fmt: skip
+            score[np.isnan(distance)] = np.nan
+            region &= np.isfinite(distance)
+            t = 0.0
+    cut_rule = background_rule and rule == "cut"
     return LocateResult(
         distance=distance,
         score=score,
@@ -739,7 +926,7 @@ def locate(
         window=window,
         radii=radii,
         smooth=smooth if background_rule else 0.0,
-        signal_weight=float(signal_weight) if background_rule else 0.0,
+        signal_weight=signal_weight if background_rule else 0.0,
         rings=rings,
         samples=samples,
         signal=query.signal if h is None else "custom",
@@ -747,4 +934,32 @@ def locate(
         min_vertices=min_vertices,
         threshold_rule=rule if threshold is None else "fixed",
         query=query.name,
+        beta=beta if cut_rule else 0.0,
+        cut_smooth=cut_smooth if cut_rule else 0.0,
+        cut_window_weight=cut_window_weight if cut_rule else 0.0,
     )
+
+
+def _cut_score(
+    topo: Topology,
+    labels: np.ndarray,
+    admissible: np.ndarray,
+    query: Descriptor,
+    values: np.ndarray,
+    score: np.ndarray,
+    region: np.ndarray,
+    threshold: float,
+    nbins: int,
+    signal_weight: float,
+    beta: float,
+    smooth: float,
+    window_weight: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rule 'cut' from the 'background' rule's score, region and threshold: (-unary, region)."""
+    evidence = code_evidence(labels, admissible, query, ~region, nbins)
+    if signal_weight > 0:
+        evidence += signal_weight * signal_ratio(values, region)
+    if smooth > 0:
+        evidence = window_mean(topo, None, evidence, smooth)
+    unary = evidence + window_weight * np.nan_to_num(threshold - score, nan=0.0)
+    return -unary, cut_region(topo, None, unary, beta)
