@@ -16,7 +16,10 @@ the default two-model rule (score = d(w, query) - d(w, background), averaged ove
 with the tones learned on the mesh; region by Otsu's threshold of the score; also the IoU of
 its best threshold, the ceiling of any cut of that score), and
 ``edgelbp_otsu``, the earlier rule (score = the distance to the query, region by Otsu's
-threshold), which is ``rule="otsu"``.
+threshold), which is ``rule="otsu"``. A second call scores ``edgelbp_cut``, ``rule="cut"``:
+from the default's region, each vertex's own codes and tones (query against background)
+averaged over R / 2, plus a quarter of the default's score, labelled by a minimum graph cut
+of a Potts energy over the mesh edges; its score is minus that unary.
 
 The baseline is a colour-histogram localisation on the same windows (the same pooling kernel,
 :func:`edgelbp.locate.pool_windows`): the 16-bin histogram of CIELab L* over each window, its
@@ -37,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 import time
@@ -59,8 +63,14 @@ from edgelbp.signals import lightness  # noqa: E402
 
 L_BINS = 16
 WINDOW_RADII = 3.75  # default window, in radii: chosen on the pick half (docs/results)
-METHODS = ("edgelbp", "edgelbp_otsu", "baseline")
-LABELS = {"edgelbp": "edgeLBP", "edgelbp_otsu": "edgeLBP, Otsu", "baseline": "L* histogram"}
+DEFAULT_RULE = edgelbp.locate.__kwdefaults__["rule"]  # pictured
+METHODS = ("edgelbp", "edgelbp_cut", "edgelbp_otsu", "baseline")
+LABELS = {
+    "edgelbp": "edgeLBP",
+    "edgelbp_cut": "edgeLBP, cut",
+    "edgelbp_otsu": "edgeLBP, Otsu",
+    "baseline": "L* histogram",
+}
 
 
 def roc_auc(score: np.ndarray, truth: np.ndarray) -> float:
@@ -93,14 +103,16 @@ def l_labels(colors: np.ndarray) -> np.ndarray:
     return np.clip((lightness(colors) / 100.0 * L_BINS).astype(np.int64), 0, L_BINS - 1)
 
 
-def score(truth: np.ndarray, value: np.ndarray, region: np.ndarray) -> dict:
-    """AUC of -value (low: in the region) over the finite values, IoU of region."""
+def score(truth: np.ndarray, value: np.ndarray, region: np.ndarray, best: bool = False) -> dict:
+    """AUC of -value (low: in the region) over the finite values, IoU of region (and of the
+    best cut of value, with ``best``)."""
     ok = np.isfinite(value)
-    return {
+    out = {
         "auc": roc_auc(-value[ok], truth[ok]),
         "iou": iou(region, truth),
         "finite": float(ok.mean()),
     }
+    return out | ({"best_iou": best_iou(value, truth)} if best else {})
 
 
 def best_iou(value: np.ndarray, truth: np.ndarray) -> float:
@@ -128,8 +140,18 @@ def run_model(folder: Path, entry: dict, radii: list[float], window: float, metr
         radius=radius,
         window=window,
         metric=metric,
+        rule="background",
     )
     seconds = time.perf_counter() - started
+    started = time.perf_counter()
+    cut = edgelbp.locate(
+        mesh.vertices, mesh.faces, query, colors=mesh.colors, radius=radius, window=window,
+        metric=metric, rule="cut",
+    )  # fmt: skip
+    seconds_cut = time.perf_counter() - started
+    started = time.perf_counter()  # the cost of locate against edge_lbp on the same mesh
+    edgelbp.edge_lbp(mesh.vertices, mesh.faces, lightness(mesh.colors), radius)
+    seconds_edge_lbp = time.perf_counter() - started
     # Baseline: L* histograms of the same windows, against the query's L* histogram.
     labels = l_labels(mesh.colors)[:, None]
     counts, n_in = pool_windows(
@@ -149,11 +171,15 @@ def run_model(folder: Path, entry: dict, radii: list[float], window: float, metr
         "region_fraction": entry["region_fraction"],
         "n_vertices": mesh.n_vertices,
         "edgelbp": score(truth, res.score, res.region) | {"best_iou": best_iou(res.score, truth)},
+        "edgelbp_cut": score(truth, cut.score, cut.region)
+        | {"best_iou": best_iou(cut.score, truth)},
         "edgelbp_otsu": score(truth, res.distance, threshold_region(res.distance, "otsu")[0]),
         "baseline": score(truth, base_d, base_region),
         "threshold": res.threshold,
         "seconds": round(seconds, 3),
-        "_arrays": (mesh, truth, res),
+        "seconds_cut": round(seconds_cut, 3),
+        "seconds_edge_lbp": round(seconds_edge_lbp, 3),
+        "_arrays": (mesh, truth, res, cut),
     }
 
 
@@ -197,12 +223,13 @@ def _mean_table(means: dict, first: str) -> list[str]:
     lines = [
         f"| {first} | "
         + " | ".join(f"{LABELS[m]} AUC | {LABELS[m]} IoU" for m in METHODS)
-        + " | edgeLBP best cut |",
-        "|---|" + "---|---|" * len(METHODS) + "---|",
+        + " | edgeLBP best cut | edgeLBP, cut: best cut |",
+        "|---|" + "---|---|" * len(METHODS) + "---|---|",
     ]
     for name, m in means.items():
         cells = " | ".join(f"{m[k]['auc']:.3f} | {m[k]['iou']:.3f}" for k in METHODS)
-        lines.append(f"| {name} ({m['edgelbp']['n']}) | {cells} | {m['edgelbp']['best_iou']:.3f} |")
+        best = f"{m['edgelbp']['best_iou']:.3f} | {m['edgelbp_cut']['best_iou']:.3f}"
+        lines.append(f"| {name} ({m['edgelbp']['n']}) | {cells} | {best} |")
     return lines
 
 
@@ -217,13 +244,22 @@ def markdown(rows: list[dict], means: dict, params: dict, pictures: list[str]) -
         "region by Otsu's threshold of it; best cut: the IoU of the best threshold of the "
         "same score, the region rule's ceiling); edgeLBP, "
         "Otsu: the distance to the query, region by Otsu's threshold (`rule='otsu'`); "
+        "edgeLBP, cut: `rule='cut'`, from the default's region each vertex's own codes and "
+        "tones (query against background) averaged over R / 2 plus a quarter of the "
+        "default's score, labelled by a minimum graph cut of a Potts energy on the mesh edges "
+        "(beta 2), its score minus that unary; "
         f"codes of the radii {', '.join(f'{r:g}' for r in params['radii'])} pooled side by "
         f"side (the query described at them), the score averaged over each window, with the "
         "tones (the signal's histograms in and out of the region, learned on the mesh). "
         f"Baseline: {L_BINS}-bin L* histograms of the same windows, Bhattacharyya distance to "
         "the query's L* histogram, Otsu's threshold. "
-        f"{params['seconds']:.0f} s in all on {params['cpu']} ({params['threads']} Numba "
-        f"threads, {params['numba_target']}).",
+        f"{params['seconds']:.0f} s in all ({params['seconds_default']:.0f} s in the "
+        f"default rule's calls, {params['seconds_cut']:.0f} s in the cut rule's, "
+        f"{params['seconds_edge_lbp']:.0f} s in one edge_lbp call at R_max per model) on "
+        f"{params['cpu']} ({params['threads']} Numba threads, {params['numba_target']}; load "
+        "average (1, 5, 15 min) at the start "
+        f"{', '.join(map(str, params['load_average'][:3]))}, at the end "
+        f"{', '.join(map(str, params['load_average'][3:]))}).",
         "",
     ]
     lines += _mean_table(means, "models")
@@ -236,12 +272,12 @@ def markdown(rows: list[dict], means: dict, params: dict, pictures: list[str]) -
         "",
         "| model | query | region | finite | "
         + " | ".join(f"{LABELS[m]} AUC | IoU" for m in METHODS)
-        + " | best cut |",
-        "|---|---|---|---|" + "---|---|" * len(METHODS) + "---|",
+        + " | best cut | cut: best cut |",
+        "|---|---|---|---|" + "---|---|" * len(METHODS) + "---|---|",
     ]
     for r in rows:
         cells = " | ".join(f"{r[k]['auc']:.3f} | {r[k]['iou']:.3f}" for k in METHODS)
-        cells += f" | {r['edgelbp']['best_iou']:.3f}"
+        cells += f" | {r['edgelbp']['best_iou']:.3f} | {r['edgelbp_cut']['best_iou']:.3f}"
         lines.append(
             f"| {r['name']} | {r['query_kind']} | {r['region_fraction']:.2f} | "
             f"{r['edgelbp']['finite']:.3f} | {cells} |"
@@ -303,6 +339,7 @@ def main(argv: list[str] | None = None) -> int:
     window = args.window if args.window is not None else WINDOW_RADII * radius
     args.output.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
+    load = os.getloadavg()
     rows = [
         run_model(args.dataset, entries[n], radii, window, args.metric)
         for n in tqdm(names, disable=args.quiet, desc="models")
@@ -312,7 +349,8 @@ def main(argv: list[str] | None = None) -> int:
         from edgelbp.viz.locate import render_locate
 
         for r in rows[: args.pictures]:
-            mesh, truth, res = r["_arrays"]
+            mesh, truth, res, cut = r["_arrays"]
+            res = cut if DEFAULT_RULE == "cut" else res  # the library's default rule
             name = f"{args.tag}-{r['name']}.png"
             render_locate(
                 mesh.vertices, mesh.faces, res.score, res.region, truth=truth,
@@ -331,6 +369,10 @@ def main(argv: list[str] | None = None) -> int:
         "window": window,
         "metric": args.metric,
         "seconds": time.perf_counter() - started,
+        "seconds_default": sum(r["seconds"] for r in rows),
+        "seconds_cut": sum(r["seconds_cut"] for r in rows),
+        "seconds_edge_lbp": sum(r["seconds_edge_lbp"] for r in rows),
+        "load_average": [round(x, 2) for x in (*load, *os.getloadavg())],
         "cpu": cpu_model(),
         "threads": numba.get_num_threads(),
         "numba_target": f"numba {numba.__version__}, {numba.threading_layer()} layer",
