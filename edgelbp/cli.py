@@ -476,10 +476,11 @@ def _locate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--metric", "-m", choices=_METRICS, default="bhattacharyya")
     parser.add_argument(
         "--rule",
-        choices=("background", "otsu"),
+        choices=("background", "otsu", "cut"),
         default="background",
         help="the region: windows nearer the query than the mesh's background, averaged, with "
-        "the mesh's own tones (default), or Otsu's threshold of the distances",
+        "the mesh's own tones (default), Otsu's threshold of the distances, or (cut) each "
+        "vertex's own evidence labelled by a minimum graph cut over the mesh edges",
     )
     parser.add_argument(
         "--threshold",
@@ -576,6 +577,8 @@ def _locate_run(args: argparse.Namespace) -> int:
     undefined = int((~(result.window_count >= result.min_vertices)).sum())
     background = result.threshold_rule == "background"
     cut = f"{'score' if background else 'distance'} <= {result.threshold:.4g}"
+    if result.threshold_rule == "cut":
+        cut = f"minimum cut, beta {result.beta:.4g}"
     print(
         f"wrote {out}: {int(result.region.sum()):,} of {n:,} vertices in the region ({cut}, "
         f"{result.threshold_rule}); radius {result.radius:.6g}, "

@@ -553,8 +553,10 @@ def code_evidence(
 
     Parameters
     ----------
-    labels, admissible : ndarray (n, k)
-        The pooled codes and which count (as :func:`background_score`).
+    labels : ndarray of int (n, k)
+        The pooled codes (as :func:`background_score`).
+    admissible : ndarray of bool (n,) or (n, k)
+        Which count, for all columns or each its own.
     query : Descriptor or (k, nbins) array
     background_mask : ndarray of bool, shape (n,)
         The vertices judged outside the region.
@@ -567,6 +569,7 @@ def code_evidence(
     """
     q = np.asarray(query.matrix if isinstance(query, Descriptor) else query, np.float64)
     q = (q + _QUERY_FLOOR) / (q + _QUERY_FLOOR).sum(axis=1, keepdims=True)
+    admissible = np.broadcast_to(np.reshape(admissible, (len(labels), -1)), labels.shape)
     outside = admissible & background_mask[:, None]
     b = np.stack(
         [np.bincount(labels[outside[:, k], k], minlength=nbins) + 1.0 for k in range(q.shape[0])]

@@ -18,7 +18,15 @@ from scipy.sparse.csgraph import connected_components
 import edgelbp
 from edgelbp.errors import ParameterError
 from edgelbp.io import load_mesh
-from edgelbp.locate import otsu_threshold, pool_windows, signal_score, window_mean
+from edgelbp.locate import (
+    code_evidence,
+    cut_region,
+    otsu_threshold,
+    pool_windows,
+    signal_ratio,
+    signal_score,
+    window_mean,
+)
 from edgelbp.synthetic import grid_mesh, icosphere
 
 SAMPLES = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes"
@@ -216,6 +224,95 @@ def test_query_of_two_radii_pools_both(cap_sphere):
     np.testing.assert_array_equal(n_both, both[:, 5].sum(axis=1))  # the fewer: b's
 
 
+def _potts_energy(unary, edges, beta, x):
+    """E(x) of cut_region's docstring, for labellings x (..., n) of bool."""
+    cost = np.where(x, np.maximum(-unary, 0), np.maximum(unary, 0)).sum(axis=-1)
+    return cost + beta * (x[..., edges[:, 0]] != x[..., edges[:, 1]]).sum(axis=-1)
+
+
+def test_cut_region_is_the_least_potts_energy():
+    # Every labelling of a 4 x 4 grid (2^16): the cut's energy is the least of them all.
+    v, f = grid_mesh(4, 4)
+    edges = edgelbp.topology(v, f).edges
+    every = ((np.arange(2**16)[:, None] >> np.arange(16)) & 1).astype(bool)
+    rng = np.random.default_rng(3)
+    for beta in (0.0, 0.3, 1.0, 5.0):
+        unary = rng.normal(0.2, 1.0, len(v))
+        region = cut_region(v, f, unary, beta)
+        least = _potts_energy(unary, edges, beta, every).min()
+        assert _potts_energy(unary, edges, beta, region) == pytest.approx(least, rel=1e-6)
+        if beta == 0:
+            np.testing.assert_array_equal(region, unary > 0)
+    # A strong Potts weight takes all or nothing, by the sign of the total evidence.
+    strong = cut_region(v, f, unary, 100.0)
+    assert (strong.all() or not strong.any()) and strong[0] == (unary.sum() > 0)
+
+
+def test_cut_never_crosses_a_thin_gap_between_two_sheets():
+    # Two parallel grids 0.6 apart, far nearer than the cut's reach: strong evidence for the
+    # region on one sheet, slight evidence against on the other. Sharing no edge, the other
+    # sheet keeps its own labelling (out); joined along a seam, the Potts term pulls it in
+    # (cutting 29 seam edges costs more than the slight evidence), so the test can fail.
+    v1, f1 = grid_mesh(30, 30)
+    v = np.vstack([v1, v1 + np.array([0.0, 0.0, 0.6])])
+    f = np.vstack([f1, f1 + len(v1)])
+    unary = np.r_[np.full(len(v1), 1.0), np.full(len(v1), -0.01)]
+    apart = cut_region(v, f, unary, 10.0)
+    assert apart[: len(v1)].all() and not apart[len(v1) :].any()
+    seam = np.column_stack([np.arange(30), np.arange(30) + len(v1), np.arange(1, 31)])
+    joined = cut_region(v, np.vstack([f, seam[:-1]]), unary, 10.0)
+    assert joined.all()
+
+
+def test_cut_rule_by_definition(cap_sphere):
+    # From the 'background' rule's score, region and threshold: the per-vertex evidence (codes
+    # query against background, tones region against rest), averaged over cut_smooth, plus
+    # cut_window_weight x the margin below the threshold, labelled by cut_region.
+    v, f, _, cap, query = cap_sphere
+    h = _two_patterns(v, cap, 0.25) * np.where(cap, 0.4, 1.0) + np.where(cap, 60.0, 0.0)
+    base = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25)
+    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, rule="cut")
+    assert res.threshold_rule == "cut" and res.threshold == 0.0
+    assert (res.beta, res.cut_smooth, res.cut_window_weight) == (2.0, 0.05, 0.25)
+    assert res.parameters["beta"] == 2.0 and base.parameters["beta"] == 0.0
+    np.testing.assert_array_equal(res.distance, base.distance)
+    codes = res.codes
+    evidence = code_evidence(codes.values, codes.admissible[:, None], query, ~base.region, 16)
+    evidence = evidence + signal_ratio(h, base.region)
+    unary = window_mean(v, f, evidence, 0.05) + 0.25 * (base.threshold - base.score)
+    np.testing.assert_allclose(res.score, -unary, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(res.region, cut_region(v, f, unary, 2.0))
+    # By definition, at one vertex: the log-likelihood ratio of its own codes.
+    q = (query.matrix + 1e-3) / (query.matrix + 1e-3).sum(axis=1, keepdims=True)
+    outside = codes.admissible & ~base.region
+    b = np.stack([np.bincount(codes.values[outside, k], minlength=16) + 1.0 for k in range(5)])
+    b /= b.sum(axis=1, keepdims=True)
+    i = 7
+    expected = sum(np.log(q[k, codes.values[i, k]] / b[k, codes.values[i, k]]) for k in range(5))
+    assert evidence[i] - signal_ratio(h, base.region)[i] == pytest.approx(expected, abs=1e-12)
+    # The cut holds the cap, as well as the windows' cut at least.
+    ious = [(r.region & cap).sum() / (r.region | cap).sum() for r in (base, res)]
+    assert ious[1] > 0.9 and ious[1] >= ious[0] - 0.01
+
+
+def test_cut_rule_parameters_are_checked(cap_sphere):
+    v, f, h, _, query = cap_sphere
+    for kwargs, message in (
+        ({"beta": -1.0}, "beta must be a finite number >= 0"),
+        ({"beta": np.nan}, "beta must be a finite number >= 0"),
+        ({"beta": "2"}, "beta must be a finite number >= 0"),
+        ({"cut_smooth": -0.1}, "cut_smooth must be a length >= 0"),
+        ({"cut_smooth": np.nan}, "cut_smooth must be a length >= 0"),
+        ({"cut_window_weight": np.inf}, "cut_window_weight must be a finite number >= 0"),
+    ):
+        with pytest.raises(ParameterError, match=re.escape(message)):
+            edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, rule="cut", **kwargs)
+    with pytest.raises(ParameterError, match="beta must be"):
+        cut_region(v, f, np.zeros(len(v)), -0.5)
+    with pytest.raises(ParameterError, match="unary must have shape"):
+        cut_region(v, f, np.zeros(3), 1.0)
+
+
 def test_distance_is_the_descriptor_distance_of_the_window(cap_sphere):
     v, f, h, cap, query = cap_sphere
     res = edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, metric="emd")
@@ -238,6 +335,21 @@ def test_identical_for_any_thread_count(cap_sphere):
         numba.set_num_threads(before)
     np.testing.assert_array_equal(one.distance, many.distance)
     np.testing.assert_array_equal(one.window_count, many.window_count)
+
+
+def test_cut_rule_identical_for_thread_counts_1_and_2(cap_sphere):
+    v, f, h, _, query = cap_sphere
+    before = numba.get_num_threads()
+    runs = []
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(threads)
+            runs.append(edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, rule="cut"))
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(runs[0].score, runs[1].score)
+    np.testing.assert_array_equal(runs[0].region, runs[1].region)
+    assert 0 < runs[0].region.sum() < len(v)
 
 
 def test_too_few_vertices_give_nan_and_stay_outside(cap_sphere):
@@ -369,6 +481,28 @@ def test_each_step_of_the_default_helps_on_photograph_patterns(two_photo):
     assert auc["default"] > auc["codes"] + 0.02 and auc["codes"] > auc["before"] + 0.02
     assert iou["default"] > iou["codes"] + 0.04 and iou["codes"] > iou["before"] + 0.04
     assert auc["default"] > 0.9 and iou["default"] > 0.6
+
+
+def test_cut_rule_beats_otsu_on_photograph_patterns(two_photo):
+    # Generated two-pattern meshes of 3,000 vertices: the cut's region against Otsu's cut of
+    # the distances (measured: mean IoU 0.715 against 0.290) and the default's (0.683).
+    out, meta = two_photo
+    ious = {"otsu": [], "background": [], "cut": []}
+    for m in meta["models"]:
+        mesh, sample = load_mesh(out / m["file"]), load_mesh(out / m["query"])
+        truth = np.asarray(plyfile.PlyData.read(str(out / m["file"]))["vertex"]["truth"]) > 0
+        q = edgelbp.describe(
+            sample.vertices, sample.faces, colors=sample.colors, radius=[0.02, 0.04]
+        )
+        for rule in ious:
+            res = edgelbp.locate(
+                mesh.vertices, mesh.faces, q, colors=mesh.colors, radius=None, window=0.15,
+                rule=rule,
+            )  # fmt: skip
+            ious[rule].append((res.region & truth).sum() / (res.region | truth).sum())
+    iou = {k: float(np.mean(x)) for k, x in ious.items()}
+    assert iou["cut"] > iou["otsu"] + 0.25
+    assert iou["cut"] > 0.65
 
 
 def test_two_pattern_dataset_truth_and_queries(two_tiny):

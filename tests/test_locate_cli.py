@@ -78,6 +78,7 @@ def test_cli_rules_and_fixed_threshold(files, capsys):
     for extra, kwargs, rule in (
         (["--rule", "otsu"], {"rule": "otsu"}, "otsu"),
         (["--threshold", "0.3"], {"threshold": 0.3}, "fixed"),
+        (["--rule", "cut"], {"rule": "cut"}, "cut"),
     ):
         out = folder / f"{rule}.ply"
         assert main([*base, "-o", str(out), *extra]) == 0
@@ -155,6 +156,15 @@ def test_plugin_filter_on_a_real_meshset(files):
     )  # fmt: skip
     assert old["threshold_rule"] == "otsu"
     assert old["threshold"] == pytest.approx(_library(mesh, sample, rule="otsu").threshold)
+    cut = ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(
+        query=0, window=pymeshlab.PureValue(WINDOW), radius=pymeshlab.PureValue(RADIUS),
+        rule="cut",
+    )  # fmt: skip
+    expected = _library(mesh, sample, rule="cut")
+    region = ms.current_mesh().vertex_custom_scalar_attribute_array("edgelbp_pattern_region")
+    assert cut["threshold_rule"] == "cut" and cut["n_region"] == int(expected.region.sum())
+    np.testing.assert_array_equal(region == 1, expected.region)
+    assert not np.array_equal(expected.region, _library(mesh, sample).region)
     with pytest.raises(pymeshlab.PyMeshLabException, match="query mesh id 5"):
         ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(query=5)
     other = edgelbp.describe(*icosphere(3), h=np.arange(642.0), radius=RADIUS, rings=4)

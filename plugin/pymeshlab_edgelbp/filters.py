@@ -638,7 +638,8 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
     rule : str = 'background'
         *Region rule*: 'background', the windows nearer the query than a background model of
         the mesh, averaged over the window, with the tones learned on the mesh
-        (:func:`edgelbp.locate`); 'otsu', Otsu's threshold of the distances.
+        (:func:`edgelbp.locate`); 'otsu', Otsu's threshold of the distances; 'cut', each
+        vertex's own evidence labelled by a minimum graph cut over the mesh edges.
     threshold : float = -1
         *Threshold*: a fixed distance at or below which a vertex is in the region; -1 uses
         ``rule``.
@@ -648,7 +649,7 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
     Returns
     -------
     dict
-        ``threshold``, ``threshold_rule`` ('background', 'otsu' or 'fixed'), ``n_region``,
+        ``threshold``, ``threshold_rule`` ('background', 'otsu', 'cut' or 'fixed'), ``n_region``,
         ``n_vertices``, ``n_undefined`` (vertices without a distance), ``distance_range`` (min,
         max of the defined distances), and the parameters ``radius`` and ``window`` (absolute),
         ``rings``, ``samples``, ``signal``, ``metric``, ``min_vertices``, ``query``.
