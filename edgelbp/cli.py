@@ -476,11 +476,11 @@ def _locate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--metric", "-m", choices=_METRICS, default="bhattacharyya")
     parser.add_argument(
         "--rule",
-        choices=("background", "otsu", "cut"),
-        default="background",
-        help="the region: windows nearer the query than the mesh's background, averaged, with "
-        "the mesh's own tones (default), Otsu's threshold of the distances, or (cut) each "
-        "vertex's own evidence labelled by a minimum graph cut over the mesh edges",
+        choices=("cut", "background", "otsu"),
+        default="cut",
+        help="the region: each vertex's own evidence labelled by a minimum graph cut over the "
+        "mesh edges (default); windows nearer the query than the mesh's background, averaged, "
+        "with the mesh's own tones (the cut's start); or Otsu's threshold of the distances",
     )
     parser.add_argument(
         "--threshold",

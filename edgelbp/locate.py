@@ -107,7 +107,7 @@ _CHUNK = 1 << 16  # vertices pooled per kernel call: bounds the (chunk, rings * 
 _OTSU_BINS = 256
 _RADIUS_TOLERANCE = 1e-6  # relative: a radius read back from a file or a percentage
 #: The region rules of :func:`locate` (module docstring).
-RULES = ("background", "otsu", "cut")
+RULES = ("cut", "background", "otsu")
 #: The radii, as fractions of R_max, a sample mesh is described at to be a query (the CLI, the
 #: plugin, the viewer, the experiment): R_max / 2 and R_max (module docstring).
 QUERY_SCALES = (0.5, 1.0)
@@ -736,7 +736,7 @@ def locate(
     samples: int = 15,
     metric: str = "bhattacharyya",
     min_vertices: int | None = None,
-    rule: str = "background",
+    rule: str = "cut",
     threshold: float | None = None,
     quality: ArrayLike | None = None,
     progress: bool = False,

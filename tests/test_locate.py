@@ -127,7 +127,9 @@ def test_background_rule_is_the_nearer_of_query_and_background(cap_sphere):
     # the region, region = score <= Otsu's threshold of the score (a fixed point); smooth=0,
     # signal_weight=0: the score is not averaged over the windows, nor the tones added.
     v, f, h, cap, query = cap_sphere
-    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, smooth=0, signal_weight=0)
+    res = edgelbp.locate(
+        v, f, query, h=h, radius=None, window=0.25, smooth=0, signal_weight=0, rule="background"
+    )
     assert res.threshold_rule == "background" and res.smooth == 0.0
     outside = res.codes.admissible & ~res.region
     b = np.stack([np.bincount(res.codes.values[outside, k], minlength=16) for k in range(5)])
@@ -145,8 +147,9 @@ def test_background_rule_is_the_nearer_of_query_and_background(cap_sphere):
 
 def test_default_score_is_the_raw_score_averaged_over_each_window(cap_sphere):
     v, f, h, cap, query = cap_sphere
-    raw = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, smooth=0, signal_weight=0)
-    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, signal_weight=0)
+    kw = {"radius": None, "window": 0.25, "signal_weight": 0, "rule": "background"}
+    raw = edgelbp.locate(v, f, query, h=h, smooth=0, **kw)
+    res = edgelbp.locate(v, f, query, h=h, **kw)
     assert res.smooth == 0.25 and res.parameters["smooth"] == 0.25
     np.testing.assert_array_equal(res.distance, raw.distance)
     # By definition, at a few vertices: the mean of the raw score over the window (a ball on
@@ -171,8 +174,9 @@ def test_tones_learned_on_the_mesh_join_the_default_score(cap_sphere):
     v, f, _, cap, query = cap_sphere
     # The cap is checked and brighter (60/100 against 0/100 outside): tones tell it too.
     h = _two_patterns(v, cap, 0.25) * np.where(cap, 0.4, 1.0) + np.where(cap, 60.0, 0.0)
-    codes = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, signal_weight=0)
-    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25)
+    kw = {"radius": None, "window": 0.25, "rule": "background"}
+    codes = edgelbp.locate(v, f, query, h=h, signal_weight=0, **kw)
+    res = edgelbp.locate(v, f, query, h=h, **kw)
     assert res.signal_weight == 1.0 and codes.signal_weight == 0.0
     tones = signal_score(edgelbp.topology(v, f), h, codes.region, 0.25)
     spread = np.nanstd(codes.score), np.nanstd(tones)
@@ -195,7 +199,9 @@ def test_query_of_two_radii_pools_both(cap_sphere):
     v, f, h, cap, _ = cap_sphere
     whole = _two_patterns(v, np.ones(len(v), bool), 0.25)
     query = edgelbp.describe(v, f, h=whole, radius=[0.05, 0.1])
-    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, metric="emd", signal_weight=0)
+    res = edgelbp.locate(
+        v, f, query, h=h, radius=None, window=0.25, metric="emd", signal_weight=0, rule="background"
+    )
     assert res.radii == (0.05, 0.1) and res.radius == 0.1 and res.background.shape == (10, 16)
     assert _auc(-res.score, cap) > 0.95
     # The distance of a window is that of the two-radius descriptor of its vertices, each
@@ -270,8 +276,8 @@ def test_cut_rule_by_definition(cap_sphere):
     # cut_window_weight x the margin below the threshold, labelled by cut_region.
     v, f, _, cap, query = cap_sphere
     h = _two_patterns(v, cap, 0.25) * np.where(cap, 0.4, 1.0) + np.where(cap, 60.0, 0.0)
-    base = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25)
-    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, rule="cut")
+    base = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, rule="background")
+    res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25)  # the default
     assert res.threshold_rule == "cut" and res.threshold == 0.0
     assert (res.beta, res.cut_smooth, res.cut_window_weight) == (2.0, 0.05, 0.25)
     assert res.parameters["beta"] == 2.0 and base.parameters["beta"] == 0.0
@@ -458,9 +464,9 @@ def test_each_step_of_the_default_helps_on_photograph_patterns(two_photo):
 
     out, meta = two_photo
     steps = {
-        "before": ([0.04], {"smooth": 0, "signal_weight": 0}),
-        "codes": ([0.02, 0.04], {"signal_weight": 0}),
-        "default": ([0.02, 0.04], {}),
+        "before": ([0.04], {"smooth": 0, "signal_weight": 0, "rule": "background"}),
+        "codes": ([0.02, 0.04], {"signal_weight": 0, "rule": "background"}),
+        "default": ([0.02, 0.04], {"rule": "background"}),
     }
     scores = {k: [] for k in steps}
     for m in meta["models"]:

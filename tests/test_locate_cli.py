@@ -54,7 +54,7 @@ def test_cli_writes_distance_and_region(files, capsys):
     out = folder / "located.ply"
     args = ["locate", str(mesh), "--query", str(sample), "-o", str(out)]
     assert main([*args, "--radius", str(RADIUS), "--window", str(WINDOW)]) == 0
-    assert "vertices in the region" in capsys.readouterr().out
+    assert "vertices in the region (minimum cut, beta 2, cut)" in capsys.readouterr().out
     vertex = plyfile.PlyData.read(str(out))["vertex"]
     expected = _library(mesh, sample)
     np.testing.assert_allclose(vertex["edgelbp_distance"], expected.distance, rtol=1e-6)
@@ -78,6 +78,7 @@ def test_cli_rules_and_fixed_threshold(files, capsys):
     for extra, kwargs, rule in (
         (["--rule", "otsu"], {"rule": "otsu"}, "otsu"),
         (["--threshold", "0.3"], {"threshold": 0.3}, "fixed"),
+        (["--rule", "background"], {"rule": "background"}, "background"),
         (["--rule", "cut"], {"rule": "cut"}, "cut"),
     ):
         out = folder / f"{rule}.ply"
@@ -88,7 +89,7 @@ def test_cli_rules_and_fixed_threshold(files, capsys):
         assert expected.threshold_rule == rule
         np.testing.assert_array_equal(data["vertex"]["edgelbp_region"] == 1, expected.region)
         assert f"({rule})" in " ".join(data.comments)
-    # The fixed threshold is a distance cut, the background region is not.
+    # The fixed threshold is a distance cut, the default (cut) region is not.
     fixed = _library(mesh, sample, threshold=0.3)
     np.testing.assert_array_equal(fixed.region, fixed.distance <= 0.3)
     assert not np.array_equal(fixed.region, _library(mesh, sample).region)
@@ -149,20 +150,21 @@ def test_plugin_filter_on_a_real_meshset(files):
     np.testing.assert_array_equal(region, expected.region)
     assert out["n_region"] == int(expected.region.sum())
     assert out["threshold"] == pytest.approx(expected.threshold, rel=1e-6)
-    assert out["threshold_rule"] == "background" and out["n_undefined"] == 0
+    assert out["threshold_rule"] == "cut" and out["n_undefined"] == 0
     old = ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(
         query=0, window=pymeshlab.PureValue(WINDOW), radius=pymeshlab.PureValue(RADIUS),
         rule="otsu",
     )  # fmt: skip
     assert old["threshold_rule"] == "otsu"
     assert old["threshold"] == pytest.approx(_library(mesh, sample, rule="otsu").threshold)
-    cut = ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(
+    two = ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(
         query=0, window=pymeshlab.PureValue(WINDOW), radius=pymeshlab.PureValue(RADIUS),
-        rule="cut",
+        rule="background",
     )  # fmt: skip
-    expected = _library(mesh, sample, rule="cut")
+    expected = _library(mesh, sample, rule="background")
     region = ms.current_mesh().vertex_custom_scalar_attribute_array("edgelbp_pattern_region")
-    assert cut["threshold_rule"] == "cut" and cut["n_region"] == int(expected.region.sum())
+    assert two["threshold_rule"] == "background"
+    assert two["n_region"] == int(expected.region.sum())
     np.testing.assert_array_equal(region == 1, expected.region)
     assert not np.array_equal(expected.region, _library(mesh, sample).region)
     with pytest.raises(pymeshlab.PyMeshLabException, match="query mesh id 5"):

@@ -599,7 +599,7 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
     samples: int = 15,
     signal: str = "lightness",
     metric: str = "bhattacharyya",
-    rule: str = "background",
+    rule: str = "cut",
     threshold: float = -1.0,
     holetolerance: float = 0.5,
 ) -> dict[str, Any]:
@@ -635,11 +635,12 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
         *Signal*: as in *compute_scalar_by_edgelbp_per_vertex* (the query's).
     metric : str = 'bhattacharyya'
         *Distance*: 'bhattacharyya', 'euclidean' or 'emd'.
-    rule : str = 'background'
-        *Region rule*: 'background', the windows nearer the query than a background model of
-        the mesh, averaged over the window, with the tones learned on the mesh
-        (:func:`edgelbp.locate`); 'otsu', Otsu's threshold of the distances; 'cut', each
-        vertex's own evidence labelled by a minimum graph cut over the mesh edges.
+    rule : str = 'cut'
+        *Region rule*: 'cut', each vertex's own evidence (codes and tones) labelled by a
+        minimum graph cut over the mesh edges, from the 'background' region; 'background', the
+        windows nearer the query than a background model of the mesh, averaged over the
+        window, with the tones learned on the mesh (:func:`edgelbp.locate`); 'otsu', Otsu's
+        threshold of the distances.
     threshold : float = -1
         *Threshold*: a fixed distance at or below which a vertex is in the region; -1 uses
         ``rule``.
