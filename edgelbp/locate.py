@@ -23,10 +23,27 @@ photographs lie around 0.05-0.15. So the minimum only rules out meaningless wind
 ``window`` so that windows hold a few hundred vertices. Vertices below the minimum get
 distance NaN and are never in the region.
 
-The region. Two rules (``rule=``), both cutting a per-vertex score by Otsu's threshold (the
-split of the scores' histogram into two classes of least within-class variance):
+The region. Three rules (``rule=``); 'background' and 'otsu' cut a per-vertex score by
+Otsu's threshold (the split of the scores' histogram into two classes of least within-class
+variance), 'cut' labels the vertices by a minimum graph cut, starting from 'background':
 
-- ``'background'`` (the default): score(v) = d(w_v, q) - d(w_v, b), the distance of v's
+- ``'cut'`` (the default): the windows' score blurs the region's border by about a window
+  (3.75 R_max), so, once 'background' has found the region and the background model b, each
+  vertex is judged on its own evidence: the log-likelihood ratio of its own codes, query q
+  against b, summed over the rings of both radii (:func:`code_evidence`), plus
+  ``signal_weight`` times that of its own tones, region against rest (:func:`signal_ratio`),
+  averaged over ``cut_smooth`` (default R_max / 2), plus ``cut_window_weight`` (default 0.25)
+  times the 'background' score's margin below its threshold (in standard deviations: the
+  window's steadier verdict). One vertex's evidence is weak, so the labelling is spatially
+  regularised: the region is the exact minimum of a Potts energy over the mesh edges, that
+  unary plus ``beta`` (default 2) per edge cut by the border (:func:`cut_region`, one min s-t
+  cut [BJ01]_, [BVZ01]_). The score is minus the unary (its AUC is that of a continuous score,
+  not of the cut). Windows and the cut both follow mesh edges only: no region crosses a gap
+  between two sheets. The parameters were chosen on the pick half of the photograph
+  two-pattern set (beta and cut_smooth per mesh edge and vertex on its ~20K-vertex models,
+  whose mean edge is about R_max / 6: on a much finer or coarser mesh the same beta weighs
+  the border differently).
+- ``'background'``: score(v) = d(w_v, q) - d(w_v, b), the distance of v's
   window to the query q minus its distance to a background model b of the same mesh, the code
   histogram of the admissible vertices currently judged outside the region; b starts as the
   whole mesh's histogram and is re-estimated until the region settles
@@ -56,12 +73,20 @@ describe a sample mesh at R_max / 2 and R_max (:data:`QUERY_SCALES`): the finer 
 some photographs apart that R_max alone confuses.
 
 On the photograph two-pattern set (``docs/results/localisation-metrics.md``, window 3.75
-R_max, each step chosen on half of its base shapes) the default lifts the mean ROC AUC from
+R_max, each step chosen on half of its base shapes) 'background' lifts the mean ROC AUC from
 0.861 (the two-model score alone, one radius) to 0.903 and the IoU from 0.546 to 0.622 (0.825
-to 0.866 and 0.530 to 0.606 on the held-out half), short of the targets (0.95, 0.8):
-docs/method.md says why. Both rules assume the mesh carries the pattern *and* something
-else; on a mesh covered by one pattern they still split it in two, so pass a fixed
-``threshold`` there (a distance, e.g. one measured between two samples of the pattern).
+to 0.866 and 0.530 to 0.606 on the held-out half), and 'cut' to 0.918 and 0.719 (0.884 and
+0.693 held out), short of the targets (0.95, 0.8): docs/method.md says why. The rules assume
+the mesh carries the pattern *and* something else; on a mesh covered by one pattern they
+still split it in two, so pass a fixed ``threshold`` there (a distance, e.g. one measured
+between two samples of the pattern).
+
+References
+----------
+.. [BJ01] Y. Boykov and M.-P. Jolly, "Interactive graph cuts for optimal boundary & region
+   segmentation of objects in N-D images", ICCV 2001.
+.. [BVZ01] Y. Boykov, O. Veksler and R. Zabih, "Fast approximate energy minimization via
+   graph cuts", IEEE TPAMI 23(11), 2001.
 """
 
 from __future__ import annotations
@@ -765,7 +790,8 @@ def locate(
     window : float
         Radius of each vertex's window (model units); 2.5-4 x radius is a good start (3.75 x
         was chosen on half of the photograph two-pattern set, docs/results). A larger
-        window gives steadier distances and blurs the region's border by about ``window``.
+        window gives steadier distances and blurs the 'background' region's border by about
+        ``window`` (rule 'cut' redraws it from each vertex's own evidence).
     signal : str
         As in :func:`~edgelbp.describe`; must be the query's.
     rings, samples : int
@@ -775,13 +801,14 @@ def locate(
     min_vertices : int, optional
         Fewest admissible vertices a window needs for a distance; default 4 (samples + 1)
         (module docstring).
-    rule : {'background', 'otsu', 'cut'}
-        The region's rule (module docstring): 'background', Otsu's cut of the two-model score
-        (distance to the query minus distance to a background model of the same mesh);
-        'otsu', Otsu's cut of the distances (the rule before the two-model score); 'cut',
-        from the 'background' region, each vertex's own evidence (its codes and tones, query
-        against background) labelled by a minimum graph cut of a Potts energy over the mesh
-        edges (:func:`cut_region`), so the border is not blurred by the window.
+    rule : {'cut', 'background', 'otsu'}
+        The region's rule (module docstring): 'cut' (the default), from the 'background'
+        region, each vertex's own evidence (its codes and tones, query against background)
+        labelled by a minimum graph cut of a Potts energy over the mesh edges
+        (:func:`cut_region`), so that the border is not blurred by the window;
+        'background', Otsu's cut of the two-model score (distance to the query minus
+        distance to a background model of the same mesh); 'otsu', Otsu's cut of the
+        distances (the rule before the two-model score).
     threshold : float, optional
         A fixed distance instead of the rule: the region is ``distance <= threshold``.
     quality : array_like, shape (n,), optional
@@ -813,7 +840,8 @@ def locate(
     ------
     ParameterError
         A query of other rings / samples / radius / signal, a bad window, metric, rule,
-        threshold or min_vertices.
+        threshold, min_vertices, smooth, signal_weight, beta, cut_smooth or
+        cut_window_weight.
     SignalError, MeshError
         As :func:`~edgelbp.edge_lbp`.
 
