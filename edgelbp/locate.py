@@ -38,7 +38,8 @@ variance), 'cut' labels the vertices by a minimum graph cut, starting from 'back
   regularised: the region is the exact minimum of a Potts energy over the mesh edges, that
   unary plus ``beta`` (default 2) per edge cut by the border (:func:`cut_region`, one min s-t
   cut [BJ01]_, [BVZ01]_). The score is minus the unary (its AUC is that of a continuous score,
-  not of the cut). Windows and the cut both follow mesh edges only: no region crosses a gap
+  not of the cut). Where 'background' finds no region (or all of the mesh), the cut has no
+  start and keeps it. Windows and the cut both follow mesh edges only: no region crosses a gap
   between two sheets. The parameters were chosen on the pick half of the photograph
   two-pattern set (beta and cut_smooth per mesh edge and vertex on its ~20K-vertex models,
   whose mean edge is about R_max / 6: on a much finer or coarser mesh the same beta weighs
@@ -593,11 +594,16 @@ def code_evidence(
         Positive where a vertex's codes are likelier under the query than the background.
     """
     q = np.asarray(query.matrix if isinstance(query, Descriptor) else query, np.float64)
+    if q.shape != (labels.shape[1], nbins):
+        raise ParameterError(
+            f"the query has {q.shape} histograms but the codes {labels.shape[1]} columns of "
+            f"{nbins} bins: pass the query the codes were computed for"
+        )
     q = (q + _QUERY_FLOOR) / (q + _QUERY_FLOOR).sum(axis=1, keepdims=True)
     admissible = np.broadcast_to(np.reshape(admissible, (len(labels), -1)), labels.shape)
     outside = admissible & background_mask[:, None]
     b = np.stack(
-        [np.bincount(labels[outside[:, k], k], minlength=nbins) + 1.0 for k in range(q.shape[0])]
+        [np.bincount(labels[outside[:, k], k], minlength=nbins) + 1.0 for k in range(len(q))]
     )
     b /= b.sum(axis=1, keepdims=True)
     ratio = np.log(q) - np.log(b)
@@ -816,8 +822,8 @@ def locate(
     progress : bool
         Show a tqdm bar while pooling.
     smooth : float, optional
-        Rule 'background': radius of the windows the score is averaged over before its cut
-        (model units); default ``window``, 0 for none.
+        Rules 'background' and 'cut': radius of the windows the window score is averaged
+        over before its Otsu cut (model units); default ``window``, 0 for none.
     signal_weight : float
         Rules 'background' and 'cut': weight of the tones learned on the mesh (module
         docstring), at most that of the codes; 0 for the codes alone.

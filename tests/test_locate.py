@@ -317,6 +317,9 @@ def test_cut_rule_parameters_are_checked(cap_sphere):
         cut_region(v, f, np.zeros(len(v)), -0.5)
     with pytest.raises(ParameterError, match="unary must have shape"):
         cut_region(v, f, np.zeros(3), 1.0)
+    codes = np.zeros((len(v), 5), np.int64)
+    with pytest.raises(ParameterError, match=re.escape("the query has (3, 16) histograms")):
+        code_evidence(codes, np.ones(len(v), bool), query.matrix[:3], np.ones(len(v), bool), 16)
 
 
 def test_distance_is_the_descriptor_distance_of_the_window(cap_sphere):
