@@ -494,7 +494,7 @@ def test_each_step_of_the_default_helps_on_photograph_patterns(two_photo):
 
 def test_cut_rule_beats_otsu_on_photograph_patterns(two_photo):
     # Generated two-pattern meshes of 3,000 vertices: the cut's region against Otsu's cut of
-    # the distances (measured: mean IoU 0.715 against 0.290) and the default's (0.683).
+    # the distances (measured: mean IoU 0.715 against 0.290; rule 'background' 0.683).
     out, meta = two_photo
     ious = {"otsu": [], "background": [], "cut": []}
     for m in meta["models"]:
@@ -511,7 +511,7 @@ def test_cut_rule_beats_otsu_on_photograph_patterns(two_photo):
             ious[rule].append((res.region & truth).sum() / (res.region | truth).sum())
     iou = {k: float(np.mean(x)) for k, x in ious.items()}
     assert iou["cut"] > iou["otsu"] + 0.25
-    assert iou["cut"] > 0.65
+    assert iou["cut"] > iou["background"] and iou["cut"] > 0.65
 
 
 def test_two_pattern_dataset_truth_and_queries(two_tiny):
