@@ -858,7 +858,9 @@ def locate(
     reassignment (``scripts/bench_locate.py``, 50K-vertex torus, window = 2 radius, 2
     threads on a loaded machine: 2.1x its ``edge_lbp`` calls for a two-radius query, 2.6x
     for one radius; a profile of one call: pooling 0.71x, averaging 0.39x, distances 0.13x
-    ``edge_lbp``). Each window's
+    ``edge_lbp``). Rule 'cut' adds one short walk per vertex (the evidence's mean over
+    ``cut_smooth``) and one minimum cut: 0.09x ``edge_lbp`` at R_max on a 50K-vertex torus at
+    window 2 R_max (locate in all 3.98x, load 2.3; docs/results). Each window's
     histogram is normalised per ring by its admissible count, as :class:`~edgelbp.Descriptor`
     is.
     """
