@@ -627,9 +627,8 @@ def cut_region(
 
     Parameters
     ----------
-    vertices : array_like (n, 3) or Topology
-        The mesh (``faces`` is ignored for a Topology).
-    faces : array_like (m, 3) or None
+    vertices, faces
+        The mesh, as for :func:`window_mean`.
     unary : array_like of float, shape (n,)
         Evidence for the region (positive: in); NaN counts as 0 (no evidence).
     beta : float

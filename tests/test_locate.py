@@ -557,7 +557,7 @@ def test_experiment_script_on_the_tiny_set(two_tiny, tmp_path):
     result = json.loads((tmp_path / "t-metrics.json").read_text())
     assert len(result["models"]) == 4
     for row in result["models"]:
-        for method in ("edgelbp", "edgelbp_otsu", "baseline"):
+        for method in ("edgelbp", "edgelbp_cut", "edgelbp_otsu", "baseline"):
             assert 0.0 <= row[method]["auc"] <= 1.0 and 0.0 <= row[method]["iou"] <= 1.0
     assert (tmp_path / f"t-{result['models'][0]['name']}.png").stat().st_size > 1000
     # On black-and-white patterns edgeLBP finds the region, and better than L* histograms.
