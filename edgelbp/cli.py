@@ -477,10 +477,11 @@ def _locate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--metric", "-m", choices=_METRICS, default="bhattacharyya")
     parser.add_argument(
         "--rule",
-        choices=("background", "otsu"),
-        default="background",
-        help="the region: windows nearer the query than the mesh's background, averaged, with "
-        "the mesh's own tones (default), or Otsu's threshold of the distances",
+        choices=("cut", "background", "otsu"),
+        default="cut",
+        help="the region: each vertex's own evidence labelled by a minimum graph cut over the "
+        "mesh edges (default); windows nearer the query than the mesh's background, averaged, "
+        "with the mesh's own tones (the cut's start); or Otsu's threshold of the distances",
     )
     parser.add_argument(
         "--threshold",
@@ -595,6 +596,8 @@ def _locate_run(args: argparse.Namespace) -> int:
     undefined = int((~(result.window_count >= result.min_vertices)).sum())
     background = result.threshold_rule == "background"
     cut = f"{'score' if background else 'distance'} <= {result.threshold:.4g}"
+    if result.threshold_rule == "cut":
+        cut = f"minimum cut, beta {result.beta:.4g}"
     print(
         f"wrote {out}: {int(result.region.sum()):,} of {n:,} vertices in the region ({cut}, "
         f"{result.threshold_rule}); radius {result.radius:.6g}, "

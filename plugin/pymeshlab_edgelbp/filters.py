@@ -625,7 +625,7 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
     samples: int = 15,
     signal: str = "lightness",
     metric: str = "bhattacharyya",
-    rule: str = "background",
+    rule: str = "cut",
     threshold: float = -1.0,
     holetolerance: float = 0.5,
 ) -> dict[str, Any]:
@@ -661,10 +661,12 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
         *Signal*: as in *compute_scalar_by_edgelbp_per_vertex* (the query's).
     metric : str = 'bhattacharyya'
         *Distance*: 'bhattacharyya', 'euclidean' or 'emd'.
-    rule : str = 'background'
-        *Region rule*: 'background', the windows nearer the query than a background model of
-        the mesh, averaged over the window, with the tones learned on the mesh
-        (:func:`edgelbp.locate`); 'otsu', Otsu's threshold of the distances.
+    rule : str = 'cut'
+        *Region rule*: 'cut', each vertex's own evidence (codes and tones) labelled by a
+        minimum graph cut over the mesh edges, from the 'background' region; 'background', the
+        windows nearer the query than a background model of the mesh, averaged over the
+        window, with the tones learned on the mesh (:func:`edgelbp.locate`); 'otsu', Otsu's
+        threshold of the distances.
     threshold : float = -1
         *Threshold*: a fixed distance at or below which a vertex is in the region; -1 uses
         ``rule``.
@@ -674,7 +676,7 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
     Returns
     -------
     dict
-        ``threshold``, ``threshold_rule`` ('background', 'otsu' or 'fixed'), ``n_region``,
+        ``threshold``, ``threshold_rule`` ('background', 'otsu', 'cut' or 'fixed'), ``n_region``,
         ``n_vertices``, ``n_undefined`` (vertices without a distance), ``distance_range`` (min,
         max of the defined distances), and the parameters ``radius`` and ``window`` (absolute),
         ``rings``, ``samples``, ``signal``, ``metric``, ``min_vertices``, ``query``.
