@@ -36,7 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import EdgeLBPError, ParameterError
+from .errors import EdgeLBPError, NoAdmissibleVertexError, ParameterError
 
 __all__ = ["Command", "COMMANDS", "EXTERNAL_COMMANDS", "build_parser", "main", "run_demo"]
 
@@ -566,17 +566,8 @@ def _locate_run(args: argparse.Namespace) -> int:
             )
         except ParameterError as exc:
             raise ParameterError(f"query {args.query}: {exc}") from None
-        if result.codes.n_admissible == 0:  # nothing to locate: say why, write nothing
-            from .admissibility import no_admissible_error
-            from .mesh import topology
-
-            raise no_admissible_error(
-                mesh.name,
-                topology(mesh.vertices, mesh.faces),
-                result.codes.reason_counts(),
-                result.radius,
-                spec or f"{result.radius:.6g}",
-            )
+        except NoAdmissibleVertexError as exc:  # nothing to locate: say why, write nothing
+            raise NoAdmissibleVertexError(f"{mesh.name}: {exc}") from None
         bar.update()
         p = result.parameters
         save_located_ply(

@@ -104,6 +104,7 @@ from numpy.typing import ArrayLike
 from ._kernels import windows as _kernels
 from ._parameters import check_int
 from ._parameters import check_radius as _check_radius
+from .admissibility import no_admissible_error
 from .descriptor import Descriptor
 from .distances import _check_metric, distance_matrix
 from .errors import ParameterError
@@ -849,6 +850,8 @@ def locate(
         cut_window_weight.
     SignalError, MeshError
         As :func:`~edgelbp.edge_lbp`.
+    NoAdmissibleVertexError
+        No vertex is admissible at R_max (the message says why and what to do).
 
     Notes
     -----
@@ -909,6 +912,8 @@ def locate(
         for r in radii
     ]  # fmt: skip
     codes = every[-1]
+    if codes.n_admissible == 0:  # nothing to pool: say why, not a map of NaN
+        raise no_admissible_error("", topo, codes.reason_counts(), radii[-1])
     # The codes of all radii side by side (smallest first, as the query's rows), each column
     # counted over the vertices admissible at its radius.
     labels = np.hstack([c.values for c in every])

@@ -569,3 +569,16 @@ def test_experiment_script_on_the_tiny_set(two_tiny, tmp_path):
     assert means["edgelbp"]["auc"] > means["edgelbp_otsu"]["auc"] + 0.03
     assert means["edgelbp"]["iou"] > means["edgelbp_otsu"]["iou"] + 0.03
     assert {"pick half", "test half"} <= set(result["means"])
+
+
+def test_a_mesh_without_admissible_vertices_is_refused_with_its_cause():
+    # A triangle soup (every face its own vertices): no ring closes, so there is nothing to
+    # pool; the error names the cause instead of returning a map of NaN.
+    from edgelbp.errors import NoAdmissibleVertexError
+
+    v, f = icosphere(3)
+    h = np.random.default_rng(0).random(len(v))
+    query = edgelbp.describe(v, f, h=h, radius=[0.15, 0.3])
+    soup_v, soup_f = v[f].reshape(-1, 3), np.arange(3 * len(f)).reshape(-1, 3)
+    with pytest.raises(NoAdmissibleVertexError, match="merge them first"):
+        edgelbp.locate(soup_v, soup_f, query, h=h[f].ravel(), radius=0.3, window=0.8)
