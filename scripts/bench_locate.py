@@ -5,14 +5,16 @@ On a 100K-vertex torus (noisy stripes, R_max = 6 mean edge lengths), best of a f
 the steps alternating in one process: ``edge_lbp`` at R_max and at R_max / 2, then the whole
 of :func:`edgelbp.locate` with its default query, described at R_max / 2 and R_max
 (:func:`edgelbp.locate.query_radii`), and with a one-radius query, at window = 2, 3 and 4 x
-R_max. What locate adds to its ``edge_lbp`` calls (pooling both radii, the distances, the
-two-model score's reassignments, the averaging over the windows and the tones) is compared
-with ``edge_lbp`` itself; the target is at most 3x at window = 2 R_max. Prints the CPU model
+R_max, for each region rule of ``--rules`` (default: the default 'cut' and 'background', the
+rule it starts from, so that the difference between them is what the cut costs). What locate
+adds to its ``edge_lbp`` calls (pooling both radii, the distances, the two-model score's
+reassignments, the averaging over the windows and the tones, the cut) is compared with
+``edge_lbp`` itself; the target is at most 3x at window = 2 R_max. Prints the CPU model
 (lscpu), the load average and Numba's threading layer and thread count.
 
 Usage::
 
-    python scripts/bench_locate.py [--vertices 100000] [--rounds 3]
+    python scripts/bench_locate.py [--vertices 100000] [--rounds 3] [--rules cut background]
 """
 
 from __future__ import annotations
@@ -42,12 +44,13 @@ def main() -> None:
     import numba
 
     import edgelbp
-    from edgelbp.locate import query_radii
+    from edgelbp.locate import RULES, query_radii
     from edgelbp.synthetic import torus
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--vertices", type=int, default=100_000)
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--rules", nargs="+", choices=RULES, default=["cut", "background"])
     args = parser.parse_args()
     n_minor = 100
     v, f = torus(1.0, 0.35, max(8, args.vertices // n_minor), n_minor)
@@ -61,7 +64,8 @@ def main() -> None:
     }
     factors = (2.0, 3.0, 4.0)
     best = {"edge_lbp": np.inf, "edge_lbp half": np.inf}
-    best |= {(q, k): np.inf for q in queries for k in factors}
+    cases = [(q, k, rule) for rule in args.rules for q in queries for k in factors]
+    best |= {case: np.inf for case in cases}
     sizes = {}
     for step in range(args.rounds + 1):  # the first round compiles and is not counted
         t = time.perf_counter()
@@ -70,12 +74,13 @@ def main() -> None:
         t = time.perf_counter()
         edgelbp.edge_lbp(topo, None, h, radius / 2)
         lap["edge_lbp half"] = time.perf_counter() - t
-        for name, query in queries.items():
-            for k in factors:
-                t = time.perf_counter()
-                res = edgelbp.locate(v, f, query, h=h, radius=radius, window=k * radius)
-                lap[name, k] = time.perf_counter() - t
-                sizes[k] = float(res.window_count.mean())
+        for name, k, rule in cases:
+            t = time.perf_counter()
+            res = edgelbp.locate(
+                v, f, queries[name], h=h, radius=radius, window=k * radius, rule=rule
+            )
+            lap[name, k, rule] = time.perf_counter() - t
+            sizes[k] = float(res.window_count.mean())
         if step:
             best = {key: min(best[key], lap[key]) for key in best}
     layer = numba.threading_layer()
@@ -84,15 +89,15 @@ def main() -> None:
     print(f"{len(v):,}-vertex torus, R_max = {radius:.4g} (6 mean edges), best of {args.rounds}")
     print(f"  edge_lbp at R_max       : {best['edge_lbp']:.3f} s")
     print(f"  edge_lbp at R_max / 2   : {best['edge_lbp half']:.3f} s")
-    for name in queries:
+    for name, k, rule in cases:
         own = best["edge_lbp"] + (best["edge_lbp half"] if name == "two radii" else 0.0)
-        for k in factors:
-            total = best[name, k]
-            print(
-                f"  locate, {name}, window {k:g} R: {total:.3f} s; beyond its edge_lbp calls "
-                f"{total - own:.3f} s = {(total - own) / own:.2f}x them "
-                f"(mean window {sizes[k]:,.0f} vertices)"
-            )
+        total = best[name, k, rule]
+        print(
+            f"  locate, rule {rule}, {name}, window {k:g} R: {total:.3f} s "
+            f"({total / best['edge_lbp']:.2f}x edge_lbp at R_max); beyond its edge_lbp calls "
+            f"{total - own:.3f} s = {(total - own) / own:.2f}x them "
+            f"(mean window {sizes[k]:,.0f} vertices)"
+        )
     print("  target: what locate adds <= 3x edge_lbp at window 2 R")
 
 
