@@ -12,6 +12,7 @@ import contextlib
 import re
 from collections.abc import Iterator
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -29,11 +30,8 @@ def declared_vertex_count(path: Path) -> int | None:
     ext = path.suffix.lower()
     try:
         if ext == ".ply":
-            with open(path, "rb") as fh:
-                head = fh.read(1 << 16)
-            header = head.split(b"end_header", 1)[0].decode("ascii", "replace")
-            match = re.search(r"^element\s+vertex\s+(\d+)", header, re.M)
-            return int(match.group(1)) if match else None
+            header = ply_header(path)
+            return None if header is None else header.vertex_count
         if ext == ".obj":
             return len(OBJ_VERTEX.findall(path.read_bytes()))
         if ext == ".off":
@@ -53,8 +51,14 @@ COMPRESSED = (".gz",)
 PLY_COLOURS = ("red", "green", "blue", "alpha")
 
 
-def ply_header(path: Path) -> tuple[str, dict[str, str]] | None:
-    """The format (``ascii``, ``binary_little_endian``...) and vertex properties of a PLY.
+class PlyHeader(NamedTuple):
+    format: str  # ascii, binary_little_endian, binary_big_endian
+    vertex_properties: dict[str, str]  # name -> type
+    vertex_count: int | None  # None: not declared
+
+
+def ply_header(path: Path) -> PlyHeader | None:
+    """The format, vertex properties and declared vertex count of a PLY.
 
     ``None`` when the file does not start like a PLY (PyMeshLab then says what is wrong).
     """
@@ -66,16 +70,18 @@ def ply_header(path: Path) -> tuple[str, dict[str, str]] | None:
     if not head.startswith(b"ply"):
         return None
     lines = head.split(b"end_header", 1)[0].decode("ascii", "replace").splitlines()
-    fmt, element, props = "", "", {}
+    fmt, element, props, count = "", "", {}, None
     for line in lines:
         words = line.split()
         if len(words) >= 2 and words[0] == "format":
             fmt = words[1]
         elif len(words) >= 2 and words[0] == "element":
             element = words[1]
+            if element == "vertex" and len(words) >= 3 and words[2].isdigit():
+                count = int(words[2])
         elif len(words) == 3 and words[0] == "property" and element == "vertex":
             props[words[2]] = words[1]
-    return fmt, props
+    return PlyHeader(fmt, props, count)
 
 
 @contextlib.contextmanager
@@ -112,7 +118,7 @@ def readable_copy(p: Path) -> Iterator[Path]:
                     "decompress it yourself (gunzip) or export it again"
                 ) from None
         header = ply_header(source) if source.suffix.lower() == ".ply" else None
-        if header is not None and header[0] == "binary_big_endian":
+        if header is not None and header.format == "binary_big_endian":
             import plyfile
 
             try:

@@ -243,7 +243,8 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
         n = mesh.vertex_number()
         if n == 0:
             raise MeshError(f"{p} holds an empty mesh (no vertices): pass a mesh with a surface")
-        declared = declared_vertex_count(source)
+        header = ply_header(source) if ext.lower() == ".ply" else None
+        declared = declared_vertex_count(source) if header is None else header.vertex_count
         if declared is not None and n < declared:
             raise MeshError(
                 f"{p}: {declared - n} of its {declared} vertices have NaN or infinite "
@@ -265,12 +266,11 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
                     "damaged; export the mesh again"
                 )
         source_name = "none"
-        header = ply_header(source) if ext.lower() == ".ply" else None
         ply_colours = None
         if mesh.has_vertex_color():
             source_name = "vertex"
-        elif header is not None and {"red", "green", "blue"} <= header[1].keys():
-            ply_colours, why = read_ply_colours(source, header[1], n)
+        elif header is not None and {"red", "green", "blue"} <= header.vertex_properties.keys():
+            ply_colours, why = read_ply_colours(source, header.vertex_properties, n)
             if ply_colours is None:
                 notes.append(f"the vertex colours of {p.name} are not used: {why}")
             else:
@@ -316,7 +316,7 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
         vertices, faces = validate_mesh(raw_v, raw_f)
     except MeshError as exc:
         raise MeshError(f"{p}: {exc}") from None
-    if header is not None and header[1].get("x") in ("float", "float32"):
+    if header is not None and header.vertex_properties.get("x") in ("float", "float32"):
         notes.extend(float32_note(p, vertices, faces))
     if quality is not None and not np.isfinite(quality).all():
         notes.append(f"the vertex quality of {p.name} has NaN or infinite values; it is ignored")
