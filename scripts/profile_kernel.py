@@ -41,14 +41,12 @@ from bench_locate import cpu_model  # noqa: E402
 def sphere(subdiv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     import pymeshlab
 
-    from edgelbp.mesh import topology
+    from edgelbp import mean_edge_length
 
     ms = pymeshlab.MeshSet()
     ms.create_sphere(subdiv=subdiv)
     V, F = ms.current_mesh().vertex_matrix(), ms.current_mesh().face_matrix()
-    edges = topology(V, F).edges
-    mean_edge = float(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1).mean())
-    return V, F, np.random.default_rng(0).random(len(V)), mean_edge
+    return V, F, np.random.default_rng(0).random(len(V)), mean_edge_length(V, F)
 
 
 def best_time(V, F, h, radius: float, rings: int, rounds: int = 3) -> float:  # noqa: ANN001
