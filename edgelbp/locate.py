@@ -861,8 +861,9 @@ def locate(
     threads on a loaded machine: 2.1x its ``edge_lbp`` calls for a two-radius query, 2.6x
     for one radius; a profile of one call: pooling 0.71x, averaging 0.39x, distances 0.13x
     ``edge_lbp``). Rule 'cut' adds one short walk per vertex (the evidence's mean over
-    ``cut_smooth``) and one minimum cut: 0.09x ``edge_lbp`` at R_max on a 50K-vertex torus at
-    window 2 R_max (locate in all 3.98x, load 2.3; docs/results). Each window's
+    ``cut_smooth``) and one minimum cut: 0.28x ``edge_lbp`` at R_max on a 100K-vertex torus
+    at window 2 R_max (``scripts/bench_locate.py``, idle: locate in all 3.74x, 1.59x added to
+    its two ``edge_lbp`` calls; docs/results). Each window's
     histogram is normalised per ring by its admissible count, as :class:`~edgelbp.Descriptor`
     is.
     """
@@ -936,7 +937,7 @@ def locate(
             score = window_mean(topo, None, score, smooth)
             score[np.isnan(distance)] = np.nan  # too few vertices: no score either
             region, t = threshold_region(score, "otsu")
-        if signal_weight > 0 and region.any() and not region[np.isfinite(score)].all():
+        if signal_weight > 0 and _splits(region, score):
             # Both patterns' tones, learned on this mesh from the region found so far.
             tones = signal_score(topo, values, region, window)
             spread = float(np.nanstd(score)), float(np.nanstd(tones))
@@ -948,7 +949,7 @@ def locate(
                 score = (score - t) / spread[0] - weight * tones / spread[1]
                 score[np.isnan(distance)] = np.nan
                 region, t = threshold_region(score, "otsu")
-        if rule == "cut" and region.any() and not region[np.isfinite(score)].all():
+        if rule == "cut" and _splits(region, score):
             score, region = _cut_score(
                 topo, labels, admissible, query, values, score, region, t, samples + 1,
                 signal_weight, beta, cut_smooth, cut_window_weight,
@@ -981,6 +982,11 @@ def locate(
         cut_smooth=cut_smooth if cut_rule else 0.0,
         cut_window_weight=cut_window_weight if cut_rule else 0.0,
     )
+
+
+def _splits(region: np.ndarray, score: np.ndarray) -> bool:
+    """Whether the region is neither empty nor every scored vertex: two sides to learn from."""
+    return bool(region.any()) and not region[np.isfinite(score)].all()
 
 
 def _cut_score(
