@@ -32,18 +32,22 @@ variance), 'cut' labels the vertices by a minimum graph cut, starting from 'back
   vertex is judged on its own evidence: the log-likelihood ratio of its own codes, query q
   against b, summed over the rings of both radii (:func:`code_evidence`), plus
   ``signal_weight`` times that of its own tones, region against rest (:func:`signal_ratio`),
-  averaged over ``cut_smooth`` (default R_max / 2), plus ``cut_window_weight`` (default 0.25)
-  times the 'background' score's margin below its threshold (in standard deviations: the
-  window's steadier verdict). One vertex's evidence is weak, so the labelling is spatially
-  regularised: the region is the exact minimum of a Potts energy over the mesh edges, that
-  unary plus ``beta`` (default 2) per edge cut by the border (:func:`cut_region`, one min s-t
-  cut [BJ01]_, [BVZ01]_). The score is minus the unary (its AUC is that of a continuous score,
+  averaged over ``cut_smooth`` (default R_max / 2) and divided by its noise (its standard
+  deviation within the region and within the rest, pooled), plus ``cut_window_weight``
+  (default 0.25) times the 'background' score's margin below its threshold (in standard
+  deviations: the window's steadier verdict). One vertex's evidence is weak, so the labelling
+  is spatially regularised: the region is the exact minimum of a Potts energy over the mesh
+  edges, that unary plus ``beta`` (default 3) per edge cut by the border (:func:`cut_region`,
+  one min s-t cut [BJ01]_, [BVZ01]_). In units of its noise, the evidence weighs against
+  ``beta`` and the margin alike whether it is strong (photographs, whose tones differ) or weak
+  and noisy (black and white, where only the codes differ: its raw spread is 2-6 times the
+  photographs'). The score is minus the unary (its AUC is that of a continuous score,
   not of the cut). Where 'background' finds no region (or all of the mesh), the cut has no
   start and keeps it. Windows and the cut both follow mesh edges only: no region crosses a gap
-  between two sheets. The parameters were chosen on the pick half of the photograph
-  two-pattern set (beta and cut_smooth per mesh edge and vertex on its ~20K-vertex models,
-  whose mean edge is about R_max / 6: on a much finer or coarser mesh the same beta weighs
-  the border differently).
+  between two sheets. The parameters were chosen on the pick halves of the photograph and
+  black-and-white two-pattern sets (beta and cut_smooth per mesh edge and vertex on their
+  ~20K-vertex models, whose mean edge is about R_max / 6: on a much finer or coarser mesh the
+  same beta weighs the border differently).
 - ``'background'``: score(v) = d(w_v, q) - d(w_v, b), the distance of v's
   window to the query q minus its distance to a background model b of the same mesh, the code
   histogram of the admissible vertices currently judged outside the region; b starts as the
@@ -143,7 +147,7 @@ _SIGNAL_BINS = 16  # bins of the signal's histograms in and out of the region (s
 #: Rule 'cut' defaults (chosen on the pick half of the photograph two-pattern set, module
 #: docstring): the Potts weight per mesh edge, the evidence's smoothing radius in radii, the
 #: weight of the window score in the unary.
-CUT_BETA = 2.0
+CUT_BETA = 3.0
 CUT_SMOOTH_RADII = 0.5
 CUT_WINDOW_WEIGHT = 0.25
 _QUERY_FLOOR = 1e-3  # added to each bin of the query's histograms before the log (no log 0)
@@ -712,14 +716,21 @@ def _check_beta(beta: Any) -> float:
     )
 
 
+def _within_spread(x: np.ndarray, region: np.ndarray, where: np.ndarray) -> float:
+    """The pooled standard deviation of x in and out of the region, over ``where`` (0: < 2 each)."""
+    a, b = x[where & region], x[where & ~region]
+    if a.size < 2 or b.size < 2:
+        return 0.0
+    return math.sqrt(0.5 * (float(a.var()) + float(b.var())))
+
+
 def _separation(x: np.ndarray, region: np.ndarray) -> float:
     """|mean in - mean out| of the finite x over their pooled standard deviation (Fisher's d')."""
     ok = np.isfinite(x)
-    a, b = x[ok & region], x[ok & ~region]
-    if a.size < 2 or b.size < 2:
+    pooled = _within_spread(x, region, ok)
+    if pooled == 0:
         return 0.0
-    pooled = math.sqrt(0.5 * (float(a.var()) + float(b.var())))
-    return abs(float(a.mean()) - float(b.mean())) / pooled if pooled > 0 else 0.0
+    return abs(float(x[ok & region].mean()) - float(x[ok & ~region].mean())) / pooled
 
 
 def _check_query(query: Any, radius: Any, rings: int, samples: int) -> tuple[float, ...]:
@@ -828,8 +839,9 @@ def locate(
         Rules 'background' and 'cut': weight of the tones learned on the mesh (module
         docstring), at most that of the codes; 0 for the codes alone.
     beta : float
-        Rule 'cut': the Potts cost of each mesh edge on the region's border, in nats of the
-        per-vertex evidence (>= 0; 0 keeps the vertices of positive evidence); default 2.
+        Rule 'cut': the Potts cost of each mesh edge on the region's border, in units of the
+        per-vertex evidence's noise (its standard deviation within the region and within the
+        rest; >= 0; 0 keeps the vertices of positive unary); default 3.
     cut_smooth : float, optional
         Rule 'cut': radius of the windows the per-vertex evidence is averaged over before the
         cut (model units; default half the radius, 0 for none).
@@ -1010,5 +1022,9 @@ def _cut_score(
         evidence += signal_weight * signal_ratio(values, region)
     if smooth > 0:
         evidence = window_mean(topo, None, evidence, smooth)
+    # In units of its own noise, so that beta and the margin weigh the same against strong
+    # evidence (photographs: tones) and against weak, noisy evidence (black and white: codes).
+    noise = _within_spread(evidence, region, np.isfinite(score))
+    evidence = evidence / noise if noise > 0 else np.zeros_like(evidence)
     unary = evidence + window_weight * np.nan_to_num(threshold - score, nan=0.0)
     return -unary, cut_region(topo, None, unary, beta)

@@ -12,14 +12,15 @@ per-vertex distance, score and region, and they are scored against the PLY's ``t
 
 Two rules of edgeLBP are scored from the one :func:`edgelbp.locate` call, the query described
 at the radius and half of it (``--scales``, :data:`edgelbp.locate.QUERY_SCALES`): ``edgelbp``,
-the default two-model rule (score = d(w, query) - d(w, background), averaged over the window,
-with the tones learned on the mesh; region by Otsu's threshold of the score; also the IoU of
-its best threshold, the ceiling of any cut of that score), and
+the two-model rule ``rule="background"`` (score = d(w, query) - d(w, background), averaged
+over the window, with the tones learned on the mesh; region by Otsu's threshold of the score;
+also the IoU of its best threshold, the ceiling of any cut of that score), and
 ``edgelbp_otsu``, the earlier rule (score = the distance to the query, region by Otsu's
-threshold), which is ``rule="otsu"``. A second call scores ``edgelbp_cut``, ``rule="cut"``:
-from the default's region, each vertex's own codes and tones (query against background)
-averaged over R / 2, plus a quarter of the default's score, labelled by a minimum graph cut
-of a Potts energy over the mesh edges; its score is minus that unary.
+threshold), which is ``rule="otsu"``. A second call scores ``edgelbp_cut``, ``rule="cut"``
+(the library's default): from the background rule's region, each vertex's own codes and tones
+(query against background) averaged over R / 2 and divided by their noise, plus a quarter of
+the background rule's score, labelled by a minimum graph cut of a Potts energy over the mesh
+edges; its score is minus that unary.
 
 The baseline is a colour-histogram localisation on the same windows (the same pooling kernel,
 :func:`edgelbp.locate.pool_windows`): the 16-bin histogram of CIELab L* over each window, its
@@ -57,8 +58,8 @@ from select_radius import split_shapes  # noqa: E402
 import edgelbp  # noqa: E402
 from edgelbp._files import atomic_write_text  # noqa: E402
 from edgelbp.io import load_mesh  # noqa: E402
+from edgelbp.locate import CUT_BETA, pool_windows, threshold_region, window_distance  # noqa: E402
 from edgelbp.locate import QUERY_SCALES as SCALES  # noqa: E402
-from edgelbp.locate import pool_windows, threshold_region, window_distance  # noqa: E402
 from edgelbp.signals import lightness  # noqa: E402
 
 L_BINS = 16
@@ -66,7 +67,7 @@ WINDOW_RADII = 3.75  # default window, in radii: chosen on the pick half (docs/r
 DEFAULT_RULE = edgelbp.locate.__kwdefaults__["rule"]  # pictured
 METHODS = ("edgelbp", "edgelbp_cut", "edgelbp_otsu", "baseline")
 LABELS = {
-    "edgelbp": "edgeLBP",
+    "edgelbp": "edgeLBP, background",
     "edgelbp_cut": "edgeLBP, cut",
     "edgelbp_otsu": "edgeLBP, Otsu",
     "baseline": "L* histogram",
@@ -240,21 +241,22 @@ def markdown(rows: list[dict], means: dict, params: dict, pictures: list[str]) -
         f"Dataset `{params['dataset']}` ({params['variant']} patterns, {len(rows)} models, "
         f"about {params['target_vertices']:,} vertices). edgeLBP radius {params['radius']:g}, "
         f"window {params['window']:g} (model units), {params['metric']} distance. edgeLBP: "
-        "the default rule (score d(w, query) - d(w, background) averaged over the window, "
-        "region by Otsu's threshold of it; best cut: the IoU of the best threshold of the "
-        "same score, the region rule's ceiling); edgeLBP, "
+        "the background rule (`rule='background'`: score d(w, query) - d(w, background) "
+        "averaged over the window, region by Otsu's threshold of it; best cut: the IoU of the "
+        "best threshold of the same score, the region rule's ceiling); edgeLBP, "
         "Otsu: the distance to the query, region by Otsu's threshold (`rule='otsu'`); "
-        "edgeLBP, cut: `rule='cut'`, from the default's region each vertex's own codes and "
-        "tones (query against background) averaged over R / 2 plus a quarter of the "
-        "default's score, labelled by a minimum graph cut of a Potts energy on the mesh edges "
-        "(beta 2), its score minus that unary; "
+        "edgeLBP, cut: `rule='cut'` (the default), from the background rule's region each "
+        "vertex's own codes and tones (query against background) averaged over R / 2 and "
+        "divided by their noise (standard deviation within the region and the rest), plus a "
+        "quarter of the background rule's score, labelled by a minimum graph cut of a Potts "
+        f"energy on the mesh edges (beta {CUT_BETA:g}), its score minus that unary; "
         f"codes of the radii {', '.join(f'{r:g}' for r in params['radii'])} pooled side by "
         f"side (the query described at them), the score averaged over each window, with the "
         "tones (the signal's histograms in and out of the region, learned on the mesh). "
         f"Baseline: {L_BINS}-bin L* histograms of the same windows, Bhattacharyya distance to "
         "the query's L* histogram, Otsu's threshold. "
         f"{params['seconds']:.0f} s in all ({params['seconds_default']:.0f} s in the "
-        f"default rule's calls, {params['seconds_cut']:.0f} s in the cut rule's, "
+        f"background rule's calls, {params['seconds_cut']:.0f} s in the cut rule's, "
         f"{params['seconds_edge_lbp']:.0f} s in one edge_lbp call at R_max per model) on "
         f"{params['cpu']} ({params['threads']} Numba threads, {params['numba_target']}; load "
         "average (1, 5, 15 min) at the start "

@@ -279,15 +279,21 @@ def test_cut_rule_by_definition(cap_sphere):
     base = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25, rule="background")
     res = edgelbp.locate(v, f, query, h=h, radius=None, window=0.25)  # the default
     assert res.threshold_rule == "cut" and res.threshold == 0.0
-    assert (res.beta, res.cut_smooth, res.cut_window_weight) == (2.0, 0.05, 0.25)
-    assert res.parameters["beta"] == 2.0 and base.parameters["beta"] == 0.0
+    assert (res.beta, res.cut_smooth, res.cut_window_weight) == (3.0, 0.05, 0.25)
+    assert res.parameters["beta"] == 3.0 and base.parameters["beta"] == 0.0
     np.testing.assert_array_equal(res.distance, base.distance)
     codes = res.codes
     evidence = code_evidence(codes.values, codes.admissible[:, None], query, ~base.region, 16)
     evidence = evidence + signal_ratio(h, base.region)
-    unary = window_mean(v, f, evidence, 0.05) + 0.25 * (base.threshold - base.score)
+    smoothed = window_mean(v, f, evidence, 0.05)
+    # In units of its noise: the standard deviation in the region and in the rest, pooled.
+    scored = np.isfinite(base.score)
+    inside, outside = smoothed[scored & base.region], smoothed[scored & ~base.region]
+    noise = np.sqrt((inside.var() + outside.var()) / 2)
+    assert 0 < noise < np.std(smoothed[scored])  # the region's separation is not noise
+    unary = smoothed / noise + 0.25 * (base.threshold - base.score)
     np.testing.assert_allclose(res.score, -unary, rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(res.region, cut_region(v, f, unary, 2.0))
+    np.testing.assert_array_equal(res.region, cut_region(v, f, unary, 3.0))
     # By definition, at one vertex: the log-likelihood ratio of its own codes.
     q = (query.matrix + 1e-3) / (query.matrix + 1e-3).sum(axis=1, keepdims=True)
     outside = codes.admissible & ~base.region

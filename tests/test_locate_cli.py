@@ -54,7 +54,7 @@ def test_cli_writes_distance_and_region(files, capsys):
     out = folder / "located.ply"
     args = ["locate", str(mesh), "--query", str(sample), "-o", str(out)]
     assert main([*args, "--radius", str(RADIUS), "--window", str(WINDOW)]) == 0
-    assert "vertices in the region (minimum cut, beta 2, cut)" in capsys.readouterr().out
+    assert "vertices in the region (minimum cut, beta 3, cut)" in capsys.readouterr().out
     vertex = plyfile.PlyData.read(str(out))["vertex"]
     expected = _library(mesh, sample)
     np.testing.assert_allclose(vertex["edgelbp_distance"], expected.distance, rtol=1e-6)
