@@ -91,7 +91,8 @@ def readable_copy(p: Path) -> Iterator[Path]:
     Two kinds of file PyMeshLab misreads are passed through a temporary copy: a gzipped mesh
     (``scan.ply.gz``; PyMeshLab picks its reader by the last extension and knows no ``.gz``) is
     decompressed, and a binary big-endian PLY (which PyMeshLab reads as little-endian, giving
-    garbage coordinates without an error) is rewritten little-endian with plyfile.
+    garbage coordinates without an error) is rewritten little-endian with plyfile. The
+    textures the mesh names are linked beside the copy (:func:`link_side_files`).
     """
     import tempfile
 
@@ -117,6 +118,7 @@ def readable_copy(p: Path) -> Iterator[Path]:
                     f"cannot decompress {p} ({exc}): the file is damaged or not gzip; "
                     "decompress it yourself (gunzip) or export it again"
                 ) from None
+            link_side_files(p.parent, folder, source.name)
         header = ply_header(source) if source.suffix.lower() == ".ply" else None
         if header is not None and header.format == "binary_big_endian":
             import plyfile
@@ -132,7 +134,59 @@ def readable_copy(p: Path) -> Iterator[Path]:
             folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="edgelbp-")))
             source = folder / source.name
             data.write(str(source))
+            link_side_files(p.parent, folder, source.name)
         yield source
+
+
+# MTL statements naming a texture file (relative to the OBJ's folder, as MeshLab reads them).
+_MTL_MAPS = re.compile(r"^[ \t]*(?:map_\w+|bump|disp|decal|refl|norm)[ \t]+(.+?)[ \t]*$", re.M)
+_OBJ_MTLLIB = re.compile(r"^[ \t]*mtllib[ \t]+(.+?)[ \t]*$", re.M)
+_PLY_TEXTURE = re.compile(r"^comment[ \t]+TextureFile[ \t]+(.+?)[ \t]*$", re.M)
+
+
+def _text(path: Path, limit: int | None = None) -> str:
+    with open(path, "rb") as fh:
+        return fh.read(limit).decode("utf-8", "replace")
+
+
+def link_side_files(original: Path, copy: Path, name: str) -> None:
+    """Link into folder ``copy`` the files mesh ``name`` names beside it in folder ``original``.
+
+    A mesh read from a temporary copy (decompressed) would lose its textures: an OBJ names its
+    MTL libraries, and they their textures, and a PLY its ``TextureFile``, by paths relative to
+    the mesh's folder (MeshLab reads an MTL's textures from the OBJ's folder, not the MTL's).
+    Each one found is linked (copied where links are not allowed) at the same relative place
+    in ``copy``. Absolute names need no link; names that climb out of the folder (``..``) get
+    none, and their texture is lost as the mesh would lose it moved alone.
+    """
+    import shutil
+
+    def link(relative: str) -> Path | None:
+        target = (original / relative).resolve()
+        place = copy / relative
+        if Path(relative).is_absolute() or ".." in Path(relative).parts or not target.is_file():
+            return None
+        if place.is_symlink() or place.exists():  # named twice: never copy onto the link
+            return Path(relative)
+        place.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            place.symlink_to(target)
+        except OSError:
+            shutil.copyfile(target, place)
+        return Path(relative)
+
+    mesh = copy / name
+    if mesh.suffix.lower() == ".ply":
+        header = _text(mesh, 1 << 16).split("end_header", 1)[0]
+        for texture in _PLY_TEXTURE.findall(header):
+            link(texture)
+    elif mesh.suffix.lower() == ".obj":
+        # The rest of an mtllib line is one name (it may hold spaces) or else a list of names.
+        for rest in _OBJ_MTLLIB.findall(_text(mesh)):
+            whole = link(rest)
+            for library in [whole] if whole else [link(w) for w in rest.split()]:
+                for texture in _MTL_MAPS.findall(_text(original / library)) if library else ():
+                    link(texture)
 
 
 def read_ply_colours(path: Path, props: dict[str, str], n: int) -> tuple[np.ndarray | None, str]:

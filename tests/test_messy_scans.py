@@ -814,6 +814,37 @@ def test_load_mesh_of_a_gzip_that_is_not_one(tmp_path):
         load_mesh(path)
 
 
+def test_a_gzipped_obj_keeps_its_texture(tmp_path):
+    # The OBJ names its MTL, the MTL its PNG, by paths relative to the OBJ's folder (as MeshLab
+    # reads them): read from a decompressed temporary copy they are linked beside it, so the
+    # colours are the texture's, as from the uncompressed file.
+    plain = SAMPLES / "bunny10k_textured.obj"
+    for folder in ("materials", "textures"):
+        (tmp_path / folder).mkdir()
+    mtl = (SAMPLES / "bunny10k_textured.mtl").read_text()
+    (tmp_path / "materials" / "bunny.mtl").write_text(
+        mtl.replace("map_Kd TextureDouble_A.png", "map_Kd textures/TextureDouble_A.png")
+    )
+    (tmp_path / "textures" / "TextureDouble_A.png").write_bytes(
+        (SAMPLES / "TextureDouble_A.png").read_bytes()
+    )
+    text = plain.read_bytes().replace(b"./bunny10k_textured.mtl", b"materials/bunny.mtl")
+    assert b"mtllib materials/bunny.mtl" in text
+    text += b"mtllib materials/bunny.mtl\n"  # named twice: linked once
+    (tmp_path / "bunny.obj.gz").write_bytes(gzip.compress(text))
+    expected = load_mesh(plain)
+    mesh = load_mesh(tmp_path / "bunny.obj.gz")
+    assert mesh.name == "bunny" and mesh.color_source == "texture"
+    assert len(np.unique(expected.colors, axis=0)) > 10  # not one grey
+    np.testing.assert_array_equal(mesh.vertices, expected.vertices)
+    np.testing.assert_array_equal(mesh.colors, expected.colors)
+    (tmp_path / "textures" / "TextureDouble_A.png").unlink()  # the texture is really read
+    assert load_mesh(tmp_path / "bunny.obj.gz").color_source != "texture"
+    assert sorted(p.name for p in tmp_path.rglob("*")) == [
+        "bunny.mtl", "bunny.obj.gz", "materials", "textures"
+    ]  # nothing written beside the input  # fmt: skip
+
+
 def test_the_command_line_speaks_one_line_in_a_real_process(tmp_path):
     source = MESSES["triangle soup"](tmp_path)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), str(REPO / "plugin")])}
