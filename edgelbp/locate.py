@@ -40,8 +40,8 @@ variance), 'cut' labels the vertices by a minimum graph cut, starting from 'back
   edges, that unary plus ``beta`` (default 3) per edge cut by the border (:func:`cut_region`,
   one min s-t cut [BJ01]_, [BVZ01]_). In units of its noise, the evidence weighs against
   ``beta`` and the margin alike whether it is strong (photographs, whose tones differ) or weak
-  and noisy (black and white, where only the codes differ: its raw spread is 2-6 times the
-  photographs'). The score is minus the unary (its AUC is that of a continuous score,
+  and noisy (black and white, where only the codes differ: its noise is about 2.4 times the
+  photographs' in the median). The score is minus the unary (its AUC is that of a continuous score,
   not of the cut). Where 'background' finds no region (or all of the mesh), the cut has no
   start and keeps it. Windows and the cut both follow mesh edges only: no region crosses a gap
   between two sheets. The parameters were chosen on the pick halves of the photograph and
@@ -80,8 +80,10 @@ some photographs apart that R_max alone confuses.
 On the photograph two-pattern set (``docs/results/localisation-metrics.md``, window 3.75
 R_max, each step chosen on half of its base shapes) 'background' lifts the mean ROC AUC from
 0.861 (the two-model score alone, one radius) to 0.903 and the IoU from 0.546 to 0.622 (0.825
-to 0.866 and 0.530 to 0.606 on the held-out half), and 'cut' to 0.918 and 0.719 (0.884 and
-0.693 held out), short of the targets (0.95, 0.8): docs/method.md says why. The rules assume
+to 0.866 and 0.530 to 0.606 on the held-out half), and 'cut' to 0.920 and 0.729 (0.889 and
+0.718 held out), short of the targets (0.95, 0.8): docs/method.md says why. On the
+black-and-white set 'cut' has the best region (IoU 0.741 against 0.664 for 'background') and
+'background' the better ranking (AUC 0.935 against 0.880). The rules assume
 the mesh carries the pattern *and* something else; on a mesh covered by one pattern they
 still split it in two, so pass a fixed ``threshold`` there (a distance, e.g. one measured
 between two samples of the pattern).
