@@ -41,13 +41,15 @@ variance), 'cut' labels the vertices by a minimum graph cut, starting from 'back
   one min s-t cut [BJ01]_, [BVZ01]_). In units of its noise, the evidence weighs against
   ``beta`` and the margin alike whether it is strong (photographs, whose tones differ) or weak
   and noisy (black and white, where only the codes differ: its noise is about 2.4 times the
-  photographs' in the median). The score is minus the unary (its AUC is that of a continuous score,
-  not of the cut). Where 'background' finds no region (or all of the mesh), the cut has no
-  start and keeps it. Windows and the cut both follow mesh edges only: no region crosses a gap
-  between two sheets. The parameters were chosen on the pick halves of the photograph and
-  black-and-white two-pattern sets (beta and cut_smooth per mesh edge and vertex on their
-  ~20K-vertex models, whose mean edge is about R_max / 6: on a much finer or coarser mesh the
-  same beta weighs the border differently).
+  photographs' in the median). The score, for ranking vertices (an AUC, a threshold of one's own),
+  is minus the same evidence plus 1.5 times the margin (:data:`CUT_SCORE_WINDOW_WEIGHT`): it has
+  no Potts term to steady it, so the window's smooth verdict weighs more there (chosen on the same
+  pick halves: mean AUC 0.962 against 0.935 with the unary's 0.25). Where 'background' finds no
+  region (or all of the mesh), the cut has no start and keeps it. Windows and the cut both follow
+  mesh edges only: no region crosses a gap between two sheets. The parameters were chosen on the
+  pick halves of the photograph and black-and-white two-pattern sets (beta and cut_smooth per mesh
+  edge and vertex on their ~20K-vertex models, whose mean edge is about R_max / 6: on a much finer
+  or coarser mesh the same beta weighs the border differently).
 - ``'background'``: score(v) = d(w_v, q) - d(w_v, b), the distance of v's
   window to the query q minus its distance to a background model b of the same mesh, the code
   histogram of the admissible vertices currently judged outside the region; b starts as the
@@ -146,12 +148,13 @@ RULES = ("cut", "background", "otsu")
 QUERY_SCALES = (0.5, 1.0)
 _ITERATIONS = 10  # most two-class reassignments (one distance pass each)
 _SIGNAL_BINS = 16  # bins of the signal's histograms in and out of the region (signal_score)
-#: Rule 'cut' defaults (chosen on the pick half of the photograph two-pattern set, module
-#: docstring): the Potts weight per mesh edge, the evidence's smoothing radius in radii, the
-#: weight of the window score in the unary.
+#: Rule 'cut' defaults (chosen on the pick halves of the photograph and black-and-white
+#: two-pattern sets, module docstring): the Potts weight per mesh edge, the evidence's
+#: smoothing radius in radii, the weight of the window score in the unary and in the score.
 CUT_BETA = 3.0
 CUT_SMOOTH_RADII = 0.5
 CUT_WINDOW_WEIGHT = 0.25
+CUT_SCORE_WINDOW_WEIGHT = 1.5
 _QUERY_FLOOR = 1e-3  # added to each bin of the query's histograms before the log (no log 0)
 _CUT_SCALE = 2**30  # the cut's capacities are integers summing to at most about this
 
@@ -171,13 +174,13 @@ class LocateResult:
         where the distance is). Rule 'background': ``distance - d(w_v, background)``,
         averaged over each window of radius ``smooth`` and, with ``signal_weight`` > 0,
         standardised with the signal's tones subtracted (module docstring); rules 'otsu' and
-        'fixed': ``distance`` itself; rule 'cut': minus the cut's unary (the per-vertex
-        evidence, averaged over ``cut_smooth``, plus ``cut_window_weight`` times the
-        'background' score's margin below its threshold). Rank vertices by it (e.g. for a ROC
-        AUC).
+        'fixed': ``distance`` itself; rule 'cut': minus the per-vertex evidence (averaged over
+        ``cut_smooth``, in units of its noise) plus 1.5 times the 'background' score's margin
+        below its threshold (module docstring). Rank vertices by it (e.g. for a ROC AUC).
     region : ndarray of bool, shape (n,)
         ``score <= threshold``, except for rule 'cut': the minimum cut of the Potts energy
-        with unary -score (:func:`cut_region`); False where the distance is NaN.
+        whose unary is the same evidence plus ``cut_window_weight`` times that margin
+        (:func:`cut_region`); False where the distance is NaN.
     threshold : float
         The cut on ``score``: Otsu's threshold of the scores for 'background' and of the
         distances for 'otsu', the given distance for 'fixed'; 0 for 'cut' (the unary's
@@ -1018,7 +1021,7 @@ def _cut_score(
     smooth: float,
     window_weight: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Rule 'cut' from the 'background' rule's score, region and threshold: (-unary, region)."""
+    """Rule 'cut' from the 'background' rule's score, region and threshold: (score, region)."""
     evidence = code_evidence(labels, admissible, query, ~region, nbins)
     if signal_weight > 0:
         evidence += signal_weight * signal_ratio(values, region)
@@ -1028,5 +1031,7 @@ def _cut_score(
     # evidence (photographs: tones) and against weak, noisy evidence (black and white: codes).
     noise = _within_spread(evidence, region, np.isfinite(score))
     evidence = evidence / noise if noise > 0 else np.zeros_like(evidence)
-    unary = evidence + window_weight * np.nan_to_num(threshold - score, nan=0.0)
-    return -unary, cut_region(topo, None, unary, beta)
+    margin = np.nan_to_num(threshold - score, nan=0.0)
+    # The score has no Potts term to steady it, so the window's verdict weighs more there.
+    region = cut_region(topo, None, evidence + window_weight * margin, beta)
+    return -(evidence + CUT_SCORE_WINDOW_WEIGHT * margin), region

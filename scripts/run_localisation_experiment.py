@@ -20,7 +20,8 @@ threshold), which is ``rule="otsu"``. A second call scores ``edgelbp_cut``, ``ru
 (the library's default): from the background rule's region, each vertex's own codes and tones
 (query against background) averaged over R / 2 and divided by their noise, plus a quarter of
 the background rule's score, labelled by a minimum graph cut of a Potts energy over the mesh
-edges; its score is minus that unary.
+edges; its score is minus the evidence plus 1.5 times the margin (a ranking: the window weighs
+more without a Potts term).
 
 The baseline is a colour-histogram localisation on the same windows (the same pooling kernel,
 :func:`edgelbp.locate.pool_windows`): the 16-bin histogram of CIELab L* over each window, its
@@ -58,7 +59,13 @@ from select_radius import split_shapes  # noqa: E402
 import edgelbp  # noqa: E402
 from edgelbp._files import atomic_write_text  # noqa: E402
 from edgelbp.io import load_mesh  # noqa: E402
-from edgelbp.locate import CUT_BETA, pool_windows, threshold_region, window_distance  # noqa: E402
+from edgelbp.locate import (  # noqa: E402
+    CUT_BETA,
+    CUT_SCORE_WINDOW_WEIGHT,
+    pool_windows,
+    threshold_region,
+    window_distance,
+)
 from edgelbp.locate import QUERY_SCALES as SCALES  # noqa: E402
 from edgelbp.signals import lightness  # noqa: E402
 
@@ -249,7 +256,8 @@ def markdown(rows: list[dict], means: dict, params: dict, pictures: list[str]) -
         "vertex's own codes and tones (query against background) averaged over R / 2 and "
         "divided by their noise (standard deviation within the region and the rest), plus a "
         "quarter of the background rule's score, labelled by a minimum graph cut of a Potts "
-        f"energy on the mesh edges (beta {CUT_BETA:g}), its score minus that unary; "
+        f"energy on the mesh edges (beta {CUT_BETA:g}), its score minus the evidence plus "
+        f"{CUT_SCORE_WINDOW_WEIGHT:g} times that score's margin; "
         f"codes of the radii {', '.join(f'{r:g}' for r in params['radii'])} pooled side by "
         f"side (the query described at them), the score averaged over each window, with the "
         "tones (the signal's histograms in and out of the region, learned on the mesh). "

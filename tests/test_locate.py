@@ -291,9 +291,12 @@ def test_cut_rule_by_definition(cap_sphere):
     inside, outside = smoothed[scored & base.region], smoothed[scored & ~base.region]
     noise = np.sqrt((inside.var() + outside.var()) / 2)
     assert 0 < noise < np.std(smoothed[scored])  # the region's separation is not noise
-    unary = smoothed / noise + 0.25 * (base.threshold - base.score)
-    np.testing.assert_allclose(res.score, -unary, rtol=0, atol=1e-12)
+    margin = base.threshold - base.score
+    # The region: the cut of the evidence plus a quarter of the margin; the score (a ranking,
+    # no Potts term): the evidence plus 1.5 margins.
+    unary = smoothed / noise + 0.25 * margin
     np.testing.assert_array_equal(res.region, cut_region(v, f, unary, 3.0))
+    np.testing.assert_allclose(res.score, -(smoothed / noise + 1.5 * margin), rtol=0, atol=1e-12)
     # By definition, at one vertex: the log-likelihood ratio of its own codes.
     q = (query.matrix + 1e-3) / (query.matrix + 1e-3).sum(axis=1, keepdims=True)
     outside = codes.admissible & ~base.region
