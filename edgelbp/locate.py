@@ -82,10 +82,10 @@ some photographs apart that R_max alone confuses.
 On the photograph two-pattern set (``docs/results/localisation-metrics.md``, window 3.75
 R_max, each step chosen on half of its base shapes) 'background' lifts the mean ROC AUC from
 0.861 (the two-model score alone, one radius) to 0.903 and the IoU from 0.546 to 0.622 (0.825
-to 0.866 and 0.530 to 0.606 on the held-out half), and 'cut' to 0.920 and 0.729 (0.889 and
+to 0.866 and 0.530 to 0.606 on the held-out half), and 'cut' to 0.921 and 0.729 (0.883 and
 0.718 held out), short of the targets (0.95, 0.8): docs/method.md says why. On the
 black-and-white set 'cut' has the best region (IoU 0.741 against 0.664 for 'background') and
-'background' the better ranking (AUC 0.935 against 0.880). The rules assume
+ranks as well (AUC 0.937 against 0.935). The rules assume
 the mesh carries the pattern *and* something else; on a mesh covered by one pattern they
 still split it in two, so pass a fixed ``threshold`` there (a distance, e.g. one measured
 between two samples of the pattern).
