@@ -518,7 +518,9 @@ def _choose_loop(ws, ncut, hole_tol):
                 return DEGENERATE, 0, best_row
             cut_chained[cur] = True
             loop[nl] = cur
-            nxt = cut_link[cur, 1] if cut_link[cur, 0] == prev else cut_link[cur, 0]
+            # The link that is not prev (links are symmetric, so prev is one of the two),
+            # without a branch: which one it is is a coin toss the CPU mispredicts.
+            nxt = cut_link[cur, 0] ^ cut_link[cur, 1] ^ prev
             prev = cur
             cur = nxt
             px, py, pz = cx, cy, cz
