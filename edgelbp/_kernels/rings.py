@@ -124,19 +124,18 @@ def _edge_cuts(V, a, b, ca, cb, vx, vy, vz, r2):
     A = dx * dx + dy * dy + dz * dz
     B = (V[a, 0] - vx) * dx + (V[a, 1] - vy) * dy + (V[a, 2] - vz) * dz
     C = ca - r2
-    if ina:  # a inside, b outside: the larger root
-        if cb == r2:
-            return 1, 1.0, 1.0
+    if ina or inb:
+        # One end inside: with a inside (sign 1) the larger root -C / (B + s), with b inside
+        # (sign -1) the smaller root C / (-B + s). One formula with the sign (products by
+        # +-1 are exact, so the same bits as two branches) and selects: which end is inside
+        # is a coin toss the CPU would mispredict.
+        sign = 1.0 if ina else -1.0
         s = np.sqrt(max(B * B - A * C, 0.0))
-        den = B + s
-        t = -C / den if den > 0.0 else 1.0
+        den = sign * B + s
+        t = (-sign * C) / den if den > 0.0 else (1.0 if ina else 0.0)
         t = min(max(t, 0.0), 1.0)
-        return 1, t, t
-    if inb:  # a outside, b inside: the smaller root
-        s = np.sqrt(max(B * B - A * C, 0.0))
-        den = -B + s
-        t = C / den if den > 0.0 else 0.0
-        t = min(max(t, 0.0), 1.0)
+        if ina and cb == r2:
+            t = 1.0
         return 1, t, t
     if B >= 0.0 or -B >= A:
         return 0, 0.0, 0.0
