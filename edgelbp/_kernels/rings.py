@@ -170,8 +170,9 @@ def callable_stage(stage):
 Mesh = namedtuple("Mesh", "V F face_edges edges edge_key face_nb vf_ptr vf_idx normals h")
 
 # Per-thread marks, reset only when the clock wraps: int32 face stamps (the face is in the
-# current vertex's region), uint32 edge (stamp, slot) pairs (one cache line; the edge was cut
-# at ring `stamp - face stamp`, its cuts are slot 2 * slot + rt) and the thread's clock (1,).
+# current vertex's region), uint32 edge (stamp, cuts) pairs (one cache line; the edge was cut
+# at ring `stamp - face stamp`, its c cuts are ids first .. first + c - 1, stored as
+# first << 2 | c) and the thread's clock (1,).
 Marks = namedtuple("Marks", "face_tag edge_mark clock")
 
 # One thread's scratch for one vertex; sized by the face capacity ``cap`` (see _alloc_workspace).
@@ -184,8 +185,8 @@ Workspace = namedtuple(
         "crossing",  # (cap,) region positions of the faces that cross the current sphere
         "blocked_face",  # (3 cap,) face across an edge the region could not cross yet (-1, -2)
         "blocked_gap2",  # (3 cap,) that edge's squared distance to the vertex
-        # Cut points, numbered 2 * slot + rt across all rings (slot: an edge cut at one ring).
-        "slot_cuts",  # (3 cap nr,) number of cuts (0, 1, 2) of each slot's edge
+        # Cut points, numbered in the order they are made, across all rings: dense, so that
+        # one vertex's cut points stay in few cache lines.
         "cut_pos",  # (6 cap nr, 3)
         "cut_h",  # (6 cap nr,)
         "cut_key",  # (6 cap nr,) canonical order: 2 * edge_key + rt
@@ -223,7 +224,6 @@ def _alloc_workspace(cap: int, nr: int, P: int) -> Workspace:
         np.empty(cap, np.uint32),
         np.empty(3 * cap, np.int32),
         np.empty(3 * cap, np.float64),
-        np.empty(3 * cap * nr, np.int8),
         np.empty((6 * cap * nr, 3), np.float64),
         np.empty(6 * cap * nr, np.float64),
         np.empty(6 * cap * nr, np.int64),
@@ -352,15 +352,15 @@ def _link(cut_link, a, b):
 
 
 @_stage
-def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, crossing_from, nslot):
+def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, crossing_from, nmade):
     """SPEC cut points and chords of the faces that cross the sphere of radius r.
 
     Faces ``crossing_from`` .. ``nf`` of the region are new; the first ``ncrossing`` of
     ``ws.crossing`` crossed the previous sphere (faces wholly inside stay inside). Each edge is
-    cut once per ring (``edge_stamp``), its cuts numbered 2 * slot + rt along
-    edges[e, 0] -> edges[e, 1]; each crossing face joins its cut points pairwise by chords
-    (``ws.cut_link``). Returns (reason, ncut, ncrossing, nslot); the ring's cut ids are
-    ``ws.new_cuts[:ncut]``.
+    cut once per ring (``edge_stamp``), its cuts numbered on from ``nmade`` (the vertex's cut
+    points so far) along edges[e, 0] -> edges[e, 1]; each crossing face joins its cut points
+    pairwise by chords (``ws.cut_link``). Returns (reason, ncut, ncrossing, nmade); the ring's
+    cut ids are ``ws.new_cuts[:ncut]``.
     """
     V = mesh.V
     F = mesh.F
@@ -371,7 +371,6 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
     faces = ws.region_faces
     face_d2 = ws.region_d2
     crossing = ws.crossing
-    slot_cuts = ws.slot_cuts
     cut_pos = ws.cut_pos
     cut_h = ws.cut_h
     cut_key = ws.cut_key
@@ -399,7 +398,7 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
         crossing[keep] = li
         keep += 1
         # Cut points around the face boundary, in walking order. An edge with both ends
-        # inside has no cut and gets no slot; cuts are along edges[e, 0] -> edges[e, 1].
+        # inside has no cut and gets no mark; cuts are along edges[e, 0] -> edges[e, 1].
         nfc = 0
         for j in range(3):
             j1 = j + 1 if j < 2 else 0
@@ -413,17 +412,16 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
             forward = F[f, j] == a
             if edge_mark[e, 0] != edge_stamp:
                 edge_mark[e, 0] = edge_stamp
-                s = np.uint32(nslot)
-                nslot += 1
-                edge_mark[e, 1] = s
                 # One call site (each inlined copy costs compile time): d2 of a, then of b.
                 da = dp if forward else dq
                 db = dq if forward else dp
                 c, tlo, thi = _edge_cuts(V, a, b, da, db, vx, vy, vz, r2)
-                slot_cuts[s] = c
+                first = np.uint32(nmade)
+                edge_mark[e, 1] = np.uint32(first << 2 | c)
+                nmade += c
                 for rt in range(c):
                     t = tlo if rt == 0 else thi
-                    cid = np.uint32(2 * s + rt)
+                    cid = np.uint32(first + rt)
                     if t == 0.0:
                         for d in range(3):
                             cut_pos[cid, d] = V[a, d]
@@ -444,16 +442,16 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
                     new_cuts[ncut] = cid
                     ncut += 1
             else:
-                s = edge_mark[e, 1]
-                c = slot_cuts[s]
+                first = np.uint32(edge_mark[e, 1] >> 2)
+                c = np.int64(edge_mark[e, 1] & 3)
             for rr in range(c):
                 rt = rr if forward else c - 1 - rr
-                face_cuts[nfc] = 2 * s + rt
+                face_cuts[nfc] = first + rt
                 nfc += 1
         if nfc == 0:
             continue
         if nfc & 1:
-            return DEGENERATE, ncut, keep, nslot
+            return DEGENERATE, ncut, keep, nmade
         # The first cut point is an exit when the walk starts inside; pair exit -> next entry.
         first = 1 - (inside & 1)
         for q in range(nfc // 2):
@@ -463,10 +461,10 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
             exit_cut = face_cuts[np.uint32(qa if qa < nfc else qa - nfc)]
             entry_cut = face_cuts[np.uint32(qb if qb < nfc else qb - nfc)]
             if not _link(cut_link, exit_cut, entry_cut):
-                return DEGENERATE, ncut, keep, nslot
+                return DEGENERATE, ncut, keep, nmade
             if not _link(cut_link, entry_cut, exit_cut):
-                return DEGENERATE, ncut, keep, nslot
-    return ADMISSIBLE, ncut, keep, nslot
+                return DEGENERATE, ncut, keep, nmade
+    return ADMISSIBLE, ncut, keep, nmade
 
 
 @_stage
@@ -755,7 +753,7 @@ def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start):
         return nf
     # Counters start as int64, not literal 0: a literal makes Numba compile each stage twice,
     # once for Literal[int](0) on the first typing pass and again for int64.
-    head = nblocked = ncrossing = crossing_from = nslot = np.int64(0)
+    head = nblocked = ncrossing = crossing_from = nmade = np.int64(0)
     for k in range(nr):
         r2 = radii[k] * radii[k]
         res, nf, head, nblocked = _grow_region(
@@ -763,7 +761,7 @@ def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start):
         )
         if res != ADMISSIBLE:
             return res
-        res, ncut, ncrossing, nslot = _cut_ring(
+        res, ncut, ncrossing, nmade = _cut_ring(
             mesh,
             vx,
             vy,
@@ -775,7 +773,7 @@ def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start):
             nf,
             ncrossing,
             crossing_from,
-            nslot,
+            nmade,
         )
         if res != ADMISSIBLE:
             return res
