@@ -386,14 +386,11 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
     for i in range(ncrossing):
         li = crossing[i]
         f = faces[li]
-        # Bit j: corner j is inside. Computed once, so that the tests below are bit tests
-        # rather than repeated, unpredictable floating-point comparisons.
-        inside = (
-            np.uint32(face_d2[li, 0] < r2)
-            | np.uint32(face_d2[li, 1] < r2) << 1
-            | np.uint32(face_d2[li, 2] < r2) << 2
-        )
-        if inside == 7:
+        dd0 = face_d2[li, 0]
+        dd1 = face_d2[li, 1]
+        dd2 = face_d2[li, 2]
+        in0 = dd0 < r2
+        if in0 and dd1 < r2 and dd2 < r2:
             continue
         crossing[keep] = li
         keep += 1
@@ -401,11 +398,10 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
         # inside has no cut and gets no mark; cuts are along edges[e, 0] -> edges[e, 1].
         nfc = 0
         for j in range(3):
-            j1 = j + 1 if j < 2 else 0
-            if (inside >> j) & (inside >> j1) & 1:
+            dp = dd0 if j == 0 else (dd1 if j == 1 else dd2)
+            dq = dd1 if j == 0 else (dd2 if j == 1 else dd0)
+            if dp < r2 and dq < r2:
                 continue
-            dp = face_d2[li, j]
-            dq = face_d2[li, j1]
             e = face_edges[f, j]
             a = edges[e, 0]
             b = edges[e, 1]
@@ -453,7 +449,7 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
         if nfc & 1:
             return DEGENERATE, ncut, keep, nmade
         # The first cut point is an exit when the walk starts inside; pair exit -> next entry.
-        first = 1 - (inside & 1)
+        first = 0 if in0 else 1
         for q in range(nfc // 2):
             # Wrap by comparison: an integer modulo here costs more than the geometry.
             qa = first + 2 * q
