@@ -172,8 +172,17 @@ def _unsigned(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.int32).view(np.uint32)
 
 
+def _face_forward(faces: np.ndarray, face_edges: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    # Bit j: face edge j runs from corner j to corner j + 1 as the edge is oriented. The ring
+    # kernel then takes an edge's ends from the face's row instead of loading edges[e].
+    forward = np.zeros(len(faces), np.uint8)
+    for j in range(3):
+        forward |= (edges[face_edges[:, j], 0] == faces[:, j]).astype(np.uint8) << j
+    return forward
+
+
 class _KernelArgs(NamedTuple):
-    """The ring kernel's mesh (the first ten, ``Mesh(*args[:10])``) and parameters."""
+    """The ring kernel's mesh (the first eleven, ``Mesh(*args[:11])``) and parameters."""
 
     vertices: np.ndarray
     faces: np.ndarray
@@ -185,6 +194,7 @@ class _KernelArgs(NamedTuple):
     vertex_face_idx: np.ndarray
     normals: np.ndarray
     h: np.ndarray
+    face_forward: np.ndarray
     radii: np.ndarray
     samples: int
     hole_tolerance: float
@@ -215,6 +225,7 @@ def _prepare_mesh(vertices, faces, h, radius, rings, samples, hole_tolerance, re
         _unsigned(mesh.vertex_face_idx),
         mesh.to_new(topo.normals),
         mesh.to_new(h),
+        _face_forward(mesh.faces, mesh.face_edges, mesh.edges),
         ring_radii(radius, rings),
         samples,
         hole_tolerance,
@@ -234,7 +245,7 @@ def _run_kernel(args: _KernelArgs, n_faces: int, lo: int, hi: int):
     Returns values, transitions (hi - lo, rings) int16, reason (hi - lo,) int8, start
     (hi - lo, 3) and the last workspace used (for one vertex, its rings).
     """
-    mesh = _kernels.Mesh(*args[:10])
+    mesh = _kernels.Mesh(*args[:11])
     nr, n_edges = len(args.radii), len(args.edges)
     values = np.full((hi - lo, nr), -1, np.int16)
     transitions = np.full((hi - lo, nr), -1, np.int16)

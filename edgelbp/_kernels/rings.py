@@ -166,8 +166,12 @@ def callable_stage(stage):
 # The mesh as the kernels read it. F, face_edges, edges and vf_idx are uint32. Edge e is
 # oriented edges[e, 0] -> edges[e, 1] (cut parameters, cut order) and cut points are ordered by
 # edge_key[e], so a caller that renumbers the mesh internally gets the same bits by passing
-# each edge's original orientation and id.
-Mesh = namedtuple("Mesh", "V F face_edges edges edge_key face_nb vf_ptr vf_idx normals h")
+# each edge's original orientation and id. Bit j of the uint8 face_forward[f] says that face
+# f's edge j, from corner j to corner j + 1, is oriented that way (edges[e, 0] == F[f, j]):
+# the kernels take an edge's ends from the face's own row, not from a load of edges[e].
+Mesh = namedtuple(
+    "Mesh", "V F face_edges edges edge_key face_nb vf_ptr vf_idx normals h face_forward"
+)
 
 # Per-thread marks, reset only when the clock wraps: int32 face stamps (the face is in the
 # current vertex's region), uint32 edge (stamp, cuts) pairs (one cache line; the edge was cut
@@ -284,7 +288,6 @@ def _grow_region(mesh, vx, vy, vz, r2, stamp, face_tag, ws, nf, head, nblocked):
     """
     V = mesh.V
     F = mesh.F
-    edges = mesh.edges
     face_nb = mesh.face_nb
     faces = ws.region_faces
     face_d2 = ws.region_d2
@@ -321,11 +324,12 @@ def _grow_region(mesh, vx, vy, vz, r2, stamp, face_tag, ws, nf, head, nblocked):
             dq = face_d2[li, j1]
             gap = 0.0
             if not (dp < r2 or dq < r2):
-                e = mesh.face_edges[f, j]
-                forward = edges[e, 0] == F[f, j]
+                forward = (mesh.face_forward[f] >> j) & 1 != 0
+                a = F[f, j] if forward else F[f, j1]
+                b = F[f, j1] if forward else F[f, j]
                 da = dp if forward else dq
                 db = dq if forward else dp
-                gap = _edge_gap2(V, edges[e, 0], edges[e, 1], da, db, vx, vy, vz)
+                gap = _edge_gap2(V, a, b, da, db, vx, vy, vz)
             if gap < r2:
                 why = _why_not_crossed(g, nf, cap)
                 if why != ADMISSIBLE:
@@ -366,7 +370,7 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
     F = mesh.F
     h = mesh.h
     face_edges = mesh.face_edges
-    edges = mesh.edges
+    face_forward = mesh.face_forward
     edge_key = mesh.edge_key
     faces = ws.region_faces
     face_d2 = ws.region_d2
@@ -403,11 +407,12 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
             if dp < r2 and dq < r2:
                 continue
             e = face_edges[f, j]
-            a = edges[e, 0]
-            b = edges[e, 1]
-            forward = F[f, j] == a
+            forward = (face_forward[f] >> j) & 1 != 0
             if edge_mark[e, 0] != edge_stamp:
                 edge_mark[e, 0] = edge_stamp
+                j1 = j + 1 if j < 2 else 0
+                a = F[f, j] if forward else F[f, j1]
+                b = F[f, j1] if forward else F[f, j]
                 # One call site (each inlined copy costs compile time): d2 of a, then of b.
                 da = dp if forward else dq
                 db = dq if forward else dp
