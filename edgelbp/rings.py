@@ -182,19 +182,18 @@ def _face_forward(faces: np.ndarray, face_edges: np.ndarray, edges: np.ndarray) 
 
 
 class _KernelArgs(NamedTuple):
-    """The ring kernel's mesh (the first eleven, ``Mesh(*args[:11])``) and parameters."""
+    """The ring kernel's mesh (the first ten, ``Mesh(*args[:10])``) and parameters."""
 
     vertices: np.ndarray
     faces: np.ndarray
     face_edges: np.ndarray
-    edges: np.ndarray
+    face_forward: np.ndarray
     edge_key: np.ndarray
     face_neighbors: np.ndarray
     vertex_face_ptr: np.ndarray
     vertex_face_idx: np.ndarray
     normals: np.ndarray
     h: np.ndarray
-    face_forward: np.ndarray
     radii: np.ndarray
     samples: int
     hole_tolerance: float
@@ -217,7 +216,7 @@ def _prepare_mesh(vertices, faces, h, radius, rings, samples, hole_tolerance, re
         mesh.vertices,
         _unsigned(mesh.faces),
         _unsigned(mesh.face_edges),
-        _unsigned(mesh.edges),
+        _face_forward(mesh.faces, mesh.face_edges, mesh.edges),
         # Cut points are ordered by edge id (the canonical traversal): the input's ids.
         mesh.edge_key,
         mesh.face_neighbors,
@@ -225,7 +224,6 @@ def _prepare_mesh(vertices, faces, h, radius, rings, samples, hole_tolerance, re
         _unsigned(mesh.vertex_face_idx),
         mesh.to_new(topo.normals),
         mesh.to_new(h),
-        _face_forward(mesh.faces, mesh.face_edges, mesh.edges),
         ring_radii(radius, rings),
         samples,
         hole_tolerance,
@@ -245,8 +243,8 @@ def _run_kernel(args: _KernelArgs, n_faces: int, lo: int, hi: int):
     Returns values, transitions (hi - lo, rings) int16, reason (hi - lo,) int8, start
     (hi - lo, 3) and the last workspace used (for one vertex, its rings).
     """
-    mesh = _kernels.Mesh(*args[:11])
-    nr, n_edges = len(args.radii), len(args.edges)
+    mesh = _kernels.Mesh(*args[:10])
+    nr, n_edges = len(args.radii), len(args.edge_key)
     values = np.full((hi - lo, nr), -1, np.int16)
     transitions = np.full((hi - lo, nr), -1, np.int16)
     reason = np.zeros(hi - lo, np.int8)

@@ -28,7 +28,7 @@ def _setup(h=None, radius=2.5, rings=1):
     if h is None:
         h = v[:, 0].copy()
     topo, args = _prepare(v, f, h, radius, rings, P, 0.5)
-    mesh = k.Mesh(*args[:11])
+    mesh = k.Mesh(*args[:10])
     marks = k.Marks(
         np.full(topo.n_faces, -1, np.int32),
         np.full((topo.n_edges, 2), k._NONE, np.uint32),

@@ -190,7 +190,7 @@ def test_stamp_clock_wrap_leaves_no_stale_marks():
     v, f = grid_mesh(25, 25)
     h = np.random.default_rng(3).random(len(v))
     topo, args = _prepare(v, f, h, 4.0, 5, 15, 0.5)
-    mesh, radii = _kernels.Mesh(*args[:11]), args[11]
+    mesh, radii = _kernels.Mesh(*args[:10]), args[10]
     centre = 12 * 25 + 12
     expected = edge_lbp(v, f, h, 4.0, rings=5, samples=15)
     stale = _kernels.Marks(
@@ -247,7 +247,7 @@ def test_workspace_growth_gives_the_codes_of_a_large_workspace():
     h = np.random.default_rng(4).random(len(v))
     topo, args = _prepare(v, f, h, 15.0, 5, 15, 0.5)
     n = len(v)
-    mesh = _kernels.Mesh(*args[:11])
+    mesh = _kernels.Mesh(*args[:10])
     marks = _kernels._new_marks(len(topo.faces), len(topo.edges))
 
     def block(cap):

@@ -163,15 +163,14 @@ def callable_stage(stage):
     return njit(stage.py_func, error_model="numpy", _nrt=False)
 
 
-# The mesh as the kernels read it. F, face_edges, edges and vf_idx are uint32. Edge e is
-# oriented edges[e, 0] -> edges[e, 1] (cut parameters, cut order) and cut points are ordered by
-# edge_key[e], so a caller that renumbers the mesh internally gets the same bits by passing
-# each edge's original orientation and id. Bit j of the uint8 face_forward[f] says that face
-# f's edge j, from corner j to corner j + 1, is oriented that way (edges[e, 0] == F[f, j]):
-# the kernels take an edge's ends from the face's own row, not from a load of edges[e].
-Mesh = namedtuple(
-    "Mesh", "V F face_edges edges edge_key face_nb vf_ptr vf_idx normals h face_forward"
-)
+# The mesh as the kernels read it. F, face_edges and vf_idx are uint32. Edge e is oriented
+# edges[e, 0] -> edges[e, 1] (cut parameters, cut order; ``edges`` of the topology) and cut
+# points are ordered by edge_key[e], so a caller that renumbers the mesh internally gets the
+# same bits by passing each edge's original orientation and id. The orientation is given per
+# face: bit j of the uint8 face_forward[f] is set when face edge j, from corner j to corner
+# j + 1, is oriented that way (edges[e, 0] == F[f, j]), so that the kernels take an edge's
+# ends from the face's own row instead of a dependent load of edges[e] (1.08x the kernel).
+Mesh = namedtuple("Mesh", "V F face_edges face_forward edge_key face_nb vf_ptr vf_idx normals h")
 
 # Per-thread marks, reset only when the clock wraps: int32 face stamps (the face is in the
 # current vertex's region), uint32 edge (stamp, cuts) pairs (one cache line; the edge was cut
@@ -417,12 +416,12 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
                 da = dp if forward else dq
                 db = dq if forward else dp
                 c, tlo, thi = _edge_cuts(V, a, b, da, db, vx, vy, vz, r2)
-                first = np.uint32(nmade)
-                edge_mark[e, 1] = np.uint32(first << 2 | c)
+                first_cut = np.uint32(nmade)
+                edge_mark[e, 1] = np.uint32(first_cut << 2 | c)
                 nmade += c
                 for rt in range(c):
                     t = tlo if rt == 0 else thi
-                    cid = np.uint32(first + rt)
+                    cid = np.uint32(first_cut + rt)
                     if t == 0.0:
                         for d in range(3):
                             cut_pos[cid, d] = V[a, d]
@@ -443,11 +442,11 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
                     new_cuts[ncut] = cid
                     ncut += 1
             else:
-                first = np.uint32(edge_mark[e, 1] >> 2)
+                first_cut = np.uint32(edge_mark[e, 1] >> 2)
                 c = np.int64(edge_mark[e, 1] & 3)
             for rr in range(c):
                 rt = rr if forward else c - 1 - rr
-                face_cuts[nfc] = first + rt
+                face_cuts[nfc] = first_cut + rt
                 nfc += 1
         if nfc == 0:
             continue
