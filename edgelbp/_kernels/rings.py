@@ -802,13 +802,14 @@ def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start):
                 sx,
                 sy,
                 sz,
+                ws.dist_sum,
             )
         out_val[k], out_tr[k] = _sample_ring(k, ws, hv, P)
     return ADMISSIBLE
 
 
 @_stage
-def _closest_to_start(pos, hs, ids, nk, sx, sy, sz):
+def _closest_to_start(pos, hs, ids, nk, sx, sy, sz, d2):
     """Index of the ring point closest to the start point p~ of the largest ring.
 
     Mirror-symmetric neighbourhoods put two points at the same distance (up to rounding that
@@ -817,20 +818,20 @@ def _closest_to_start(pos, hs, ids, nk, sx, sy, sz):
     counter-clockwise from p~: that turns with the normal, so flipping the faces would move
     the start and change the code.
     """
+    # The squared distances go to the scratch ``d2`` on the first pass, so that the second
+    # reads them instead of gathering the points again.
     dbest = np.inf
     for q in range(nk):
         dx = pos[ids[q], 0] - sx
         dy = pos[ids[q], 1] - sy
         dz = pos[ids[q], 2] - sz
-        dbest = min(dbest, dx * dx + dy * dy + dz * dz)
+        d2[q] = dx * dx + dy * dy + dz * dz
+        dbest = min(dbest, d2[q])
     tol = dbest * (1.0 + 1e-9)
     ibest = -1
     hbest = -np.inf
     for q in range(nk):
-        dx = pos[ids[q], 0] - sx
-        dy = pos[ids[q], 1] - sy
-        dz = pos[ids[q], 2] - sz
-        if dx * dx + dy * dy + dz * dz > tol:
+        if d2[q] > tol:
             continue
         hq = hs[ids[q]]
         if ibest < 0 or hq > hbest + 1e-12 * max(abs(hq), abs(hbest), 1.0):
