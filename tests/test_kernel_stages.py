@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from edgelbp._kernels import rings as k
-from edgelbp.rings import _prepare, _ring_is_clockwise, _sample_points
+from edgelbp.mesh import topology
+from edgelbp.rings import _face_forward, _prepare, _ring_is_clockwise, _sample_points
 from edgelbp.synthetic import grid_mesh
 
 SIZE = 21
@@ -83,19 +84,35 @@ def test_region_reaching_the_boundary_is_refused():
 def test_cuts_are_the_edge_circle_crossings():
     r = 2.5
     topo, mesh, marks, ws = _setup()
-    reason, ncut, ncrossing, nslot = _cut(mesh, marks, ws, r)
+    reason, ncut, ncrossing, nmade = _cut(mesh, marks, ws, r)
     assert reason == k.ADMISSIBLE
     v, e = topo.vertices, topo.edges
     d = np.linalg.norm(v[e] - v[CENTRE], axis=2)
     # No vertex lies on the circle (r^2 is not an integer): a cut per edge with one end inside.
     assert ncut == int(((d[:, 0] < r) != (d[:, 1] < r)).sum())
     cuts = ws.new_cuts[:ncut]
+    # Cut ids are dense, in the order they are made.
+    assert nmade == ncut and np.array_equal(cuts, np.arange(ncut))
     assert np.allclose(np.linalg.norm(ws.cut_pos[cuts] - v[CENTRE], axis=1), r)
     # Each cut point is on two chords, to two other cut points.
     assert (ws.cut_link[cuts] != k._NONE).all()
     assert (ws.cut_link[cuts, 0] != ws.cut_link[cuts, 1]).all()
     # h = x is linear: interpolated h is the cut's x.
     assert np.allclose(ws.cut_h[cuts], ws.cut_pos[cuts, 0])
+
+
+def test_face_forward_gives_each_face_edge_its_orientation():
+    # The kernel takes edge j's ends from the face's corners j, j + 1 in the order bit j says.
+    v, f = grid_mesh(6, 6)
+    f[::2] = f[::2, ::-1]  # half the faces turned over
+    topo = topology(v, f)
+    forward = _face_forward(topo.faces, topo.face_edges, topo.edges)
+    assert forward.dtype == np.uint8 and 0 < forward.min() and forward.max() < 7
+    for j in range(3):
+        bit = (forward >> j) & 1 == 1
+        here, there = topo.faces[:, j], topo.faces[:, (j + 1) % 3]
+        ends = np.stack([np.where(bit, here, there), np.where(bit, there, here)], axis=1)
+        assert np.array_equal(topo.edges[topo.face_edges[:, j]], ends)
 
 
 def test_chaining_gives_one_loop_close_to_the_circle():

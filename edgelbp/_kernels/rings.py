@@ -169,7 +169,7 @@ def callable_stage(stage):
 # same bits by passing each edge's original orientation and id. The orientation is given per
 # face: bit j of the uint8 face_forward[f] is set when face edge j, from corner j to corner
 # j + 1, is oriented that way (edges[e, 0] == F[f, j]), so that the kernels take an edge's
-# ends from the face's own row instead of a dependent load of edges[e] (1.08x the kernel).
+# ends from the face's own row instead of a dependent load of edges[e].
 Mesh = namedtuple("Mesh", "V F face_edges face_forward edge_key face_nb vf_ptr vf_idx normals h")
 
 # Per-thread marks, reset only when the clock wraps: int32 face stamps (the face is in the
