@@ -172,13 +172,22 @@ def _unsigned(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.int32).view(np.uint32)
 
 
+def _face_forward(faces: np.ndarray, face_edges: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    # Bit j: face edge j runs from corner j to corner j + 1 as the edge is oriented. The ring
+    # kernel then takes an edge's ends from the face's row instead of loading edges[e].
+    forward = np.zeros(len(faces), np.uint8)
+    for j in range(3):
+        forward |= (edges[face_edges[:, j], 0] == faces[:, j]).astype(np.uint8) << j
+    return forward
+
+
 class _KernelArgs(NamedTuple):
     """The ring kernel's mesh (the first ten, ``Mesh(*args[:10])``) and parameters."""
 
     vertices: np.ndarray
     faces: np.ndarray
     face_edges: np.ndarray
-    edges: np.ndarray
+    face_forward: np.ndarray
     edge_key: np.ndarray
     face_neighbors: np.ndarray
     vertex_face_ptr: np.ndarray
@@ -207,7 +216,7 @@ def _prepare_mesh(vertices, faces, h, radius, rings, samples, hole_tolerance, re
         mesh.vertices,
         _unsigned(mesh.faces),
         _unsigned(mesh.face_edges),
-        _unsigned(mesh.edges),
+        _face_forward(mesh.faces, mesh.face_edges, mesh.edges),
         # Cut points are ordered by edge id (the canonical traversal): the input's ids.
         mesh.edge_key,
         mesh.face_neighbors,
@@ -235,7 +244,7 @@ def _run_kernel(args: _KernelArgs, n_faces: int, lo: int, hi: int):
     (hi - lo, 3) and the last workspace used (for one vertex, its rings).
     """
     mesh = _kernels.Mesh(*args[:10])
-    nr, n_edges = len(args.radii), len(args.edges)
+    nr, n_edges = len(args.radii), len(args.edge_key)
     values = np.full((hi - lo, nr), -1, np.int16)
     transitions = np.full((hi - lo, nr), -1, np.int16)
     reason = np.zeros(hi - lo, np.int8)

@@ -124,19 +124,18 @@ def _edge_cuts(V, a, b, ca, cb, vx, vy, vz, r2):
     A = dx * dx + dy * dy + dz * dz
     B = (V[a, 0] - vx) * dx + (V[a, 1] - vy) * dy + (V[a, 2] - vz) * dz
     C = ca - r2
-    if ina:  # a inside, b outside: the larger root
-        if cb == r2:
-            return 1, 1.0, 1.0
+    if ina or inb:
+        # One end inside: with a inside (sign 1) the larger root -C / (B + s), with b inside
+        # (sign -1) the smaller root C / (-B + s). One formula with the sign (products by
+        # +-1 are exact, so the same bits as two branches) and selects: which end is inside
+        # is a coin toss the CPU would mispredict.
+        sign = 1.0 if ina else -1.0
         s = np.sqrt(max(B * B - A * C, 0.0))
-        den = B + s
-        t = -C / den if den > 0.0 else 1.0
+        den = sign * B + s
+        t = (-sign * C) / den if den > 0.0 else (1.0 if ina else 0.0)
         t = min(max(t, 0.0), 1.0)
-        return 1, t, t
-    if inb:  # a outside, b inside: the smaller root
-        s = np.sqrt(max(B * B - A * C, 0.0))
-        den = -B + s
-        t = C / den if den > 0.0 else 0.0
-        t = min(max(t, 0.0), 1.0)
+        if ina and cb == r2:
+            t = 1.0
         return 1, t, t
     if B >= 0.0 or -B >= A:
         return 0, 0.0, 0.0
@@ -164,15 +163,19 @@ def callable_stage(stage):
     return njit(stage.py_func, error_model="numpy", _nrt=False)
 
 
-# The mesh as the kernels read it. F, face_edges, edges and vf_idx are uint32. Edge e is
-# oriented edges[e, 0] -> edges[e, 1] (cut parameters, cut order) and cut points are ordered by
-# edge_key[e], so a caller that renumbers the mesh internally gets the same bits by passing
-# each edge's original orientation and id.
-Mesh = namedtuple("Mesh", "V F face_edges edges edge_key face_nb vf_ptr vf_idx normals h")
+# The mesh as the kernels read it. F, face_edges and vf_idx are uint32. Edge e is oriented
+# edges[e, 0] -> edges[e, 1] (cut parameters, cut order; ``edges`` of the topology) and cut
+# points are ordered by edge_key[e], so a caller that renumbers the mesh internally gets the
+# same bits by passing each edge's original orientation and id. The orientation is given per
+# face: bit j of the uint8 face_forward[f] is set when face edge j, from corner j to corner
+# j + 1, is oriented that way (edges[e, 0] == F[f, j]), so that the kernels take an edge's
+# ends from the face's own row instead of a dependent load of edges[e].
+Mesh = namedtuple("Mesh", "V F face_edges face_forward edge_key face_nb vf_ptr vf_idx normals h")
 
 # Per-thread marks, reset only when the clock wraps: int32 face stamps (the face is in the
-# current vertex's region), uint32 edge (stamp, slot) pairs (one cache line; the edge was cut
-# at ring `stamp - face stamp`, its cuts are slot 2 * slot + rt) and the thread's clock (1,).
+# current vertex's region), uint32 edge (stamp, cuts) pairs (one cache line; the edge was cut
+# at ring `stamp - face stamp`, its c cuts are ids first .. first + c - 1, stored as
+# first << 2 | c) and the thread's clock (1,).
 Marks = namedtuple("Marks", "face_tag edge_mark clock")
 
 # One thread's scratch for one vertex; sized by the face capacity ``cap`` (see _alloc_workspace).
@@ -185,8 +188,8 @@ Workspace = namedtuple(
         "crossing",  # (cap,) region positions of the faces that cross the current sphere
         "blocked_face",  # (3 cap,) face across an edge the region could not cross yet (-1, -2)
         "blocked_gap2",  # (3 cap,) that edge's squared distance to the vertex
-        # Cut points, numbered 2 * slot + rt across all rings (slot: an edge cut at one ring).
-        "slot_cuts",  # (3 cap nr,) number of cuts (0, 1, 2) of each slot's edge
+        # Cut points, numbered in the order they are made, across all rings: dense, so that
+        # one vertex's cut points stay in few cache lines.
         "cut_pos",  # (6 cap nr, 3)
         "cut_h",  # (6 cap nr,)
         "cut_key",  # (6 cap nr,) canonical order: 2 * edge_key + rt
@@ -224,7 +227,6 @@ def _alloc_workspace(cap: int, nr: int, P: int) -> Workspace:
         np.empty(cap, np.uint32),
         np.empty(3 * cap, np.int32),
         np.empty(3 * cap, np.float64),
-        np.empty(3 * cap * nr, np.int8),
         np.empty((6 * cap * nr, 3), np.float64),
         np.empty(6 * cap * nr, np.float64),
         np.empty(6 * cap * nr, np.int64),
@@ -285,7 +287,6 @@ def _grow_region(mesh, vx, vy, vz, r2, stamp, face_tag, ws, nf, head, nblocked):
     """
     V = mesh.V
     F = mesh.F
-    edges = mesh.edges
     face_nb = mesh.face_nb
     faces = ws.region_faces
     face_d2 = ws.region_d2
@@ -322,11 +323,12 @@ def _grow_region(mesh, vx, vy, vz, r2, stamp, face_tag, ws, nf, head, nblocked):
             dq = face_d2[li, j1]
             gap = 0.0
             if not (dp < r2 or dq < r2):
-                e = mesh.face_edges[f, j]
-                forward = edges[e, 0] == F[f, j]
+                forward = (mesh.face_forward[f] >> j) & 1 != 0
+                a = F[f, j] if forward else F[f, j1]
+                b = F[f, j1] if forward else F[f, j]
                 da = dp if forward else dq
                 db = dq if forward else dp
-                gap = _edge_gap2(V, edges[e, 0], edges[e, 1], da, db, vx, vy, vz)
+                gap = _edge_gap2(V, a, b, da, db, vx, vy, vz)
             if gap < r2:
                 why = _why_not_crossed(g, nf, cap)
                 if why != ADMISSIBLE:
@@ -353,26 +355,25 @@ def _link(cut_link, a, b):
 
 
 @_stage
-def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, crossing_from, nslot):
+def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, crossing_from, nmade):
     """SPEC cut points and chords of the faces that cross the sphere of radius r.
 
     Faces ``crossing_from`` .. ``nf`` of the region are new; the first ``ncrossing`` of
     ``ws.crossing`` crossed the previous sphere (faces wholly inside stay inside). Each edge is
-    cut once per ring (``edge_stamp``), its cuts numbered 2 * slot + rt along
-    edges[e, 0] -> edges[e, 1]; each crossing face joins its cut points pairwise by chords
-    (``ws.cut_link``). Returns (reason, ncut, ncrossing, nslot); the ring's cut ids are
-    ``ws.new_cuts[:ncut]``.
+    cut once per ring (``edge_stamp``), its cuts numbered on from ``nmade`` (the vertex's cut
+    points so far) along edges[e, 0] -> edges[e, 1]; each crossing face joins its cut points
+    pairwise by chords (``ws.cut_link``). Returns (reason, ncut, ncrossing, nmade); the ring's
+    cut ids are ``ws.new_cuts[:ncut]``.
     """
     V = mesh.V
     F = mesh.F
     h = mesh.h
     face_edges = mesh.face_edges
-    edges = mesh.edges
+    face_forward = mesh.face_forward
     edge_key = mesh.edge_key
     faces = ws.region_faces
     face_d2 = ws.region_d2
     crossing = ws.crossing
-    slot_cuts = ws.slot_cuts
     cut_pos = ws.cut_pos
     cut_h = ws.cut_h
     cut_key = ws.cut_key
@@ -397,7 +398,7 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
         crossing[keep] = li
         keep += 1
         # Cut points around the face boundary, in walking order. An edge with both ends
-        # inside has no cut and gets no slot; cuts are along edges[e, 0] -> edges[e, 1].
+        # inside has no cut and gets no mark; cuts are along edges[e, 0] -> edges[e, 1].
         nfc = 0
         for j in range(3):
             dp = dd0 if j == 0 else (dd1 if j == 1 else dd2)
@@ -405,22 +406,22 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
             if dp < r2 and dq < r2:
                 continue
             e = face_edges[f, j]
-            a = edges[e, 0]
-            b = edges[e, 1]
-            forward = F[f, j] == a
+            forward = (face_forward[f] >> j) & 1 != 0
             if edge_mark[e, 0] != edge_stamp:
                 edge_mark[e, 0] = edge_stamp
-                s = np.uint32(nslot)
-                nslot += 1
-                edge_mark[e, 1] = s
+                j1 = j + 1 if j < 2 else 0
+                a = F[f, j] if forward else F[f, j1]
+                b = F[f, j1] if forward else F[f, j]
                 # One call site (each inlined copy costs compile time): d2 of a, then of b.
                 da = dp if forward else dq
                 db = dq if forward else dp
                 c, tlo, thi = _edge_cuts(V, a, b, da, db, vx, vy, vz, r2)
-                slot_cuts[s] = c
+                first_cut = np.uint32(nmade)
+                edge_mark[e, 1] = np.uint32(first_cut << 2 | c)
+                nmade += c
                 for rt in range(c):
                     t = tlo if rt == 0 else thi
-                    cid = np.uint32(2 * s + rt)
+                    cid = np.uint32(first_cut + rt)
                     if t == 0.0:
                         for d in range(3):
                             cut_pos[cid, d] = V[a, d]
@@ -441,16 +442,16 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
                     new_cuts[ncut] = cid
                     ncut += 1
             else:
-                s = edge_mark[e, 1]
-                c = slot_cuts[s]
+                first_cut = np.uint32(edge_mark[e, 1] >> 2)
+                c = np.int64(edge_mark[e, 1] & 3)
             for rr in range(c):
                 rt = rr if forward else c - 1 - rr
-                face_cuts[nfc] = 2 * s + rt
+                face_cuts[nfc] = first_cut + rt
                 nfc += 1
         if nfc == 0:
             continue
         if nfc & 1:
-            return DEGENERATE, ncut, keep, nslot
+            return DEGENERATE, ncut, keep, nmade
         # The first cut point is an exit when the walk starts inside; pair exit -> next entry.
         first = 0 if in0 else 1
         for q in range(nfc // 2):
@@ -460,10 +461,10 @@ def _cut_ring(mesh, vx, vy, vz, r2, edge_stamp, edge_mark, ws, nf, ncrossing, cr
             exit_cut = face_cuts[np.uint32(qa if qa < nfc else qa - nfc)]
             entry_cut = face_cuts[np.uint32(qb if qb < nfc else qb - nfc)]
             if not _link(cut_link, exit_cut, entry_cut):
-                return DEGENERATE, ncut, keep, nslot
+                return DEGENERATE, ncut, keep, nmade
             if not _link(cut_link, entry_cut, exit_cut):
-                return DEGENERATE, ncut, keep, nslot
-    return ADMISSIBLE, ncut, keep, nslot
+                return DEGENERATE, ncut, keep, nmade
+    return ADMISSIBLE, ncut, keep, nmade
 
 
 @_stage
@@ -518,7 +519,9 @@ def _choose_loop(ws, ncut, hole_tol):
                 return DEGENERATE, 0, best_row
             cut_chained[cur] = True
             loop[nl] = cur
-            nxt = cut_link[cur, 1] if cut_link[cur, 0] == prev else cut_link[cur, 0]
+            # The link that is not prev (links are symmetric, so prev is one of the two),
+            # without a branch: which one it is is a coin toss the CPU mispredicts.
+            nxt = cut_link[cur, 0] ^ cut_link[cur, 1] ^ prev
             prev = cur
             cur = nxt
             px, py, pz = cx, cy, cz
@@ -750,7 +753,7 @@ def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start):
         return nf
     # Counters start as int64, not literal 0: a literal makes Numba compile each stage twice,
     # once for Literal[int](0) on the first typing pass and again for int64.
-    head = nblocked = ncrossing = crossing_from = nslot = np.int64(0)
+    head = nblocked = ncrossing = crossing_from = nmade = np.int64(0)
     for k in range(nr):
         r2 = radii[k] * radii[k]
         res, nf, head, nblocked = _grow_region(
@@ -758,7 +761,7 @@ def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start):
         )
         if res != ADMISSIBLE:
             return res
-        res, ncut, ncrossing, nslot = _cut_ring(
+        res, ncut, ncrossing, nmade = _cut_ring(
             mesh,
             vx,
             vy,
@@ -770,7 +773,7 @@ def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start):
             nf,
             ncrossing,
             crossing_from,
-            nslot,
+            nmade,
         )
         if res != ADMISSIBLE:
             return res
@@ -799,13 +802,14 @@ def _vertex(v, mesh, radii, P, hole_tol, marks, ws, out_val, out_tr, out_start):
                 sx,
                 sy,
                 sz,
+                ws.dist_sum,
             )
         out_val[k], out_tr[k] = _sample_ring(k, ws, hv, P)
     return ADMISSIBLE
 
 
 @_stage
-def _closest_to_start(pos, hs, ids, nk, sx, sy, sz):
+def _closest_to_start(pos, hs, ids, nk, sx, sy, sz, d2):
     """Index of the ring point closest to the start point p~ of the largest ring.
 
     Mirror-symmetric neighbourhoods put two points at the same distance (up to rounding that
@@ -814,20 +818,20 @@ def _closest_to_start(pos, hs, ids, nk, sx, sy, sz):
     counter-clockwise from p~: that turns with the normal, so flipping the faces would move
     the start and change the code.
     """
+    # The squared distances go to the scratch ``d2`` on the first pass, so that the second
+    # reads them instead of gathering the points again.
     dbest = np.inf
     for q in range(nk):
         dx = pos[ids[q], 0] - sx
         dy = pos[ids[q], 1] - sy
         dz = pos[ids[q], 2] - sz
-        dbest = min(dbest, dx * dx + dy * dy + dz * dz)
+        d2[q] = dx * dx + dy * dy + dz * dz
+        dbest = min(dbest, d2[q])
     tol = dbest * (1.0 + 1e-9)
     ibest = -1
     hbest = -np.inf
     for q in range(nk):
-        dx = pos[ids[q], 0] - sx
-        dy = pos[ids[q], 1] - sy
-        dz = pos[ids[q], 2] - sz
-        if dx * dx + dy * dy + dz * dz > tol:
+        if d2[q] > tol:
             continue
         hq = hs[ids[q]]
         if ibest < 0 or hq > hbest + 1e-12 * max(abs(hq), abs(hbest), 1.0):
