@@ -20,6 +20,7 @@ from typing import IO, Any
 import numpy as np
 
 __all__ = [
+    "atomic_path",
     "atomic_save_npz",
     "atomic_write_bytes",
     "atomic_write_text",
@@ -30,13 +31,14 @@ __all__ = [
 _MODES = ("wb", "w", "wt")
 
 
-def _open_temporary(path: Path) -> tuple[int, Path]:
-    """Create a fresh temporary file next to ``path``; return its descriptor and path."""
+def _open_temporary(path: Path, suffix: str = "") -> tuple[int, Path]:
+    """Create a fresh temporary file next to ``path``, its name ending in ``suffix``; return its
+    descriptor and path."""
     # os.open with 0o666 (rather than tempfile.mkstemp's 0o600) lets the umask decide the
     # permissions, as for a file opened normally.
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
     for _ in range(100):
-        tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp{suffix}")
         try:
             return os.open(tmp, flags, 0o666), tmp
         except FileExistsError:
@@ -58,6 +60,51 @@ def _fsync_directory(directory: Path) -> None:
         pass
     finally:
         os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path]:
+    """A fresh temporary file beside ``path`` that replaces it when the block ends without error.
+
+    For writers that take a file name rather than a file object (PyMeshLab's
+    ``save_current_mesh`` picks its format by the name's extension: pass it as ``suffix``).
+
+    Parameters
+    ----------
+    path : str or path-like
+        Destination. Its directory must exist. An existing file is replaced (keeping its
+        permission bits) only once the block has written the temporary file completely.
+    suffix : str
+        The end of the temporary file's name (e.g. ``'.ply'``).
+
+    Yields
+    ------
+    Path
+        The temporary file (created empty): write the content to it by name.
+
+    Raises
+    ------
+    OSError
+        If the directory does not exist or is not writable (nothing is left behind).
+    """
+    path = Path(path)
+    fd, tmp = _open_temporary(path, suffix)
+    os.close(fd)
+    try:
+        yield tmp
+        fd = os.open(tmp, os.O_RDWR | getattr(os, "O_BINARY", 0))  # the content, durably
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        with contextlib.suppress(OSError):
+            os.chmod(tmp, stat.S_IMODE(os.stat(path).st_mode))
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    _fsync_directory(path.parent)
 
 
 @contextlib.contextmanager
@@ -91,25 +138,9 @@ def atomic_writer(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO
     """
     if mode not in _MODES:
         raise ValueError(f"mode must be one of {_MODES}, got {mode!r}: use 'wb' or 'w'")
-    path = Path(path)
-    fd, tmp = _open_temporary(path)
-    try:
-        if "b" in mode:
-            fh: IO[Any] = os.fdopen(fd, "wb")
-        else:
-            fh = os.fdopen(fd, "w", encoding="utf-8")
-        with fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
-        with contextlib.suppress(OSError):
-            os.chmod(tmp, stat.S_IMODE(os.stat(path).st_mode))
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    _fsync_directory(path.parent)
+    encoding = None if "b" in mode else "utf-8"
+    with atomic_path(path) as tmp, open(tmp, mode, encoding=encoding) as fh:
+        yield fh
 
 
 def check_writable_folder(path: str | os.PathLike[str]) -> str | None:

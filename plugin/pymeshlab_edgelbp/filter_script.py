@@ -39,7 +39,6 @@ import keyword
 import math
 import os
 import re
-import tempfile
 import typing
 from dataclasses import dataclass, field
 from functools import cache
@@ -50,6 +49,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 import pymeshlab
+
+from edgelbp._files import atomic_write_text
 
 from .filters import FILTERS, FilterError
 
@@ -589,12 +590,5 @@ def save_filter_script(
     lines.append("</FilterScript>")
     if not out.resolve().parent.is_dir():
         raise ScriptError(f"{out}: the folder {out.parent} does not exist: create it first")
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.resolve().parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write("\n".join(lines) + "\n")
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_text(out, "\n".join(lines) + "\n")
     return out

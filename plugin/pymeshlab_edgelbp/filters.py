@@ -9,16 +9,14 @@ name, colours, texture and every other attribute. A failure raises :class:`Filte
 
 from __future__ import annotations
 
-import contextlib
 import os
-import secrets
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pymeshlab
 
-from edgelbp._files import check_writable_folder
+from edgelbp._files import atomic_path, check_writable_folder
 from edgelbp.distances import distance_matrix
 from edgelbp.errors import EdgeLBPError
 from edgelbp.io import NOT_ADMISSIBLE, MeshData, compute_codes
@@ -572,15 +570,8 @@ def save(ms: pymeshlab.MeshSet, path: str | os.PathLike[str], **kwargs: Any) -> 
     options = {"save_vertex_quality": ms.current_mesh().has_vertex_scalar(), **flags, **kwargs}
     # Atomically: PyMeshLab writes a temporary .ply beside the output, renamed over it only
     # once complete, so a failed or interrupted save never leaves half a file.
-    target = out.resolve()
-    tmp = target.with_name(f".{target.stem}.{secrets.token_hex(6)}.tmp.ply")
-    try:
-        with keep_working_directory():
-            ms.save_current_mesh(str(tmp), **options)
-        os.replace(tmp, target)
-    finally:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
+    with atomic_path(out.resolve(), ".ply") as tmp, keep_working_directory():
+        ms.save_current_mesh(str(tmp), **options)
     return out
 
 
