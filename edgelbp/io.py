@@ -36,10 +36,10 @@ from numpy.typing import ArrayLike
 from ._files import atomic_writer, check_writable_folder
 from ._mesh_files import (
     COMPRESSED,
-    OBJ_FACE,
-    declared_vertex_count,
     float32_note,
     obj_bad_face,
+    obj_lines,
+    off_vertex_count,
     ply_header,
     read_ply_colours,
     readable_copy,
@@ -244,7 +244,12 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
         if n == 0:
             raise MeshError(f"{p} holds an empty mesh (no vertices): pass a mesh with a surface")
         header = ply_header(source) if ext.lower() == ".ply" else None
-        declared = declared_vertex_count(source) if header is None else header.vertex_count
+        obj = source.read_bytes() if ext.lower() == ".obj" else None
+        obj_vertices, obj_faces = obj_lines(obj) if obj is not None else (None, None)
+        if header is not None:
+            declared = header.vertex_count
+        else:
+            declared = obj_vertices if obj is not None else off_vertex_count(source)
         if declared is not None and n < declared:
             raise MeshError(
                 f"{p}: {declared - n} of its {declared} vertices have NaN or infinite "
@@ -256,10 +261,8 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
                 "mesh; reconstruct a surface first (e.g. MeshLab's screened Poisson filter)"
             )
         raw_f = mesh.face_matrix()
-        if ext.lower() == ".obj" and (
-            raw_f.max() >= n or mesh.face_number() < len(OBJ_FACE.findall(source.read_bytes()))
-        ):
-            bad = obj_bad_face(source)
+        if obj is not None and (raw_f.max() >= n or mesh.face_number() < obj_faces):
+            bad = obj_bad_face(obj)
             if bad is not None:
                 raise MeshError(
                     f"{p}: {bad} (MeshLab would drop or misread that face): the face list is "
