@@ -451,15 +451,21 @@ def code_histogram(labels: np.ndarray, mask: np.ndarray, nbins: int) -> np.ndarr
     ``mask`` is (n,) for all columns of ``labels`` (n, k) or (n, k) for each its own (codes
     of several radii); None when any column has no vertex.
     """
+    counts = _code_counts(labels, mask, nbins)
+    totals = counts.sum(axis=1, keepdims=True)
+    return None if (totals == 0).any() else counts / totals
+
+
+def _code_counts(labels: np.ndarray, mask: np.ndarray, nbins: int) -> np.ndarray:
+    """(k, nbins) int64 counts of each column of ``labels`` over ``mask`` ((n,) or (n, k))."""
     labels = np.asarray(labels)
     mask = np.broadcast_to(np.asarray(mask).reshape(len(labels), -1), labels.shape)
-    rows = []
-    for k in range(labels.shape[1]):
-        chosen = labels[mask[:, k], k].astype(np.int64)
-        if chosen.size == 0:
-            return None
-        rows.append(np.bincount(chosen, minlength=nbins) / float(chosen.size))
-    return np.stack(rows)
+    return np.stack(
+        [
+            np.bincount(labels[mask[:, k], k].astype(np.int64), minlength=nbins)
+            for k in range(labels.shape[1])
+        ]
+    )
 
 
 def background_score(
@@ -611,10 +617,7 @@ def code_evidence(
         )
     q = (q + _QUERY_FLOOR) / (q + _QUERY_FLOOR).sum(axis=1, keepdims=True)
     admissible = np.broadcast_to(np.reshape(admissible, (len(labels), -1)), labels.shape)
-    outside = admissible & background_mask[:, None]
-    b = np.stack(
-        [np.bincount(labels[outside[:, k], k], minlength=nbins) + 1.0 for k in range(len(q))]
-    )
+    b = _code_counts(labels, admissible & background_mask[:, None], nbins) + 1.0
     b /= b.sum(axis=1, keepdims=True)
     ratio = np.log(q) - np.log(b)
     column = np.arange(labels.shape[1])
