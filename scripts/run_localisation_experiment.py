@@ -178,9 +178,8 @@ def run_model(folder: Path, entry: dict, radii: list[float], window: float, metr
         "query_kind": entry["query_kind"],
         "region_fraction": entry["region_fraction"],
         "n_vertices": mesh.n_vertices,
-        "edgelbp": score(truth, res.score, res.region) | {"best_iou": best_iou(res.score, truth)},
-        "edgelbp_cut": score(truth, cut.score, cut.region)
-        | {"best_iou": best_iou(cut.score, truth)},
+        "edgelbp": score(truth, res.score, res.region, best=True),
+        "edgelbp_cut": score(truth, cut.score, cut.region, best=True),
         "edgelbp_otsu": score(truth, res.distance, threshold_region(res.distance, "otsu")[0]),
         "baseline": score(truth, base_d, base_region),
         "threshold": res.threshold,
