@@ -2,7 +2,28 @@
 
 from __future__ import annotations
 
+import platform
 import subprocess
+
+
+def cpu_model() -> str:
+    """The CPU's model name as ``lscpu`` gives it (else the platform's, else 'unknown CPU')."""
+    try:
+        text = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        text = ""
+    for line in text.splitlines():
+        if line.startswith("Model name:"):
+            return line.split(":", 1)[1].strip()
+    return platform.processor() or "unknown CPU"
+
+
+def numba_target() -> str:
+    """The CPU Numba compiles for: ``NUMBA_CPU_NAME`` if set, else the host's."""
+    import llvmlite.binding as ll
+    import numba
+
+    return numba.config.CPU_NAME or ll.get_host_cpu_name()
 
 
 def machine() -> str:
@@ -10,14 +31,9 @@ def machine() -> str:
     import llvmlite.binding as ll
     import numba
 
-    try:
-        text = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
-        models = [ln.split(":", 1)[1] for ln in text.splitlines() if ln.startswith("Model name:")]
-        cpu = models[0].strip() if models else "unknown CPU"
-    except (OSError, subprocess.CalledProcessError):
-        cpu = "unknown CPU"
     wanted = ("sse4.2", "avx", "avx2", "fma", "avx512f")
     features = [f[1:] for f in ll.get_host_cpu_features().flatten().split(",") if f[0] == "+"]
-    name = numba.config.CPU_NAME or ll.get_host_cpu_name()
     found = " ".join(f for f in wanted if f in features)
-    return f"{cpu}; Numba target {name} ({found}); {numba.get_num_threads()} threads"
+    return (
+        f"{cpu_model()}; Numba target {numba_target()} ({found}); {numba.get_num_threads()} threads"
+    )

@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -38,6 +37,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _machine import cpu_model, numba_target  # noqa: E402
 
 from edgelbp.archive import (  # noqa: E402
     DescriptorCollection,
@@ -51,21 +53,13 @@ from edgelbp.descriptor import Descriptor  # noqa: E402
 def machine() -> str:
     """CPU model, Numba target and threading layer, cores."""
     import numba
-    from llvmlite import binding
 
-    try:
-        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-        model = next(
-            line.split(":", 1)[1].strip() for line in lscpu.splitlines() if "Model name" in line
-        )
-    except (OSError, StopIteration):
-        model = "unknown CPU"
     try:
         layer = numba.threading_layer()  # the one in use, once a parallel kernel has run
     except ValueError:
         layer = f"{numba.config.THREADING_LAYER} (no kernel run yet)"
     return (
-        f"{model}; {os.cpu_count()} cores; Numba target {binding.get_host_cpu_name()}, "
+        f"{cpu_model()}; {os.cpu_count()} cores; Numba target {numba_target()}, "
         f"threading layer {layer}, {numba.config.NUMBA_NUM_THREADS} threads"
     )
 

@@ -64,7 +64,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench_locate import cpu_model  # noqa: E402  # scripts/ is on the path of a script
+from _machine import cpu_model  # noqa: E402  # scripts/ is on the path of a script
 
 from edgelbp.distances import _embedding, distance_matrix  # noqa: E402
 from edgelbp.index import (  # noqa: E402

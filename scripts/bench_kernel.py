@@ -38,6 +38,10 @@ import textwrap
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "scripts"))
+
+from _machine import cpu_model  # noqa: E402
+
 # One run on these VMs can take 1.5x another of the same work in the same process: best of 5.
 ROUNDS = 5
 _CPU = ""
@@ -198,17 +202,6 @@ def _run(task: dict, cache_dir: str, threads: int | None = None) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def _cpu_model() -> str:
-    try:
-        text = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown CPU"
-    for line in text.splitlines():
-        if line.startswith("Model name:"):
-            return line.split(":", 1)[1].strip()
-    return "unknown CPU"
-
-
 def _load() -> str:
     try:
         with open("/proc/loadavg") as f:
@@ -260,7 +253,7 @@ def main() -> None:
         "--baseline", default="3b3707a", metavar="REV", help="commit to compare against"
     )
     args = parser.parse_args()
-    _CPU = _cpu_model()
+    _CPU = cpu_model()
     rounds = 2 if args.quick else ROUNDS
     ncpu = os.cpu_count() or 1
     small = {"kind": "mesh", "grid": [500, 200]}  # 100,000 vertices

@@ -35,7 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_locate import cpu_model  # noqa: E402
+from _machine import cpu_model, numba_target  # noqa: E402
 
 
 def sphere(subdiv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
@@ -60,18 +60,11 @@ def best_time(V, F, h, radius: float, rings: int, rounds: int = 3) -> float:  # 
     return best
 
 
-def target() -> str:
-    import llvmlite.binding as ll
-    import numba
-
-    return numba.config.CPU_NAME or ll.get_host_cpu_name()
-
-
 def scaling() -> None:
     import numba
 
     numba.set_num_threads(1)
-    tag = f"[{cpu_model()}, Numba target {target()}, 1 thread, load {os.getloadavg()[0]:.1f}]"
+    tag = f"[{cpu_model()}, Numba target {numba_target()}, 1 thread, load {os.getloadavg()[0]:.1f}]"
     V, F, h, e = sphere(7)
     best_time(V, F, h, 6 * e, 5, rounds=1)  # compile or load the kernels
     us = {}
@@ -155,7 +148,7 @@ def main() -> int:
     if args.perf_child:
         perf_child(args.perf_child)
         return 0
-    print(f"CPU: {cpu_model()}; Numba target {target()}")
+    print(f"CPU: {cpu_model()}; Numba target {numba_target()}")
     print("edge_lbp on PyMeshLab's sphere, P = 15, one thread, best of 3:")
     scaling()
     if args.perf:

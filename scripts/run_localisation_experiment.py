@@ -43,7 +43,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -53,6 +52,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _machine import cpu_model  # noqa: E402
 from run_cpp_experiment import default_radius, read_dataset  # noqa: E402
 from select_radius import split_shapes  # noqa: E402
 
@@ -295,19 +295,6 @@ def markdown(rows: list[dict], means: dict, params: dict, pictures: list[str]) -
         lines += ["", "Mesh, score (bright: in the region), region, ground truth:", ""]
         lines += [f"![{p}]({p})" for p in pictures]
     return "\n".join(lines) + "\n"
-
-
-def cpu_model() -> str:
-    try:
-        import subprocess
-
-        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
-        for line in out.splitlines():
-            if line.startswith("Model name:"):
-                return line.split(":", 1)[1].strip()
-    except (OSError, subprocess.CalledProcessError):
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def main(argv: list[str] | None = None) -> int:
