@@ -792,7 +792,7 @@ def save_codes_ply(
     face = np.empty(mesh.n_faces, dtype=[("vertex_indices", "i4", (3,))])
     face["vertex_indices"] = mesh.faces
     header = [f"edgelbp {package_version()}", f"quality = edgelbp_{names[ring - 1]}"]
-    header += [" ".join(str(c).split()) for c in comments]
+    header += [_ply_comment(c) for c in comments]
     data = plyfile.PlyData(
         [
             plyfile.PlyElement.describe(vertex, "vertex"),
@@ -846,6 +846,13 @@ class CodesFile:
         return int(self.values.shape[1])
 
 
+def _ply_comment(text: Any) -> str:
+    """``text`` as one PLY header line: whitespace runs become one space, and characters past
+    ASCII (a file name such as ``tesson à décor.ply``) backslash escapes, since a PLY header
+    is ASCII (plyfile refuses anything else)."""
+    return " ".join(str(text).split()).encode("ascii", "backslashreplace").decode("ascii")
+
+
 _COMMENT_PARAMETERS = re.compile(r"radius (\S+) .*?rings (\d+) samples (\d+)")
 # Codes of several channels or radii: edgelbp_L_ring1, edgelbp_r2_ring1, edgelbp_L_r2_ring1.
 _CODE_COLUMN = re.compile(r"edgelbp_((?:[A-Za-z]\w*_)?(?:r\d+_)?ring\d+)")
@@ -890,7 +897,7 @@ def save_located_ply(
         ],
         text=False,
         byte_order="<",
-        comments=[" ".join(str(c).split()) for c in comments],
+        comments=[_ply_comment(c) for c in comments],
     )
     with atomic_writer(path, "wb") as fh:
         data.write(fh)
