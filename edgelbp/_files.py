@@ -1,4 +1,6 @@
-"""Atomic file output shared by every module that writes results.
+"""Atomic file output shared by every module that writes results, and the one reader of
+``.npz`` archives (:func:`open_npz`), which names a file that is not one instead of failing
+inside numpy.
 
 A reader (or a crashed run) never sees a half-written file: data goes to a temporary file in the
 destination's own directory (so the final ``os.replace`` is a same-filesystem rename), is flushed
@@ -13,11 +15,15 @@ import io
 import os
 import secrets
 import stat
+import zipfile
+import zlib
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+
+from .errors import EdgeLBPError
 
 __all__ = [
     "atomic_path",
@@ -26,6 +32,7 @@ __all__ = [
     "atomic_write_text",
     "atomic_writer",
     "check_writable_folder",
+    "open_npz",
 ]
 
 _MODES = ("wb", "w", "wt")
@@ -206,3 +213,45 @@ def atomic_save_npz(
     buffer = io.BytesIO()
     (np.savez_compressed if compressed else np.savez)(buffer, **members)
     return atomic_write_bytes(path, buffer.getvalue())
+
+
+#: What numpy raises on a damaged archive or member (zipfile and zlib errors are not OSErrors).
+NPZ_ERRORS = (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error)
+
+
+@contextlib.contextmanager
+def open_npz(path: str | os.PathLike[str], what: str, fix: str) -> Iterator[Any]:
+    """The ``.npz`` archive at ``path``, open for reading (``np.load``, no pickles), closed after.
+
+    Parameters
+    ----------
+    path : str or path-like
+        An existing file.
+    what : str
+        What the file should be, for the message ("a descriptor collection").
+    fix : str
+        What to do instead, for the message.
+
+    Yields
+    ------
+    numpy.lib.npyio.NpzFile
+
+    Raises
+    ------
+    EdgeLBPError
+        The file is empty, a single ``.npy`` array, another format, or a damaged archive.
+    """
+    with open(path, "rb") as fh:  # our handle: numpy leaks its own when the zip is damaged
+        magic = fh.read(6)
+        fh.seek(0)
+        if not magic.startswith((b"PK", b"\x93NUMPY")):
+            kind = "an empty file" if not magic else "not an .npz archive"
+            raise EdgeLBPError(f"{path} is not {what} ({kind}): {fix}")
+        try:
+            data = np.load(fh, allow_pickle=False)
+        except NPZ_ERRORS as exc:
+            raise EdgeLBPError(f"{path} is not {what} ({exc}): {fix}") from None
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise EdgeLBPError(f"{path} holds a single .npy array, not {what}: {fix}")
+        with data:
+            yield data

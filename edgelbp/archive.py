@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from ._files import atomic_save_npz, atomic_write_text
+from ._files import NPZ_ERRORS, atomic_save_npz, atomic_write_text, open_npz
 from .descriptor import Descriptor
 from .errors import EdgeLBPError, IncompatibleDescriptorsError, ParameterError
 from .io import check_output_path, file_sha256, package_version
@@ -361,15 +361,21 @@ def _readable_json(metadata: dict[str, Any]) -> str:
     return text + "\n}\n"
 
 
+#: What to do with a file that is not a collection.
+_COLLECTION_FIX = "pass the .npz written by `edgelbp describe`"
+
+
 def _read_embedded_metadata(npz_path: Path) -> dict[str, Any] | None:
-    try:
-        with np.load(npz_path, allow_pickle=False) as data:
-            if METADATA_KEY not in data.files:
-                return None
+    """The archive's own metadata; None when it has none (an older archive). A file that is
+    not an ``.npz`` archive at all is an EdgeLBPError."""
+    with open_npz(npz_path, "a descriptor collection", _COLLECTION_FIX) as data:
+        if METADATA_KEY not in data.files:
+            return None
+        try:
             member = data[METADATA_KEY][()]
             meta = json.loads(member.decode() if isinstance(member, bytes) else str(member))
-    except (OSError, ValueError):
-        return None
+        except NPZ_ERRORS:
+            return None
     return meta if isinstance(meta, dict) else None
 
 
@@ -408,11 +414,9 @@ def load_descriptor_collection(path: str | os.PathLike[str]) -> DescriptorCollec
     EdgeLBPError
         Files that are not a descriptor collection, or that disagree with each other.
     """
-    import zipfile
-
     npz_path = Path(path)
     json_path = npz_path.with_suffix(".json")
-    fix = "pass the .npz written by `edgelbp describe`"
+    fix = _COLLECTION_FIX
     if not npz_path.is_file():
         raise ParameterError(f"descriptor file {npz_path} does not exist: {fix}")
     meta = _read_embedded_metadata(npz_path)
@@ -436,12 +440,13 @@ def load_descriptor_collection(path: str | os.PathLike[str]) -> DescriptorCollec
             f"{json_path} has collection format version {meta.get('version')!r}; this edgelbp "
             f"reads version {COLLECTION_VERSION}: run `edgelbp describe` again"
         )
-    try:
-        with np.load(npz_path, allow_pickle=False) as archive:
+    with open_npz(npz_path, "a descriptor collection", fix) as archive:
+        try:
             names = [str(x) for x in archive["names"].tolist()]
             matrices = np.asarray(archive[METHOD_KEY], dtype=np.float64)
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
-        raise EdgeLBPError(f"{npz_path} is not a descriptor collection ({exc}): {fix}") from None
+        except NPZ_ERRORS as exc:
+            message = f"{npz_path} is not a descriptor collection ({exc}): {fix}"
+            raise EdgeLBPError(message) from None
     items = meta.get("items", [])
     params = meta.get("parameters", {})
     if len(items) != len(names) or [it.get("name") for it in items] != names:

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import os
-import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -27,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._files import atomic_save_npz
+from ._files import NPZ_ERRORS, atomic_save_npz, open_npz
 from ._parameters import check_hole_tolerance as _check_hole_tolerance
 from ._parameters import check_int as _check_int
 from ._parameters import check_radius as _check_radius
@@ -423,14 +422,7 @@ class Descriptor:
         fix = "pass a file written by Descriptor.save"
         if not path.is_file():
             raise FileNotFoundError(f"no descriptor file at {path}")
-        unreadable = (OSError, ValueError, EOFError, zipfile.BadZipFile)
-        try:
-            archive = np.load(path, allow_pickle=False)
-        except unreadable as exc:
-            raise EdgeLBPError(f"{path} is not a descriptor file ({exc}): {fix}") from exc
-        if not isinstance(archive, np.lib.npyio.NpzFile):
-            raise EdgeLBPError(f"{path} holds a single .npy array, not a descriptor: {fix}")
-        with archive:
+        with open_npz(path, "a descriptor file", fix) as archive:
             members = set(archive.files)
             if not {"matrix", "parameters"} <= members:
                 raise EdgeLBPError(
@@ -440,7 +432,7 @@ class Descriptor:
             try:
                 matrix = archive["matrix"]
                 header_array = archive["parameters"]
-            except unreadable as exc:
+            except NPZ_ERRORS as exc:
                 raise EdgeLBPError(f"{path} has unreadable members ({exc}): {fix}") from exc
         if header_array.ndim != 0 or header_array.dtype.kind != "U":
             raise EdgeLBPError(f"{path} has no JSON parameter string, so not a descriptor: {fix}")

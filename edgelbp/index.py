@@ -63,7 +63,7 @@ from typing import Any
 
 import numpy as np
 
-from ._files import atomic_save_npz
+from ._files import NPZ_ERRORS, atomic_save_npz, open_npz
 from .descriptor import Descriptor
 from .distances import (
     _check_metric,
@@ -546,17 +546,15 @@ class DescriptorIndex:
         StaleIndexError
             A file that is not an edgelbp index, or of another format version.
         """
-        import zipfile
-
         path = Path(path)
         if not path.is_file():
             raise ParameterError(
                 f"index file {path} does not exist: build it with `edgelbp index build`"
             )
         try:
-            with np.load(path, allow_pickle=False) as data:
+            with open_npz(path, "an edgelbp index", "build one") as data:
                 meta = json.loads(str(data["metadata"]))
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        except (EdgeLBPError, *NPZ_ERRORS):  # said below, as for a foreign .npz
             meta = None
         if not isinstance(meta, dict) or meta.get("format") != INDEX_FORMAT:
             raise StaleIndexError(
@@ -598,7 +596,7 @@ class DescriptorIndex:
         if problem:
             raise StaleIndexError(f"{path} {problem}: build it again with `edgelbp index build`")
         faiss = require_faiss()
-        with np.load(path, allow_pickle=False) as data:
+        with open_npz(path, "an edgelbp index", "build it again") as data:
             index = faiss.deserialize_index(np.asarray(data["faiss"]))
         if index.ntotal != len(archive.stack):  # pragma: no cover  # the fingerprint agreed
             raise StaleIndexError(f"{path} is damaged: build it again with `edgelbp index build`")

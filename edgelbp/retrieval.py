@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._files import open_npz
 from .errors import ParameterError
 
 __all__ = [
@@ -434,7 +435,7 @@ def load_collection(path: str | os.PathLike[str]) -> tuple[list[str], dict[str, 
     path = Path(path)
     if not path.is_file():
         raise ParameterError(f"descriptor file {path} does not exist: run `edgelbp describe` first")
-    with np.load(path, allow_pickle=False) as data:
+    with open_npz(path, "a descriptor collection", "run `edgelbp describe` first") as data:
         keys = list(data.keys())
         if "names" in keys:
             names = [str(x) for x in data["names"].tolist()]

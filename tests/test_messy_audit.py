@@ -12,8 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_messy_scans import bone, run_cli, write_ply
+from test_messy_scans import bone, digest, run_cli, write_ply
 
+from edgelbp.cli import main
 from edgelbp.io import load_codes
 
 
@@ -51,3 +52,91 @@ def test_locate_with_a_non_ascii_query_name_is_written(tmp_path, capsys, painted
     code, lines, _ = run_cli(capsys, *args)
     assert code == 0, lines
     assert out.is_file()
+
+
+# --- archives that are not archives --------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def archive(tmp_path_factory, painted) -> Path:
+    """A real one-model collection written by ``edgelbp describe``."""
+    out = tmp_path_factory.mktemp("archive") / "arch.npz"
+    assert main(["describe", str(painted), "-o", str(out)]) == 0
+    return out
+
+
+def _npy(folder: Path, archive: Path) -> Path:
+    path = folder / "descriptors.npz"  # np.save's array under the collection's name
+    with open(path, "wb") as fh:
+        np.save(fh, np.load(archive)["edgelbp"])
+    return path
+
+
+def _truncated(folder: Path, archive: Path) -> Path:
+    path = folder / "cut.npz"  # a copy interrupted half-way
+    data = archive.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    return path
+
+
+def _empty(folder: Path, archive: Path) -> Path:
+    path = folder / "empty.npz"
+    path.write_bytes(b"")
+    return path
+
+
+def _mesh(folder: Path, archive: Path) -> Path:
+    path = folder / "scan.npz"  # a mesh renamed by mistake
+    path.write_bytes(write_ply(folder / "scan.ply", *bone()).read_bytes())
+    return path
+
+
+BAD_ARCHIVES = {
+    "single .npy": (_npy, "holds a single .npy array"),
+    "truncated": (_truncated, "File is not a zip file"),
+    "empty": (_empty, "an empty file"),
+    "a mesh": (_mesh, "not an .npz archive"),
+}
+
+COMMANDS = {
+    "retrieve": lambda bad, out: ["retrieve", bad, "--query", "bone"],
+    "evaluate": lambda bad, out: ["evaluate", bad, "--labels", out / "l.csv", "-o", out / "r"],
+    "index build": lambda bad, out: ["index", "build", bad, "-o", out / "a.index"],
+    "describe --append": lambda bad, out: ["describe", out.parent / "bone.ply", "--append", bad],
+    "distance": lambda bad, out: ["distance", bad, out.parent / "bone.ply"],
+}
+
+
+@pytest.mark.parametrize("kind", BAD_ARCHIVES)
+@pytest.mark.parametrize("command", COMMANDS)
+def test_a_damaged_or_foreign_archive_is_named_in_one_line(
+    command, kind, tmp_path, capsys, archive, painted
+):
+    # was: "unexpected TypeError: 'numpy.ndarray' object does not support the context manager
+    # protocol", "unexpected BadZipFile", "unexpected EOFError" (exit 1) and an "unclosed
+    # file" warning, or "has no parameters inside (written by an older edgelbp)" for a mesh
+    make, message = BAD_ARCHIVES[kind]
+    (tmp_path / "bone.ply").write_bytes(painted.read_bytes())
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "l.csv").write_text("bone,a\n")
+    bad = make(tmp_path, archive)
+    before = digest(tmp_path)
+    code, lines, _ = run_cli(capsys, *COMMANDS[command](bad, out))
+    assert code == 2, lines
+    assert len(lines) == 1 and lines[0].startswith("edgelbp: error: "), lines
+    assert str(bad) in lines[0] and message in lines[0], lines
+    assert "unexpected" not in lines[0]
+    assert digest(tmp_path) == before  # nothing written, nothing replaced
+
+
+@pytest.mark.parametrize("kind", BAD_ARCHIVES)
+def test_retrieve_with_a_damaged_index_file_says_it_is_not_an_index(
+    kind, tmp_path, capsys, archive
+):
+    bad = BAD_ARCHIVES[kind][0](tmp_path, archive)
+    code, lines, _ = run_cli(capsys, "retrieve", archive, "--query", "bone", "--index", bad)
+    assert code == 2
+    assert lines == [
+        f"edgelbp: error: {bad} is not an edgelbp index: build one with `edgelbp index build`"
+    ]
