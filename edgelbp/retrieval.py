@@ -384,29 +384,39 @@ def evaluate(
 def read_labels(path: str | os.PathLike[str]) -> dict[str, str]:
     """Read a ``name,class`` CSV (a header row ``name,class`` is allowed) into a dict.
 
+    The file is UTF-8, with or without the byte-order mark spreadsheets write ("CSV UTF-8").
+
     Raises
     ------
     ParameterError
-        Missing file, a row without two fields, or a name listed twice.
+        Missing file, text that is not UTF-8, a row without two fields, or a name listed twice.
     """
     path = Path(path)
     if not path.is_file():
-        raise ParameterError(f"labels file {path} does not exist: pass a CSV of name,class rows")
+        problem = "is not a file" if path.exists() else "does not exist"
+        raise ParameterError(f"labels file {path} {problem}: pass a CSV of name,class rows")
     out: dict[str, str] = {}
-    with open(path, newline="", encoding="utf-8") as fh:
-        for lineno, row in enumerate(csv.reader(fh), start=1):
-            if not row or (len(row) == 1 and not row[0].strip()):
-                continue
-            if len(row) < 2:
-                raise ParameterError(
-                    f"{path}:{lineno}: expected 'name,class', got {row!r}: one model per line"
-                )
-            name, cls = row[0].strip(), row[1].strip()
-            if lineno == 1 and name.lower() == "name" and cls.lower() in ("class", "label"):
-                continue
-            if name in out:
-                raise ParameterError(f"{path}:{lineno}: model {name!r} is listed twice")
-            out[name] = cls
+    with open(path, newline="", encoding="utf-8-sig") as fh:
+        try:
+            rows = list(csv.reader(fh))
+        except UnicodeDecodeError as exc:
+            raise ParameterError(
+                f"labels file {path} is not UTF-8 text (byte {exc.start} of a line): save it "
+                "as CSV UTF-8, so that its names match the models' exactly"
+            ) from None
+    for lineno, row in enumerate(rows, start=1):
+        if not row or (len(row) == 1 and not row[0].strip()):
+            continue
+        if len(row) < 2:
+            raise ParameterError(
+                f"{path}:{lineno}: expected 'name,class', got {row!r}: one model per line"
+            )
+        name, cls = row[0].strip(), row[1].strip()
+        if lineno == 1 and name.lower() == "name" and cls.lower() in ("class", "label"):
+            continue
+        if name in out:
+            raise ParameterError(f"{path}:{lineno}: model {name!r} is listed twice")
+        out[name] = cls
     if not out:
         raise ParameterError(f"{path} lists no model: write one 'name,class' line per model")
     return out

@@ -16,6 +16,7 @@ from test_messy_scans import bone, digest, run_cli, write_ply
 
 from edgelbp.cli import main
 from edgelbp.io import load_codes
+from edgelbp.retrieval import read_labels
 
 
 @pytest.fixture(scope="module")
@@ -139,4 +140,37 @@ def test_retrieve_with_a_damaged_index_file_says_it_is_not_an_index(
     assert code == 2
     assert lines == [
         f"edgelbp: error: {bad} is not an edgelbp index: build one with `edgelbp index build`"
+    ]
+
+
+# --- labels files from spreadsheets ----------------------------------------------------------
+
+
+def test_labels_saved_by_a_spreadsheet_as_csv_utf8_are_read(tmp_path):
+    # Excel's "CSV UTF-8" starts with a byte-order mark, which was read into the first name
+    path = tmp_path / "labels.csv"
+    path.write_bytes("name,class\r\ntesson à,amphore\r\nbone,os\r\n".encode("utf-8-sig"))
+    assert read_labels(path) == {"tesson à": "amphore", "bone": "os"}
+    path.write_bytes("bone,os\r\n".encode("utf-8-sig"))  # no header: the mark hid the name
+    assert read_labels(path) == {"bone": "os"}
+
+
+def test_evaluate_with_labels_that_are_not_utf8_says_so(tmp_path, capsys, archive):
+    # was: "unexpected UnicodeDecodeError: 'utf-8' codec can't decode byte 0xe9" (exit 1)
+    labels = tmp_path / "labels.csv"
+    labels.write_bytes("tesson à,amphore\nbone,os\n".encode("cp1252"))
+    out = tmp_path / "report"
+    code, lines, _ = run_cli(capsys, "evaluate", archive, "--labels", labels, "-o", out)
+    assert code == 2
+    assert len(lines) == 1 and "is not UTF-8 text" in lines[0] and str(labels) in lines[0]
+    assert "save it as CSV UTF-8" in lines[0]
+    assert not out.exists()
+
+
+def test_evaluate_with_a_folder_as_labels_says_it_is_not_a_file(tmp_path, capsys, archive):
+    args = ("evaluate", archive, "--labels", tmp_path, "-o", tmp_path / "r")
+    code, lines, _ = run_cli(capsys, *args)
+    assert code == 2
+    assert lines == [
+        f"edgelbp: error: labels file {tmp_path} is not a file: pass a CSV of name,class rows"
     ]
