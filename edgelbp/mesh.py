@@ -75,6 +75,11 @@ def validate_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
         raise MeshError(
             f"faces must have shape (m, 3), got {f.shape}: triangulate polygons before calling"
         )
+    if v.dtype.kind == "c":  # float64 would drop the imaginary parts, with a warning only
+        raise MeshError(
+            f"vertices must be real numbers, got dtype {v.dtype}: pass np.real(vertices) if "
+            "the imaginary parts are 0"
+        )
     if not np.issubdtype(v.dtype, np.number):
         raise MeshError(f"vertices must be numbers, got dtype {v.dtype}")
     if not np.issubdtype(f.dtype, np.integer):

@@ -147,6 +147,10 @@ def ring_radii(radius: float, rings: int) -> np.ndarray:
 
 
 def _check_signal(h, n: int) -> np.ndarray:
+    if np.asarray(h).dtype.kind == "c":  # float64 would drop the imaginary parts
+        raise SignalError(
+            "h must be real, got complex values: pass np.real(h) if the imaginary parts are 0"
+        )
     try:
         h = np.asarray(h, dtype=np.float64)
     except (TypeError, ValueError):

@@ -14,9 +14,12 @@ import numpy as np
 import pytest
 from test_messy_scans import bone, digest, run_cli, write_ply
 
+from edgelbp import describe, edge_lbp
 from edgelbp.cli import main
+from edgelbp.errors import MeshError, SignalError
 from edgelbp.io import load_codes
 from edgelbp.retrieval import read_labels
+from edgelbp.synthetic import icosphere
 
 
 @pytest.fixture(scope="module")
@@ -174,3 +177,42 @@ def test_evaluate_with_a_folder_as_labels_says_it_is_not_a_file(tmp_path, capsys
     assert lines == [
         f"edgelbp: error: labels file {tmp_path} is not a file: pass a CSV of name,class rows"
     ]
+
+
+# --- arrays the core must refuse, not silently change ----------------------------------------
+
+
+def _sphere():
+    v, f = icosphere(2)
+    return np.asarray(v, float), np.asarray(f), np.asarray(v, float)[:, 0].copy()
+
+
+def test_complex_vertices_are_refused_not_silently_made_real():
+    # was: accepted, the imaginary parts dropped with only a ComplexWarning
+    v, f, h = _sphere()
+    with pytest.raises(MeshError, match="vertices must be real numbers, got dtype complex128"):
+        edge_lbp(v + 0.5j, f, h, radius=0.4)
+    with pytest.raises(MeshError, match="real numbers"):
+        describe(v.astype(np.complex64), f, h=h, radius=0.4)
+
+
+def test_a_complex_signal_is_refused_not_silently_made_real():
+    v, f, h = _sphere()
+    with pytest.raises(SignalError, match="h must be real, got complex values"):
+        edge_lbp(v, f, h + 1j, radius=0.4)
+
+
+def test_every_reasonable_real_array_still_gives_the_same_codes():
+    # the refusals above must not touch any accepted layout or dtype
+    v, f, h = _sphere()
+    want = edge_lbp(v, f, h, radius=0.4).values
+    wide = np.zeros((len(v), 6))
+    wide[:, ::2] = v
+    layouts = [
+        (v.astype(np.float32), f, h.astype(np.float32)),
+        (np.asfortranarray(v), np.asfortranarray(f), h),
+        (wide[:, ::2], f.astype(np.uint32), np.repeat(h, 2)[::2]),
+        (v.astype(">f8"), f.astype(">i4").astype(float), h.tolist()),
+    ]
+    for vertices, faces, signal in layouts:
+        assert np.array_equal(edge_lbp(vertices, faces, signal, radius=0.4).values, want)
