@@ -531,7 +531,7 @@ def _locate_run(args: argparse.Namespace) -> int:
     from .radius import DEFAULT_RADIUS, parse_radius
 
     _check_parameters(args)
-    window_spec = parse_radius(args.window)
+    window_spec = parse_radius(args.window, "window")
     out = check_output_path(
         args.output, inputs=[args.mesh, args.query], force=args.force, suffix=".ply"
     )

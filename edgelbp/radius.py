@@ -22,6 +22,8 @@ _FIX = (
     "pass the radius of the largest ring as a length in model units (e.g. 0.05) or as a "
     "percentage of the bounding-box diagonal (e.g. 2%)"
 )
+#: The same advice for the other lengths given in these two forms (locate's window, ...).
+_FIXES = {"window": _FIX.replace("radius of the largest ring", "window").replace("2%", "15%")}
 
 
 @dataclass(frozen=True)
@@ -90,18 +92,24 @@ def _shown(given: Any) -> str:
     return repr(given)
 
 
-def _checked(value: float, relative: bool, given: Any) -> Radius:
+def _checked(value: float, relative: bool, given: Any, name: str = "radius") -> Radius:
     if not math.isfinite(value) or value <= 0:
-        raise ParameterError(f"radius must be positive and finite, got {_shown(given)}: {_FIX}")
+        fix = _FIXES.get(name, _FIX)
+        raise ParameterError(f"{name} must be positive and finite, got {_shown(given)}: {fix}")
     if relative and value > 100:
+        why = (
+            "a ring larger than the whole bounding box leaves no vertex admissible"
+            if name == "radius"
+            else "the bounding-box diagonal is the largest length on the mesh"
+        )
         raise ParameterError(
-            f"a percentage radius must lie in (0, 100], got {_shown(given)}: a ring larger than "
-            "the whole bounding box leaves no vertex admissible; use a few percent"
+            f"a percentage {name} must lie in (0, 100], got {_shown(given)}: {why}; use a few "
+            "percent"
         )
     return Radius(float(value), relative)
 
 
-def parse_radius(radius: Any) -> Radius:
+def parse_radius(radius: Any, name: str = "radius") -> Radius:
     """Read a radius in any of the forms users give it.
 
     Parameters
@@ -109,6 +117,8 @@ def parse_radius(radius: Any) -> Radius:
     radius : str, float, Radius, pymeshlab.PureValue or pymeshlab.PercentageValue
         ``'2%'`` / ``PercentageValue(2)``: 2 percent of the bounding-box diagonal;
         ``'0.05'`` / ``0.05`` / ``PureValue(0.05)``: an absolute length.
+    name : str, default 'radius'
+        What the length is, for the messages (``'window'`` for locate's window).
 
     Returns
     -------
@@ -126,16 +136,17 @@ def parse_radius(radius: Any) -> Radius:
     >>> parse_radius(0.5)
     Radius(value=0.5, relative=False)
     """
+    fix = _FIXES.get(name, _FIX)
     if isinstance(radius, Radius):
-        return _checked(radius.value, radius.relative, radius)
+        return _checked(radius.value, radius.relative, radius, name)
     # PyMeshLab's length types, recognised by name so this module does not import pymeshlab.
     kind = type(radius).__name__
     if kind in ("PercentageValue", "PureValue") and callable(getattr(radius, "value", None)):
-        return _checked(float(radius.value()), kind == "PercentageValue", radius)
+        return _checked(float(radius.value()), kind == "PercentageValue", radius, name)
     if isinstance(radius, bool):
-        raise ParameterError(f"radius must be a number, got {radius!r}: {_FIX}")
+        raise ParameterError(f"{name} must be a number, got {radius!r}: {fix}")
     if isinstance(radius, (int, float, np.integer, np.floating)):
-        return _checked(float(radius), False, radius)
+        return _checked(float(radius), False, radius, name)
     if isinstance(radius, str):
         text = radius.strip()
         relative = text.endswith("%")
@@ -143,11 +154,9 @@ def parse_radius(radius: Any) -> Radius:
         try:
             value = float(number)
         except ValueError:
-            raise ParameterError(f"cannot read the radius {radius!r}: {_FIX}") from None
-        return _checked(value, relative, radius)
-    raise ParameterError(
-        f"radius must be a number or a string, got {type(radius).__name__}: {_FIX}"
-    )
+            raise ParameterError(f"cannot read the {name} {radius!r}: {fix}") from None
+        return _checked(value, relative, radius, name)
+    raise ParameterError(f"{name} must be a number or a string, got {type(radius).__name__}: {fix}")
 
 
 def parse_radii(radius: Any) -> list[Radius]:

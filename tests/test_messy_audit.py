@@ -216,3 +216,32 @@ def test_every_reasonable_real_array_still_gives_the_same_codes():
     ]
     for vertices, faces, signal in layouts:
         assert np.array_equal(edge_lbp(vertices, faces, signal, radius=0.4).values, want)
+
+
+# --- the window is not the radius ------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "window, message",
+    [
+        ("0", "window must be positive and finite, got '0': pass the window as a length"),
+        ("-1", "window must be positive and finite, got '-1'"),
+        ("abc", "cannot read the window 'abc': pass the window as a length"),
+        ("200%", "a percentage window must lie in (0, 100], got '200%'"),
+    ],
+)
+def test_locate_names_a_bad_window_as_the_window(window, message, tmp_path, capsys, painted):
+    # was: "radius must be positive and finite, got '0': pass the radius of the largest ring"
+    out = tmp_path / "o.ply"
+    args = ("locate", painted, "--query", painted, "-o", out, f"--window={window}")
+    code, lines, _ = run_cli(capsys, *args)
+    assert code == 2
+    assert len(lines) == 1 and message in lines[0], lines
+    assert "radius" not in lines[0]
+    assert not out.exists()
+
+
+def test_a_bad_radius_is_still_named_the_radius(tmp_path, capsys, painted):
+    args = ("locate", painted, "--query", painted, "-o", tmp_path / "o.ply", "--window", "15%")
+    code, lines, _ = run_cli(capsys, *args, "--radius", "0")
+    assert code == 2 and "radius must be positive and finite, got '0'" in lines[0]

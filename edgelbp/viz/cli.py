@@ -284,7 +284,7 @@ def _locate(mesh, args, radius, out, size) -> tuple[Any, str]:
     try:
         res = locate(
             mesh.vertices, mesh.faces, query, colors=mesh.colors, radius=radius,
-            window=parse_radius(window).resolve(mesh.vertices), signal=args.signal,
+            window=parse_radius(window, "window").resolve(mesh.vertices), signal=args.signal,
             rings=args.rings, samples=args.samples, quality=mesh.quality,
         )  # fmt: skip
     except ParameterError as exc:

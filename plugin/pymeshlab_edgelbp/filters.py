@@ -694,7 +694,7 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
             q,
             colors=data.colors,
             radius=absolute,
-            window=parse_radius(window).resolve(data.vertices),
+            window=parse_radius(window, "window").resolve(data.vertices),
             signal=signal,
             rings=rings,
             samples=samples,
