@@ -11,9 +11,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pymeshlab
 import pytest
 from test_messy_scans import bone, digest, run_cli, write_ply
 
+import edgelbp.plugin as plugin
 from edgelbp import describe, edge_lbp
 from edgelbp.cli import main
 from edgelbp.errors import MeshError, SignalError
@@ -245,3 +247,37 @@ def test_a_bad_radius_is_still_named_the_radius(tmp_path, capsys, painted):
     args = ("locate", painted, "--query", painted, "-o", tmp_path / "o.ply", "--window", "15%")
     code, lines, _ = run_cli(capsys, *args, "--radius", "0")
     assert code == 2 and "radius must be positive and finite, got '0'" in lines[0]
+
+
+# --- the PyMeshLab filters ------------------------------------------------------------------
+
+
+def _meshset(copies: int = 2) -> pymeshlab.MeshSet:
+    v, f, c = bone()
+    rgba = np.column_stack([c / 255.0, np.ones(len(c))])
+    ms = pymeshlab.MeshSet()
+    for _ in range(copies):
+        ms.add_mesh(pymeshlab.Mesh(v, f, v_color_matrix=rgba))
+    return ms
+
+
+@pytest.mark.parametrize("missing", ["nope.npz", "folder"])
+def test_pattern_filter_with_a_query_file_that_is_not_there_is_a_filter_error(missing, tmp_path):
+    # was: a bare FileNotFoundError ("no descriptor file at nope.npz"), not PyMeshLab's kind
+    query = tmp_path / missing
+    if missing == "folder":
+        query.mkdir()
+    ms = _meshset()
+    quality = np.array(ms.current_mesh().vertex_scalar_array())
+    with pytest.raises(plugin.FilterError, match="Failed to apply filter") as err:
+        ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(query=str(query))
+    assert isinstance(err.value, pymeshlab.PyMeshLabException)
+    problem = "is not a file" if missing == "folder" else "does not exist"
+    assert f"query {query} {problem}: pass a descriptor .npz" in str(err.value)
+    assert np.array_equal(ms.current_mesh().vertex_scalar_array(), quality)  # left as it was
+
+
+def test_pattern_filter_names_a_bad_window_as_the_window():
+    ms = _meshset()
+    with pytest.raises(pymeshlab.PyMeshLabException, match="window must be positive and finite"):
+        ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(query=1, window=0)

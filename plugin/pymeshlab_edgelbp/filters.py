@@ -601,6 +601,12 @@ def _query_descriptor(ms: Any, query: Any, radius: Any, rings, samples, signal, 
             data, radius=radius, rings=rings, samples=samples, signal=signal, hole_tolerance=tol
         ).descriptor
     if isinstance(query, (str, Path)):
+        if not Path(query).is_file():  # Descriptor.load's FileNotFoundError is no FilterError
+            problem = "is not a file" if Path(query).exists() else "does not exist"
+            raise EdgeLBPError(
+                f"query {query} {problem}: pass a descriptor .npz (Descriptor.save, edgelbp "
+                "describe), or load the sample mesh (load_new_mesh) and pass its id"
+            )
         return Descriptor.load(query)
     raise EdgeLBPError(
         f"query must be a Descriptor, a descriptor .npz path or a mesh id, got {query!r}"
