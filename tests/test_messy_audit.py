@@ -277,6 +277,16 @@ def test_pattern_filter_with_a_query_file_that_is_not_there_is_a_filter_error(mi
     assert np.array_equal(ms.current_mesh().vertex_scalar_array(), quality)  # left as it was
 
 
+@pytest.mark.parametrize("steps", ["compute_scalar_by_edgelbp_per_vertex", [("x",)], [("x", None)]])
+def test_save_filter_script_of_a_malformed_step_list_says_what_a_step_is(steps, tmp_path):
+    # was: "ValueError: not enough values to unpack" / "AttributeError: 'NoneType' object has
+    # no attribute 'items'"
+    out = tmp_path / "p.mlx"
+    with pytest.raises(plugin.ScriptError, match=r"step 1: expected a Step or a \(filter name"):
+        plugin.save_filter_script(steps, out)
+    assert not out.exists()
+
+
 def test_pattern_filter_names_a_bad_window_as_the_window():
     ms = _meshset()
     with pytest.raises(pymeshlab.PyMeshLabException, match="window must be positive and finite"):

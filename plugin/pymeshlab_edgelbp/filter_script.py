@@ -40,6 +40,7 @@ import math
 import os
 import re
 import typing
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -567,8 +568,21 @@ def save_filter_script(
     """
     out = Path(path)
     lines = ["<!DOCTYPE FilterScript>", "<FilterScript>"]
+    if isinstance(steps, str | bytes | Step):  # one step, or a name, where a list belongs
+        steps = [steps]
     for number, step in enumerate(steps, start=1):
-        name, params = (step.name, step.params) if isinstance(step, Step) else step
+        pair = (step.name, step.params) if isinstance(step, Step) else step
+        if not (
+            isinstance(pair, tuple | list)
+            and len(pair) == 2
+            and isinstance(pair[0], str)
+            and isinstance(pair[1], Mapping)
+        ):
+            raise ScriptError(
+                f"{out}: step {number}: expected a Step or a (filter name, parameters dict) "
+                f"pair, got {step!r}: e.g. [('compute_scalar_by_edgelbp_per_vertex', {{}})]"
+            )
+        name, params = pair
         where = f"{out}: step {number}: filter {name!r}"
         if python_filter_name(name) != name:
             raise ScriptError(f"{where}: no such filter (give its python name)")
