@@ -22,8 +22,17 @@ _FIX = (
     "pass the radius of the largest ring as a length in model units (e.g. 0.05) or as a "
     "percentage of the bounding-box diagonal (e.g. 2%)"
 )
-#: The same advice for the other lengths given in these two forms (locate's window, ...).
-_FIXES = {"window": _FIX.replace("radius of the largest ring", "window").replace("2%", "15%")}
+
+
+def _fix(name: str) -> str:
+    """What to pass instead of a bad ``name``: the radius, or another length given in the same
+    two forms (locate's window, view's --detail)."""
+    if name == "radius":
+        return _FIX
+    return (
+        f"pass the {name} as a length in model units or as a percentage of the bounding-box "
+        "diagonal (e.g. 15%)"
+    )
 
 
 @dataclass(frozen=True)
@@ -94,7 +103,7 @@ def _shown(given: Any) -> str:
 
 def _checked(value: float, relative: bool, given: Any, name: str = "radius") -> Radius:
     if not math.isfinite(value) or value <= 0:
-        fix = _FIXES.get(name, _FIX)
+        fix = _fix(name)
         raise ParameterError(f"{name} must be positive and finite, got {_shown(given)}: {fix}")
     if relative and value > 100:
         why = (
@@ -136,7 +145,7 @@ def parse_radius(radius: Any, name: str = "radius") -> Radius:
     >>> parse_radius(0.5)
     Radius(value=0.5, relative=False)
     """
-    fix = _FIXES.get(name, _FIX)
+    fix = _fix(name)
     if isinstance(radius, Radius):
         return _checked(radius.value, radius.relative, radius, name)
     # PyMeshLab's length types, recognised by name so this module does not import pymeshlab.

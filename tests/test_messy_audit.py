@@ -291,3 +291,16 @@ def test_pattern_filter_names_a_bad_window_as_the_window():
     ms = _meshset()
     with pytest.raises(pymeshlab.PyMeshLabException, match="window must be positive and finite"):
         ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(query=1, window=0)
+
+
+def test_view_names_a_bad_detail_as_the_detail(tmp_path, capsys, painted):
+    # was: "radius must be positive and finite, got '0': pass the radius of the largest ring"
+    out = tmp_path / "field.png"
+    args = ("view", painted, "--picture", "field", "--png", out, "--detail", "0")
+    code, lines, _ = run_cli(capsys, *args)
+    assert code == 2
+    assert lines == [
+        "edgelbp: error: --detail must be positive and finite, got '0': pass the --detail as a "
+        "length in model units or as a percentage of the bounding-box diagonal (e.g. 15%)"
+    ]
+    assert not out.exists()

@@ -258,7 +258,9 @@ def _field(mesh, args, radius, result, out, size) -> tuple[Any, str]:
         results.append(edge_lbp(v, f, h, radius, args.rings, args.samples, args.hole_tolerance))
         meshes.append((v, f, c))
     centre = None if args.vertex is None else mesh.vertices[args.vertex]
-    detail = None if args.detail is None else parse_radius(args.detail).resolve(mesh.vertices)
+    detail = None
+    if args.detail is not None:
+        detail = parse_radius(args.detail, "--detail").resolve(mesh.vertices)
     if out is None:
         render.show_field(meshes, results, size=size, detail=detail, centre=centre)
         return None, ""
