@@ -255,10 +255,18 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
                 f"{p}: {declared - n} of its {declared} vertices have NaN or infinite "
                 "coordinates (MeshLab drops them and their faces): repair or remove them"
             )
+        # Exporters end a text mesh with a line break; a copy or export interrupted does not.
+        if obj and not obj.rstrip(b" \t").endswith((b"\n", b"\r")):
+            notes.append(
+                f"{p.name} does not end with a line break, so it may have been cut short (an "
+                f"interrupted copy or export; {mesh.face_number():,} faces were read): if faces "
+                "are missing, export it again"
+            )
         if mesh.face_number() == 0:
             raise MeshError(
                 f"{p} is a point cloud ({n} vertices, no faces): edgeLBP needs a triangle "
                 "mesh; reconstruct a surface first (e.g. MeshLab's screened Poisson filter)"
+                + "".join(f" ({note})" for note in notes)
             )
         raw_f = mesh.face_matrix()
         if obj is not None and (raw_f.max() >= n or mesh.face_number() < obj_faces):

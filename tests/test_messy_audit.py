@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pymeshlab
 import pytest
-from test_messy_scans import bone, digest, run_cli, write_ply
+from test_messy_scans import bone, digest, run_cli, write_obj, write_ply
 
 import edgelbp.plugin as plugin
 from edgelbp import describe, edge_lbp
@@ -303,4 +303,42 @@ def test_view_names_a_bad_detail_as_the_detail(tmp_path, capsys, painted):
         "edgelbp: error: --detail must be positive and finite, got '0': pass the --detail as a "
         "length in model units or as a percentage of the bounding-box diagonal (e.g. 15%)"
     ]
+    assert not out.exists()
+
+
+# --- a text mesh cut short -------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def obj_bytes(tmp_path_factory) -> bytes:
+    v, f, _ = bone()
+    return write_obj(tmp_path_factory.mktemp("obj") / "bone.obj", v, f).read_bytes()
+
+
+def test_an_obj_cut_inside_its_faces_is_said_to_be_cut(tmp_path, capsys, obj_bytes):
+    # was: codes written from the faces left, without a word (a copy interrupted at 99.9%)
+    cut = tmp_path / "cut.obj"
+    cut.write_bytes(obj_bytes[: int(len(obj_bytes) * 0.999)])
+    out = tmp_path / "cut_lbp.ply"
+    code, lines, _ = run_cli(capsys, "codes", cut, "-o", out, "--signal", "shape_index")
+    assert code == 0
+    warning = [x for x in lines if "cut short" in x]
+    assert len(warning) == 1 and warning[0].startswith("edgelbp: warning: cut.obj does not end")
+    whole = tmp_path / "whole.obj"
+    whole.write_bytes(obj_bytes)
+    code, lines, _ = run_cli(capsys, "codes", whole, "-o", tmp_path / "w.ply", "--signal", "relief")
+    assert not any("cut short" in x for x in lines)  # a complete file says nothing of it
+
+
+def test_an_obj_cut_inside_its_vertices_is_not_called_just_a_point_cloud(
+    tmp_path, capsys, obj_bytes
+):
+    # was: "is a point cloud ...: reconstruct a surface first", advice for another problem
+    cut = tmp_path / "cut.obj"
+    cut.write_bytes(obj_bytes[: len(obj_bytes) // 3])
+    out = tmp_path / "o.ply"
+    code, lines, _ = run_cli(capsys, "codes", cut, "-o", out, "--signal", "shape_index")
+    assert code == 2 and len(lines) == 1
+    assert "is a point cloud" in lines[0] and "may have been cut short" in lines[0]
+    assert "export it again" in lines[0]
     assert not out.exists()
