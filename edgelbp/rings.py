@@ -20,7 +20,7 @@ import numpy as np
 
 from ._kernels import rings as _kernels
 from ._kernels.cache import announce_compile
-from ._parameters import check_ring_parameters
+from ._parameters import check_int, check_radius, check_ring_parameters
 from .errors import MeshError, SignalError
 from .mesh import TOPOLOGY_KERNELS, Renumbering, Topology, topology
 
@@ -142,7 +142,15 @@ def _sample_points(ws, k: int) -> np.ndarray:
 
 
 def ring_radii(radius: float, rings: int) -> np.ndarray:
-    """Uniform radii r_k = k * radius / rings, k = 1..rings (the paper's choice)."""
+    """Uniform radii r_k = k * radius / rings, k = 1..rings (the paper's choice).
+
+    Raises
+    ------
+    ParameterError
+        A radius that is not a positive finite length, or fewer than one ring.
+    """
+    radius = check_radius(radius)
+    rings = check_int("rings", rings, 1, "use at least one ring (the paper uses 5)")
     return radius * np.arange(1, rings + 1, dtype=np.float64) / rings
 
 

@@ -8,6 +8,7 @@ is what the user now sees.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -16,9 +17,9 @@ import pytest
 from test_messy_scans import bone, digest, run_cli, write_obj, write_ply
 
 import edgelbp.plugin as plugin
-from edgelbp import describe, edge_lbp
+from edgelbp import describe, edge_lbp, ring_radii
 from edgelbp.cli import main
-from edgelbp.errors import MeshError, SignalError
+from edgelbp.errors import MeshError, ParameterError, SignalError
 from edgelbp.io import load_codes
 from edgelbp.retrieval import read_labels
 from edgelbp.synthetic import icosphere
@@ -342,3 +343,24 @@ def test_an_obj_cut_inside_its_vertices_is_not_called_just_a_point_cloud(
     assert "is a point cloud" in lines[0] and "may have been cut short" in lines[0]
     assert "export it again" in lines[0]
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "radius, rings, message",
+    [
+        (0.0, 5, "radius must be a positive finite length, got 0.0"),
+        (np.nan, 5, "radius must be a positive finite length, got nan"),
+        (-1.0, 5, "radius must be a positive finite length, got -1.0"),
+        (1.0, 0, "rings must be an integer >= 1, got 0"),
+        (1.0, 2.5, "rings must be an integer >= 1, got 2.5"),
+    ],
+)
+def test_ring_radii_refuses_what_edge_lbp_refuses(radius, rings, message):
+    # was: zeros, NaNs, negative radii or an empty array, without a word
+    with pytest.raises(ParameterError, match=re.escape(message)):
+        ring_radii(radius, rings)
+
+
+def test_ring_radii_of_valid_parameters_are_the_papers():
+    assert np.array_equal(ring_radii(0.5, 5), 0.5 * np.arange(1, 6) / 5)
+    assert np.array_equal(ring_radii(np.float32(0.5), np.int64(2)), [0.25, 0.5])
