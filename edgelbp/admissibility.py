@@ -17,6 +17,10 @@ from .mesh import mean_edge_length
 
 __all__ = ["cut_text", "cut_vertices", "no_admissible_error", "reasons_text"]
 
+#: Mean edge lengths between which the ring geometry holds in float64 (it does from 1e-77 to
+#: 1e73 on the bone sample; fourth powers of coordinates leave float64's range past 1e+-77).
+_SCALES = (1e-70, 1e70)
+
 
 def cut_vertices(topo: Any) -> tuple[int, int]:
     """Boundary vertices lying exactly on another boundary vertex, and all boundary vertices.
@@ -67,7 +71,14 @@ def no_admissible_error(
             f"{problem}: every vertex of its faces lies on the mesh boundary (a single face or "
             "a strip), so no ring closes at any radius: pass a surface with interior vertices"
         )
-    edge = mean_edge_length(topo.vertices, topo.faces)
+    with np.errstate(over="ignore", under="ignore"):
+        edge = mean_edge_length(topo.vertices, topo.faces)
+    if not _SCALES[0] < edge < _SCALES[1]:  # every face degenerate: float64 gave out
+        return NoAdmissibleVertexError(
+            f"{problem}: its mean edge length is {edge:.3g}, a scale at which products of "
+            "coordinates over- or underflow in double precision, so every face looks "
+            "degenerate: rescale the mesh (e.g. to metres or millimetres)"
+        )
     advice = (
         f"use a smaller radius, e.g. a few mean edge lengths ({3 * edge:.4g} is 3 mean edges)"
         if 3 * edge < radius

@@ -66,6 +66,12 @@ class Radius:
         if not self.relative:
             return self.value
         diagonal = bounding_box_diagonal(vertices)
+        if not math.isfinite(diagonal):
+            raise ParameterError(
+                f"a radius of {self} of the bounding-box diagonal is infinite: the mesh's "
+                "coordinates are too large for double precision; rescale the mesh (e.g. to "
+                "metres or millimetres)"
+            )
         if not diagonal > 0:
             raise ParameterError(
                 f"a radius of {self} of the bounding-box diagonal is 0 for a mesh whose "
@@ -82,7 +88,8 @@ def bounding_box_diagonal(vertices: Any) -> float:
     v = np.asarray(vertices, dtype=np.float64)
     if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
         raise ParameterError(f"vertices must be a non-empty (n, 3) array, got shape {v.shape}")
-    return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    with np.errstate(over="ignore"):  # an infinite diagonal is the caller's to name
+        return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
 
 
 #: The radius of the largest ring when none is given, everywhere (codes, describe, distance,

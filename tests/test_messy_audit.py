@@ -19,7 +19,7 @@ from test_messy_scans import bone, digest, run_cli, write_obj, write_ply
 import edgelbp.plugin as plugin
 from edgelbp import describe, edge_lbp, ring_radii
 from edgelbp.cli import main
-from edgelbp.errors import MeshError, ParameterError, SignalError
+from edgelbp.errors import MeshError, NoAdmissibleVertexError, ParameterError, SignalError
 from edgelbp.io import load_codes
 from edgelbp.retrieval import read_labels
 from edgelbp.synthetic import icosphere
@@ -364,3 +364,30 @@ def test_ring_radii_refuses_what_edge_lbp_refuses(radius, rings, message):
 def test_ring_radii_of_valid_parameters_are_the_papers():
     assert np.array_equal(ring_radii(0.5, 5), 0.5 * np.arange(1, 6) / 5)
     assert np.array_equal(ring_radii(np.float32(0.5), np.int64(2)), [0.25, 0.5])
+
+
+# --- scales double precision cannot hold -----------------------------------------------------
+
+
+@pytest.mark.parametrize("scale", [1e-100, 1e100])
+def test_a_mesh_at_a_scale_float64_cannot_hold_is_told_to_rescale(scale):
+    # was: "the radius is too large for the mesh or the mesh has no interior" (every face is
+    # degenerate once fourth powers of the coordinates leave float64's range)
+    v, f, c = bone()
+    with pytest.raises(NoAdmissibleVertexError, match="rescale the mesh") as err:
+        describe(v * scale, f, colors=c, radius=0.05 * scale)
+    assert "degenerate 1,513" in str(err.value) and "radius is too large" not in str(err.value)
+
+
+def test_a_mesh_whose_bounding_box_overflows_is_told_to_rescale(tmp_path, capsys):
+    # was: "warning: overflow encountered in dot" then "radius must be a positive finite
+    # length, got inf: pass the radius of the largest ring", though no radius was given
+    v, f, c = bone()
+    source = write_ply(tmp_path / "huge.ply", v * 1e300, f, c)
+    code, lines, _ = run_cli(capsys, "codes", source, "-o", tmp_path / "o.ply")
+    assert code == 2
+    assert lines == [
+        "edgelbp: error: huge: a radius of 4% of the bounding-box diagonal is infinite: the "
+        "mesh's coordinates are too large for double precision; rescale the mesh (e.g. to "
+        "metres or millimetres)"
+    ]
