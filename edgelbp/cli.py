@@ -639,6 +639,12 @@ def _retrieve_run(args: argparse.Namespace) -> int:
     except ParameterError:
         path = Path(args.query)
         if not path.is_file():
+            if path.exists() or path.parent != Path("."):  # a path, not a model's name
+                problem = "is not a file" if path.exists() else "does not exist"
+                raise ParameterError(
+                    f"the query {path} {problem}, and no model of the collection has that "
+                    "name: pass a mesh file, a descriptor .npz or one of the collection's names"
+                ) from None
             raise
         if path.suffix.lower() == ".npz":
             query = _descriptor_file(path)

@@ -391,3 +391,23 @@ def test_a_mesh_whose_bounding_box_overflows_is_told_to_rescale(tmp_path, capsys
         "mesh's coordinates are too large for double precision; rescale the mesh (e.g. to "
         "metres or millimetres)"
     ]
+
+
+@pytest.mark.parametrize("kind", ["missing", "folder"])
+def test_retrieve_with_a_query_path_that_is_not_a_file_says_so(kind, tmp_path, capsys, archive):
+    # was: "no model called '/data/sherd.ply' in the collection", for a mistyped path
+    query = tmp_path / ("sherd.ply" if kind == "missing" else "scans")
+    if kind == "folder":
+        query.mkdir()
+    code, lines, _ = run_cli(capsys, "retrieve", archive, "--query", query)
+    problem = "does not exist" if kind == "missing" else "is not a file"
+    assert code == 2
+    assert lines == [
+        f"edgelbp: error: the query {query} {problem}, and no model of the collection has "
+        "that name: pass a mesh file, a descriptor .npz or one of the collection's names"
+    ]
+
+
+def test_retrieve_with_an_unknown_model_name_still_lists_the_names(capsys, archive):
+    code, lines, _ = run_cli(capsys, "retrieve", archive, "--query", "femur")
+    assert code == 2 and "no model called 'femur' in the collection (bone)" in lines[0]
