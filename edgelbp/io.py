@@ -350,10 +350,11 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
 def check_signal_source(label: str, signal: Any, mesh: MeshData) -> None:
     """A named signal the mesh cannot give, with the alternatives this mesh does have."""
     from .errors import SignalError
+    from .signals import CHANNEL_SIGNALS
 
     if not isinstance(signal, str):
         return
-    if signal in ("lightness", "gray") and mesh.colors is None:
+    if (signal in ("lightness", "gray") or signal in CHANNEL_SIGNALS) and mesh.colors is None:
         need = "per-vertex colours"
     elif signal == "quality" and mesh.quality is None:
         need = "a per-vertex quality"
@@ -499,7 +500,7 @@ def compute_codes(
     specs = parse_radii(radius)
     spec = radius_text(specs)
     channels = CHANNEL_SIGNALS.get(signal, ()) if isinstance(signal, str) else ()
-    check_signal_source(label, "lightness" if channels else signal, mesh)
+    check_signal_source(label, signal, mesh)
     try:
         validate_mesh(mesh.vertices, mesh.faces)  # a MeshData built by hand, e.g. a filter's
         radii = as_radii([s.resolve(mesh.vertices) for s in specs])

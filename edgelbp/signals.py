@@ -542,8 +542,12 @@ def compute_channels(
         return h[:, None]
     n = len(np.asarray(vertices))
     if colors is None or len(np.asarray(colors)) != n:
-        # compute_signal's own message for a colour signal without (enough) colours.
-        compute_signal("lightness", vertices, faces, colors=colors)
+        # compute_signal's own message for a colour signal without (enough) colours, naming
+        # the signal asked for.
+        try:
+            compute_signal("lightness", vertices, faces, colors=colors)
+        except SignalError as exc:
+            raise SignalError(str(exc).replace("'lightness'", repr(signal), 1)) from None
     return lab(colors)
 
 

@@ -411,3 +411,17 @@ def test_retrieve_with_a_query_path_that_is_not_a_file_says_so(kind, tmp_path, c
 def test_retrieve_with_an_unknown_model_name_still_lists_the_names(capsys, archive):
     code, lines, _ = run_cli(capsys, "retrieve", archive, "--query", "femur")
     assert code == 2 and "no model called 'femur' in the collection (bone)" in lines[0]
+
+
+# --- the signal asked for is the one named ----------------------------------------------------
+
+
+def test_lab_on_a_mesh_without_colour_names_lab(tmp_path, capsys):
+    # was: "signal 'lightness' needs per-vertex colours", for --signal lab
+    v, f, _ = bone()
+    source = write_obj(tmp_path / "plain.obj", v, f)  # an OBJ without colour
+    code, lines, _ = run_cli(capsys, "codes", source, "-o", tmp_path / "o.ply", "--signal", "lab")
+    assert code == 2 and len(lines) == 1
+    assert "signal 'lab' needs per-vertex colours" in lines[0] and "lightness" not in lines[0]
+    with pytest.raises(SignalError, match="signal 'lab' needs per-vertex colours"):
+        describe(v, f, radius=0.05, signal="lab")
