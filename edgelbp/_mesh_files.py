@@ -267,6 +267,21 @@ def obj_bad_face(data: bytes) -> str | None:
     return None
 
 
+# A line of a text mesh (OBJ, OFF, ASCII PLY) that starts with a number with a decimal comma
+# ("v 0,125 1,5 2", "0,125 1,5 2"): exporters running in a locale that writes them so. MeshLab
+# reads 0,125 as 0 (OBJ, OFF) or fails (PLY), so the shape is lost.
+_DECIMAL_COMMA = re.compile(rb"\n[ \t]*(?:v[ \t]+)?[-+]?\d*,\d")
+
+
+def decimal_comma_line(data: bytes) -> int | None:
+    """The number of the first line of a text mesh whose numbers have decimal commas; or None.
+
+    ``data`` is the file's bytes (of an OBJ, OFF or ASCII PLY: binary data may match).
+    """
+    match = _DECIMAL_COMMA.search(b"\n" + data)
+    return None if match is None else data.count(b"\n", 0, match.start()) + 1
+
+
 #: Rounding step of 32-bit coordinates, as a share of the mean edge, above which it is said.
 FLOAT32_STEP_SHARE = 0.01
 

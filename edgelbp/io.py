@@ -36,6 +36,7 @@ from numpy.typing import ArrayLike
 from ._files import atomic_writer, check_writable_folder
 from ._mesh_files import (
     COMPRESSED,
+    decimal_comma_line,
     float32_note,
     obj_bad_face,
     obj_lines,
@@ -217,6 +218,17 @@ def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshD
         return _load_source(p, source, label)
 
 
+def _refuse_decimal_commas(p: Path, data: bytes) -> None:
+    """MeshError when a text mesh writes its numbers with decimal commas (``data``: its bytes)."""
+    line = decimal_comma_line(data)
+    if line is not None:
+        raise MeshError(
+            f"{p}: line {line} writes its coordinates with decimal commas (an exporter set to "
+            "a locale that does), which MeshLab reads as other numbers: export it again with "
+            "decimal points"
+        )
+
+
 def _load_source(p: Path, source: Path, label: str) -> MeshData:
     """:func:`load_mesh` of ``source`` (``p`` itself or a readable copy of it)."""
     import pymeshlab  # imported here: loading it takes a while and only I/O needs it
@@ -235,6 +247,9 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
                     f"unsupported mesh format '{ext}' ({p}): use a format PyMeshLab "
                     "reads, such as PLY, OBJ, OFF or STL"
                 ) from None
+            header = ply_header(source) if ext.lower() == ".ply" else None
+            if header is not None and header.format == "ascii":
+                _refuse_decimal_commas(p, source.read_bytes())
             raise MeshError(
                 f"cannot read {p} ({message}): the file is damaged, truncated or not a valid "
                 f"{ext.lstrip('.').upper()} file; export it again"
@@ -246,6 +261,8 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
         header = ply_header(source) if ext.lower() == ".ply" else None
         obj = source.read_bytes() if ext.lower() == ".obj" else None
         obj_vertices, obj_faces = obj_lines(obj) if obj is not None else (None, None)
+        if obj is not None or ext.lower() == ".off":
+            _refuse_decimal_commas(p, obj if obj is not None else source.read_bytes())
         if header is not None:
             declared = header.vertex_count
         else:

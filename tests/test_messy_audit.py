@@ -425,3 +425,46 @@ def test_lab_on_a_mesh_without_colour_names_lab(tmp_path, capsys):
     assert "signal 'lab' needs per-vertex colours" in lines[0] and "lightness" not in lines[0]
     with pytest.raises(SignalError, match="signal 'lab' needs per-vertex colours"):
         describe(v, f, radius=0.05, signal="lab")
+
+
+def _comma_obj(folder: Path) -> tuple[Path, int]:
+    v, f, _ = bone()
+    text = write_obj(folder / "plain.obj", v, f).read_text()
+    lines = [x.replace(".", ",") if x.startswith("v ") else x for x in text.splitlines()]
+    (folder / "fouille.obj").write_text("# exported\n" + "\n".join(lines) + "\n")
+    return folder / "fouille.obj", 2
+
+
+def _comma_off(folder: Path) -> tuple[Path, int]:
+    v, f, _ = bone()
+    lines = ["OFF", f"{len(v)} {len(f)} 0"]
+    lines += [" ".join(f"{x:.9f}".replace(".", ",") for x in row) for row in v]
+    lines += [f"3 {a} {b} {c}" for a, b, c in f]
+    (folder / "fouille.off").write_text("\n".join(lines) + "\n")
+    return folder / "fouille.off", 3
+
+
+def _comma_ply(folder: Path) -> tuple[Path, int]:
+    data = write_ply(folder / "plain.ply", *bone(), text=True).read_bytes()
+    head, body = data.split(b"end_header\n", 1)
+    rows = body.split(b"\n")
+    rows[:1872] = [r.replace(b".", b",") for r in rows[:1872]]
+    (folder / "fouille.ply").write_bytes(head + b"end_header\n" + b"\n".join(rows))
+    return folder / "fouille.ply", head.count(b"\n") + 2
+
+
+@pytest.mark.parametrize("make", [_comma_obj, _comma_off, _comma_ply], ids=["OBJ", "OFF", "PLY"])
+def test_a_text_mesh_written_with_decimal_commas_is_refused_naming_them(make, tmp_path, capsys):
+    # a European-locale export: OBJ and OFF were "a radius of 4% of the bounding-box diagonal
+    # is 0 for a mesh whose vertices all coincide: give an absolute radius" (MeshLab read
+    # 0,125 as 0), an ASCII PLY "cannot read (Unexpected EOF): the file is damaged"
+    source, line = make(tmp_path)
+    out = tmp_path / "o.ply"
+    code, err, _ = run_cli(capsys, "codes", source, "-o", out, "--signal", "shape_index")
+    assert code == 2
+    assert err == [
+        f"edgelbp: error: {source}: line {line} writes its coordinates with decimal commas (an "
+        "exporter set to a locale that does), which MeshLab reads as other numbers: export it "
+        "again with decimal points"
+    ]
+    assert not out.exists()
