@@ -568,6 +568,13 @@ def _locate_run(args: argparse.Namespace) -> int:
             raise ParameterError(f"query {args.query}: {exc}") from None
         except NoAdmissibleVertexError as exc:  # nothing to locate: say why, write nothing
             raise NoAdmissibleVertexError(f"{mesh.name}: {exc}") from None
+        if not (result.window_count >= result.min_vertices).any():  # a file of NaN: no
+            raise ParameterError(
+                f"{mesh.name}: no window of radius {result.window:.4g} holds the "
+                f"{result.min_vertices} admissible vertices a distance needs, so no vertex "
+                f"has one: use a larger --window (a few times the radius {result.radius:.4g}; "
+                "the default of the filters is 15%)"
+            )
         bar.update()
         p = result.parameters
         save_located_ply(

@@ -468,3 +468,15 @@ def test_a_text_mesh_written_with_decimal_commas_is_refused_naming_them(make, tm
         "again with decimal points"
     ]
     assert not out.exists()
+
+
+def test_locate_with_a_window_too_small_for_any_distance_writes_nothing(tmp_path, capsys, painted):
+    # was: exit 0 and a PLY whose every distance was NaN ("1,872 vertices with too few
+    # admissible neighbours have no distance"), the region empty
+    out = tmp_path / "o.ply"
+    args = ("locate", painted, "--query", painted, "-o", out, "--window", "2%")
+    code, lines, _ = run_cli(capsys, *args)
+    assert code == 2 and len(lines) == 1
+    assert "no window of radius 0.02123 holds the 64 admissible vertices" in lines[0]
+    assert "use a larger --window" in lines[0]
+    assert not out.exists()
