@@ -278,6 +278,8 @@ def decimal_comma_line(data: bytes) -> int | None:
 
     ``data`` is the file's bytes (of an OBJ, OFF or ASCII PLY: binary data may match).
     """
+    if b"," not in data:  # memchr-fast; the pattern costs 0.7 s on a 39 MB OBJ
+        return None
     match = _DECIMAL_COMMA.search(b"\n" + data)
     return None if match is None else data.count(b"\n", 0, match.start()) + 1
 

@@ -261,8 +261,12 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
         header = ply_header(source) if ext.lower() == ".ply" else None
         obj = source.read_bytes() if ext.lower() == ".obj" else None
         obj_vertices, obj_faces = obj_lines(obj) if obj is not None else (None, None)
-        if obj is not None or ext.lower() == ".off":
-            _refuse_decimal_commas(p, obj if obj is not None else source.read_bytes())
+        if obj is not None:
+            _refuse_decimal_commas(p, obj)
+        elif ext.lower() == ".off":
+            off = source.read_bytes()
+            if not off[:64].split(b"\n", 1)[0].upper().rstrip().endswith(b"BINARY"):
+                _refuse_decimal_commas(p, off)
         if header is not None:
             declared = header.vertex_count
         else:
