@@ -277,7 +277,7 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
                 "coordinates (MeshLab drops them and their faces): repair or remove them"
             )
         # Exporters end a text mesh with a line break; a copy or export interrupted does not.
-        if obj and not obj.rstrip(b" \t").endswith((b"\n", b"\r")):
+        if obj and not obj[-64:].rstrip(b" \t").endswith((b"\n", b"\r")):
             notes.append(
                 f"{p.name} does not end with a line break, so it may have been cut short (an "
                 f"interrupted copy or export; {mesh.face_number():,} faces were read): if faces "
