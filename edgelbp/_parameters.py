@@ -17,6 +17,8 @@ __all__ = ["check_int", "check_radius", "check_hole_tolerance", "check_ring_para
 
 # Values and transitions are stored as int16.
 MAX_SAMPLES = 32767
+# Rings past this are a typo (the paper uses 5): the arrays of 10**12 rings cannot be allocated.
+MAX_RINGS = 32767
 
 
 def check_int(name: str, value: Any, minimum: int, fix: str) -> int:
@@ -83,6 +85,8 @@ def check_ring_parameters(radius, rings, samples, hole_tolerance) -> tuple[float
     """
     radius = check_radius(radius)
     rings = check_int("rings", rings, 1, "use at least one ring (the paper uses 5)")
+    if rings > MAX_RINGS:
+        raise ParameterError(f"rings must be at most {MAX_RINGS}, got {rings}: the paper uses 5")
     samples = check_int("samples", samples, 3, "use at least 3 samples per ring (paper: 15)")
     if samples > MAX_SAMPLES:
         raise ParameterError(

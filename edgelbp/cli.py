@@ -1125,6 +1125,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt:
             _say("interrupted", "error")
             return 130
+        except MemoryError as exc:  # a resource, not a bug: say what makes the work smaller
+            _say(
+                f"out of memory ({exc or 'no detail'}): use fewer --rings or --samples, or a "
+                "simplified mesh (MeshLab's meshing_decimation_quadric_edge_collapse)",
+                "error",
+            )
+            return 1
         except Exception as exc:  # noqa: BLE001  # the promise is: no traceback, one line
             _say(
                 f"unexpected {type(exc).__name__}: {exc} (this is a bug: please report it)", "error"

@@ -8,7 +8,11 @@ is what the user now sees.
 
 from __future__ import annotations
 
+import os
 import re
+import resource
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -480,3 +484,48 @@ def test_locate_with_a_window_too_small_for_any_distance_writes_nothing(tmp_path
     assert "no window of radius 0.02123 holds the 64 admissible vertices" in lines[0]
     assert "use a larger --window" in lines[0]
     assert not out.exists()
+
+
+# --- work too large for the machine ----------------------------------------------------------
+
+
+def test_an_absurd_ring_count_is_a_parameter_error(tmp_path, capsys, painted):
+    # was: "unexpected MemoryError: Unable to allocate 728. TiB" (--rings 100000000000000)
+    out = tmp_path / "o.ply"
+    code, lines, _ = run_cli(capsys, "codes", painted, "-o", out, "--rings", "100000000000000")
+    assert code == 2
+    assert lines == [
+        "edgelbp: error: bone: rings must be at most 32767, got 100000000000000: the paper uses 5"
+    ]
+    with pytest.raises(ParameterError, match="rings must be at most 32767"):
+        edge_lbp(*_sphere(), radius=0.4, rings=10**20)  # was: "Maximum allowed size exceeded"
+
+
+def _codes_with_memory_limit(painted: Path, out: Path, rings: int) -> subprocess.CompletedProcess:
+    """``edgelbp codes`` in a real process whose address space is capped at 4 GiB."""
+
+    def cap() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))
+
+    args = ["codes", str(painted), "-o", str(out), "--rings", str(rings)]
+    return subprocess.run(
+        [sys.executable, "-m", "edgelbp", *args],
+        preexec_fn=cap,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+    )
+
+
+def test_running_out_of_memory_says_what_makes_the_work_smaller(tmp_path, painted):
+    # was: "unexpected MemoryError: ... (this is a bug: please report it)"
+    control = _codes_with_memory_limit(painted, tmp_path / "five.ply", 5)
+    assert control.returncode == 0, control.stderr  # the cap leaves room for ordinary work
+    out = tmp_path / "many.ply"
+    run = _codes_with_memory_limit(painted, out, 30000)  # (n, rings) arrays of GiB
+    lines = [x for x in run.stderr.splitlines() if "compiling the kernels" not in x]
+    assert run.returncode == 1
+    assert len(lines) == 1 and lines[0].startswith("edgelbp: error: out of memory (")
+    assert "use fewer --rings or --samples, or a simplified mesh" in lines[0]
+    assert "bug" not in lines[0] and not out.exists()
