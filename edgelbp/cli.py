@@ -531,7 +531,7 @@ def _locate_run(args: argparse.Namespace) -> int:
     from .radius import DEFAULT_RADIUS, parse_radius
 
     _check_parameters(args)
-    window_spec = parse_radius(args.window)
+    window_spec = parse_radius(args.window, "window")
     out = check_output_path(
         args.output, inputs=[args.mesh, args.query], force=args.force, suffix=".ply"
     )
@@ -568,6 +568,13 @@ def _locate_run(args: argparse.Namespace) -> int:
             raise ParameterError(f"query {args.query}: {exc}") from None
         except NoAdmissibleVertexError as exc:  # nothing to locate: say why, write nothing
             raise NoAdmissibleVertexError(f"{mesh.name}: {exc}") from None
+        if not (result.window_count >= result.min_vertices).any():  # a file of NaN: no
+            raise ParameterError(
+                f"{mesh.name}: no window of radius {result.window:.4g} holds the "
+                f"{result.min_vertices} admissible vertices a distance needs, so no vertex "
+                f"has one: use a larger --window (a few times the radius {result.radius:.4g}; "
+                "the default of the filters is 15%)"
+            )
         bar.update()
         p = result.parameters
         save_located_ply(
@@ -639,6 +646,12 @@ def _retrieve_run(args: argparse.Namespace) -> int:
     except ParameterError:
         path = Path(args.query)
         if not path.is_file():
+            if path.exists() or path.parent != Path("."):  # a path, not a model's name
+                problem = "is not a file" if path.exists() else "does not exist"
+                raise ParameterError(
+                    f"the query {path} {problem}, and no model of the collection has that "
+                    "name: pass a mesh file, a descriptor .npz or one of the collection's names"
+                ) from None
             raise
         if path.suffix.lower() == ".npz":
             query = _descriptor_file(path)
@@ -1112,6 +1125,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt:
             _say("interrupted", "error")
             return 130
+        except MemoryError as exc:  # a resource, not a bug: say what makes the work smaller
+            _say(
+                f"out of memory ({exc or 'no detail'}): use fewer --rings or --samples, or a "
+                "simplified mesh (MeshLab's meshing_decimation_quadric_edge_collapse)",
+                "error",
+            )
+            return 1
         except Exception as exc:  # noqa: BLE001  # the promise is: no traceback, one line
             _say(
                 f"unexpected {type(exc).__name__}: {exc} (this is a bug: please report it)", "error"

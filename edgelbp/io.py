@@ -36,6 +36,7 @@ from numpy.typing import ArrayLike
 from ._files import atomic_writer, check_writable_folder
 from ._mesh_files import (
     COMPRESSED,
+    decimal_comma_line,
     float32_note,
     obj_bad_face,
     obj_lines,
@@ -217,6 +218,17 @@ def load_mesh(path: str | os.PathLike[str], *, name: str | None = None) -> MeshD
         return _load_source(p, source, label)
 
 
+def _refuse_decimal_commas(p: Path, data: bytes) -> None:
+    """MeshError when a text mesh writes its numbers with decimal commas (``data``: its bytes)."""
+    line = decimal_comma_line(data)
+    if line is not None:
+        raise MeshError(
+            f"{p}: line {line} writes its coordinates with decimal commas (an exporter set to "
+            "a locale that does), which MeshLab reads as other numbers: export it again with "
+            "decimal points"
+        )
+
+
 def _load_source(p: Path, source: Path, label: str) -> MeshData:
     """:func:`load_mesh` of ``source`` (``p`` itself or a readable copy of it)."""
     import pymeshlab  # imported here: loading it takes a while and only I/O needs it
@@ -235,6 +247,9 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
                     f"unsupported mesh format '{ext}' ({p}): use a format PyMeshLab "
                     "reads, such as PLY, OBJ, OFF or STL"
                 ) from None
+            header = ply_header(source) if ext.lower() == ".ply" else None
+            if header is not None and header.format == "ascii":
+                _refuse_decimal_commas(p, source.read_bytes())
             raise MeshError(
                 f"cannot read {p} ({message}): the file is damaged, truncated or not a valid "
                 f"{ext.lstrip('.').upper()} file; export it again"
@@ -246,6 +261,12 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
         header = ply_header(source) if ext.lower() == ".ply" else None
         obj = source.read_bytes() if ext.lower() == ".obj" else None
         obj_vertices, obj_faces = obj_lines(obj) if obj is not None else (None, None)
+        if obj is not None:
+            _refuse_decimal_commas(p, obj)
+        elif ext.lower() == ".off":
+            off = source.read_bytes()
+            if not off[:64].split(b"\n", 1)[0].upper().rstrip().endswith(b"BINARY"):
+                _refuse_decimal_commas(p, off)
         if header is not None:
             declared = header.vertex_count
         else:
@@ -255,10 +276,18 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
                 f"{p}: {declared - n} of its {declared} vertices have NaN or infinite "
                 "coordinates (MeshLab drops them and their faces): repair or remove them"
             )
+        # Exporters end a text mesh with a line break; a copy or export interrupted does not.
+        if obj and not obj[-64:].rstrip(b" \t").endswith((b"\n", b"\r")):
+            notes.append(
+                f"{p.name} does not end with a line break, so it may have been cut short (an "
+                f"interrupted copy or export; {mesh.face_number():,} faces were read): if faces "
+                "are missing, export it again"
+            )
         if mesh.face_number() == 0:
             raise MeshError(
                 f"{p} is a point cloud ({n} vertices, no faces): edgeLBP needs a triangle "
                 "mesh; reconstruct a surface first (e.g. MeshLab's screened Poisson filter)"
+                + "".join(f" ({note})" for note in notes)
             )
         raw_f = mesh.face_matrix()
         if obj is not None and (raw_f.max() >= n or mesh.face_number() < obj_faces):
@@ -342,10 +371,11 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
 def check_signal_source(label: str, signal: Any, mesh: MeshData) -> None:
     """A named signal the mesh cannot give, with the alternatives this mesh does have."""
     from .errors import SignalError
+    from .signals import CHANNEL_SIGNALS
 
     if not isinstance(signal, str):
         return
-    if signal in ("lightness", "gray") and mesh.colors is None:
+    if (signal in ("lightness", "gray") or signal in CHANNEL_SIGNALS) and mesh.colors is None:
         need = "per-vertex colours"
     elif signal == "quality" and mesh.quality is None:
         need = "a per-vertex quality"
@@ -491,7 +521,7 @@ def compute_codes(
     specs = parse_radii(radius)
     spec = radius_text(specs)
     channels = CHANNEL_SIGNALS.get(signal, ()) if isinstance(signal, str) else ()
-    check_signal_source(label, "lightness" if channels else signal, mesh)
+    check_signal_source(label, signal, mesh)
     try:
         validate_mesh(mesh.vertices, mesh.faces)  # a MeshData built by hand, e.g. a filter's
         radii = as_radii([s.resolve(mesh.vertices) for s in specs])
@@ -792,7 +822,7 @@ def save_codes_ply(
     face = np.empty(mesh.n_faces, dtype=[("vertex_indices", "i4", (3,))])
     face["vertex_indices"] = mesh.faces
     header = [f"edgelbp {package_version()}", f"quality = edgelbp_{names[ring - 1]}"]
-    header += [" ".join(str(c).split()) for c in comments]
+    header += [_ply_comment(c) for c in comments]
     data = plyfile.PlyData(
         [
             plyfile.PlyElement.describe(vertex, "vertex"),
@@ -846,6 +876,13 @@ class CodesFile:
         return int(self.values.shape[1])
 
 
+def _ply_comment(text: Any) -> str:
+    """``text`` as one PLY header line: whitespace runs become one space, and characters past
+    ASCII (a file name such as ``tesson à décor.ply``) backslash escapes, since a PLY header
+    is ASCII (plyfile refuses anything else)."""
+    return " ".join(str(text).split()).encode("ascii", "backslashreplace").decode("ascii")
+
+
 _COMMENT_PARAMETERS = re.compile(r"radius (\S+) .*?rings (\d+) samples (\d+)")
 # Codes of several channels or radii: edgelbp_L_ring1, edgelbp_r2_ring1, edgelbp_L_r2_ring1.
 _CODE_COLUMN = re.compile(r"edgelbp_((?:[A-Za-z]\w*_)?(?:r\d+_)?ring\d+)")
@@ -890,7 +927,7 @@ def save_located_ply(
         ],
         text=False,
         byte_order="<",
-        comments=[" ".join(str(c).split()) for c in comments],
+        comments=[_ply_comment(c) for c in comments],
     )
     with atomic_writer(path, "wb") as fh:
         data.write(fh)

@@ -24,6 +24,17 @@ _FIX = (
 )
 
 
+def _fix(name: str) -> str:
+    """What to pass instead of a bad ``name``: the radius, or another length given in the same
+    two forms (locate's window, view's --detail)."""
+    if name == "radius":
+        return _FIX
+    return (
+        f"pass the {name} as a length in model units or as a percentage of the bounding-box "
+        "diagonal (e.g. 15%)"
+    )
+
+
 @dataclass(frozen=True)
 class Radius:
     """A radius given as an absolute length or as a percentage of the bounding-box diagonal.
@@ -55,6 +66,12 @@ class Radius:
         if not self.relative:
             return self.value
         diagonal = bounding_box_diagonal(vertices)
+        if not math.isfinite(diagonal):
+            raise ParameterError(
+                f"a radius of {self} of the bounding-box diagonal is infinite: the mesh's "
+                "coordinates are too large for double precision; rescale the mesh (e.g. to "
+                "metres or millimetres)"
+            )
         if not diagonal > 0:
             raise ParameterError(
                 f"a radius of {self} of the bounding-box diagonal is 0 for a mesh whose "
@@ -71,7 +88,8 @@ def bounding_box_diagonal(vertices: Any) -> float:
     v = np.asarray(vertices, dtype=np.float64)
     if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
         raise ParameterError(f"vertices must be a non-empty (n, 3) array, got shape {v.shape}")
-    return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    with np.errstate(over="ignore"):  # an infinite diagonal is the caller's to name
+        return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
 
 
 #: The radius of the largest ring when none is given, everywhere (codes, describe, distance,
@@ -90,18 +108,24 @@ def _shown(given: Any) -> str:
     return repr(given)
 
 
-def _checked(value: float, relative: bool, given: Any) -> Radius:
+def _checked(value: float, relative: bool, given: Any, name: str = "radius") -> Radius:
     if not math.isfinite(value) or value <= 0:
-        raise ParameterError(f"radius must be positive and finite, got {_shown(given)}: {_FIX}")
+        fix = _fix(name)
+        raise ParameterError(f"{name} must be positive and finite, got {_shown(given)}: {fix}")
     if relative and value > 100:
+        why = (
+            "a ring larger than the whole bounding box leaves no vertex admissible"
+            if name == "radius"
+            else "the bounding-box diagonal is the largest length on the mesh"
+        )
         raise ParameterError(
-            f"a percentage radius must lie in (0, 100], got {_shown(given)}: a ring larger than "
-            "the whole bounding box leaves no vertex admissible; use a few percent"
+            f"a percentage {name} must lie in (0, 100], got {_shown(given)}: {why}; use a few "
+            "percent"
         )
     return Radius(float(value), relative)
 
 
-def parse_radius(radius: Any) -> Radius:
+def parse_radius(radius: Any, name: str = "radius") -> Radius:
     """Read a radius in any of the forms users give it.
 
     Parameters
@@ -109,6 +133,8 @@ def parse_radius(radius: Any) -> Radius:
     radius : str, float, Radius, pymeshlab.PureValue or pymeshlab.PercentageValue
         ``'2%'`` / ``PercentageValue(2)``: 2 percent of the bounding-box diagonal;
         ``'0.05'`` / ``0.05`` / ``PureValue(0.05)``: an absolute length.
+    name : str, default 'radius'
+        What the length is, for the messages (``'window'`` for locate's window).
 
     Returns
     -------
@@ -126,16 +152,17 @@ def parse_radius(radius: Any) -> Radius:
     >>> parse_radius(0.5)
     Radius(value=0.5, relative=False)
     """
+    fix = _fix(name)
     if isinstance(radius, Radius):
-        return _checked(radius.value, radius.relative, radius)
+        return _checked(radius.value, radius.relative, radius, name)
     # PyMeshLab's length types, recognised by name so this module does not import pymeshlab.
     kind = type(radius).__name__
     if kind in ("PercentageValue", "PureValue") and callable(getattr(radius, "value", None)):
-        return _checked(float(radius.value()), kind == "PercentageValue", radius)
+        return _checked(float(radius.value()), kind == "PercentageValue", radius, name)
     if isinstance(radius, bool):
-        raise ParameterError(f"radius must be a number, got {radius!r}: {_FIX}")
+        raise ParameterError(f"{name} must be a number, got {radius!r}: {fix}")
     if isinstance(radius, (int, float, np.integer, np.floating)):
-        return _checked(float(radius), False, radius)
+        return _checked(float(radius), False, radius, name)
     if isinstance(radius, str):
         text = radius.strip()
         relative = text.endswith("%")
@@ -143,11 +170,9 @@ def parse_radius(radius: Any) -> Radius:
         try:
             value = float(number)
         except ValueError:
-            raise ParameterError(f"cannot read the radius {radius!r}: {_FIX}") from None
-        return _checked(value, relative, radius)
-    raise ParameterError(
-        f"radius must be a number or a string, got {type(radius).__name__}: {_FIX}"
-    )
+            raise ParameterError(f"cannot read the {name} {radius!r}: {fix}") from None
+        return _checked(value, relative, radius, name)
+    raise ParameterError(f"{name} must be a number or a string, got {type(radius).__name__}: {fix}")
 
 
 def parse_radii(radius: Any) -> list[Radius]:

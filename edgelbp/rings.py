@@ -20,7 +20,7 @@ import numpy as np
 
 from ._kernels import rings as _kernels
 from ._kernels.cache import announce_compile
-from ._parameters import check_ring_parameters
+from ._parameters import check_int, check_radius, check_ring_parameters
 from .errors import MeshError, SignalError
 from .mesh import TOPOLOGY_KERNELS, Renumbering, Topology, topology
 
@@ -142,11 +142,23 @@ def _sample_points(ws, k: int) -> np.ndarray:
 
 
 def ring_radii(radius: float, rings: int) -> np.ndarray:
-    """Uniform radii r_k = k * radius / rings, k = 1..rings (the paper's choice)."""
+    """Uniform radii r_k = k * radius / rings, k = 1..rings (the paper's choice).
+
+    Raises
+    ------
+    ParameterError
+        A radius that is not a positive finite length, or fewer than one ring.
+    """
+    radius = check_radius(radius)
+    rings = check_int("rings", rings, 1, "use at least one ring (the paper uses 5)")
     return radius * np.arange(1, rings + 1, dtype=np.float64) / rings
 
 
 def _check_signal(h, n: int) -> np.ndarray:
+    if np.asarray(h).dtype.kind == "c":  # float64 would drop the imaginary parts
+        raise SignalError(
+            "h must be real, got complex values: pass np.real(h) if the imaginary parts are 0"
+        )
     try:
         h = np.asarray(h, dtype=np.float64)
     except (TypeError, ValueError):

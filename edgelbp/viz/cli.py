@@ -258,7 +258,9 @@ def _field(mesh, args, radius, result, out, size) -> tuple[Any, str]:
         results.append(edge_lbp(v, f, h, radius, args.rings, args.samples, args.hole_tolerance))
         meshes.append((v, f, c))
     centre = None if args.vertex is None else mesh.vertices[args.vertex]
-    detail = None if args.detail is None else parse_radius(args.detail).resolve(mesh.vertices)
+    detail = None
+    if args.detail is not None:
+        detail = parse_radius(args.detail, "--detail").resolve(mesh.vertices)
     if out is None:
         render.show_field(meshes, results, size=size, detail=detail, centre=centre)
         return None, ""
@@ -284,7 +286,7 @@ def _locate(mesh, args, radius, out, size) -> tuple[Any, str]:
     try:
         res = locate(
             mesh.vertices, mesh.faces, query, colors=mesh.colors, radius=radius,
-            window=parse_radius(window).resolve(mesh.vertices), signal=args.signal,
+            window=parse_radius(window, "window").resolve(mesh.vertices), signal=args.signal,
             rings=args.rings, samples=args.samples, quality=mesh.quality,
         )  # fmt: skip
     except ParameterError as exc:
