@@ -253,7 +253,9 @@ def otsu_threshold(values: ArrayLike) -> float:
 
     Returns an edge between two bins, so ``values <= t`` is the lower class (the middle edge
     when several splits tie, as across an empty stretch of the histogram);
-    the largest value when fewer than two distinct values are finite, NaN when none is.
+    the largest value when fewer than two distinct values are finite, or when they differ by
+    rounding only (too few representable steps between them for 256 bins: the scores of a
+    uniformly coloured mesh); NaN when none is.
 
     References
     ----------
@@ -265,7 +267,7 @@ def otsu_threshold(values: ArrayLike) -> float:
     if x.size == 0:
         return math.nan
     lo, hi = float(x.min()), float(x.max())
-    if not hi > lo:
+    if not hi - lo > _OTSU_BINS * np.spacing(max(abs(lo), abs(hi))):
         return hi
     counts, edges = np.histogram(x, bins=_OTSU_BINS, range=(lo, hi))
     centres = 0.5 * (edges[:-1] + edges[1:])

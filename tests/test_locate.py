@@ -418,6 +418,26 @@ def test_otsu_splits_two_modes():
     assert otsu_threshold([0.3, 0.3]) == 0.3
 
 
+def test_otsu_of_values_apart_by_rounding_only():
+    # Too few representable steps between them for 256 bins: numpy's histogram refuses them
+    # ("Too many bins for data range"), so a near-constant score made locate fail.
+    one = np.nextafter(1.0, 2.0)
+    assert otsu_threshold([1.0, one, np.nextafter(one, 2.0), 1.0]) == np.nextafter(one, 2.0)
+    assert otsu_threshold([1.0, 1.0 + 1e-12]) < 1.0 + 1e-12  # still split when bins can be made
+
+
+def test_locate_on_a_uniformly_coloured_sample_mesh():
+    # bone.ply has one colour: every window's distance to its own descriptor is the same up to
+    # rounding, so there is nothing to split and every vertex with a distance is in the region.
+    mesh = load_mesh(SAMPLES / "bone.ply")
+    v, f, c = mesh.vertices, mesh.faces, mesh.colors
+    r = 0.04 * float(np.linalg.norm(np.ptp(v, axis=0)))
+    q = edgelbp.describe(v, f, c, radius=r)
+    res = edgelbp.locate(v, f, q, c, radius=r, window=3.75 * r)
+    has = np.isfinite(res.distance)
+    assert has.any() and np.array_equal(res.region, has)
+
+
 def test_pymeshlab_bunny_half_and_half():
     mesh = load_mesh(SAMPLES / "bunny.obj")
     v, f = mesh.vertices, mesh.faces
