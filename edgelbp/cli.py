@@ -300,11 +300,15 @@ def _quiet_numba() -> None:
         warnings.filterwarnings("ignore", category=NumbaWarning)
 
 
-def _new_meshes(archive: Any, paths: Sequence[str]) -> list[str]:
-    """The paths whose content is not in ``archive`` (by SHA-256), each content once."""
+def _new_meshes(paths: Sequence[str], archive: Any = None) -> list[str]:
+    """The paths whose content is not in ``archive`` (by SHA-256), each content once.
+
+    A file listed twice, or two copies of one file, would be two models of one mesh, each
+    the other's nearest neighbour: described once, the others told as skipped.
+    """
     from .io import file_sha256
 
-    seen = {h: "the archive" for h in archive.hashes if h}
+    seen = {h: "the archive" for h in (archive.hashes if archive is not None else ()) if h}
     new = []
     for path in paths:
         try:
@@ -342,7 +346,7 @@ def _describe_run(args: argparse.Namespace) -> int:
         archive = load_descriptor_collection(out)
         # Refused before any mesh is read; the descriptors are checked again before writing.
         check_appendable(archive, parameters | {"radius": radius_text(args.radius)}, out)
-        paths = _new_meshes(archive, paths)
+        paths = _new_meshes(paths, archive)
         if not paths:
             print(f"{out} holds every one of these meshes already: nothing to add")
             return 0
@@ -352,6 +356,7 @@ def _describe_run(args: argparse.Namespace) -> int:
             check_output_path(target, inputs=paths, force=args.force, suffix=target.suffix)
         if out.suffix.lower() != ".npz":
             raise ParameterError(f"the output {out} must end in .npz")
+        paths = _new_meshes(paths)
     on_dask = args.dask or args.scheduler is not None
     with contextlib.ExitStack() as stack:
         client, threads = (

@@ -88,6 +88,19 @@ def test_append_skips_duplicates_by_hash(folder):
     assert "nothing to add" in proc.stdout and (folder / "a.npz").read_bytes() == blob
 
 
+def test_describe_describes_each_content_once(folder):
+    # A file listed twice (a glob and a name) or a copy of one: one model, not two models of
+    # one mesh that are each other's nearest neighbour.
+    shutil.copy(folder / "old" / "bone.ply", folder / "new" / "bone_copy.ply")
+    listed = ["old/bone.ply", "new/cow.obj", "old/bone.ply", "new/bone_copy.ply"]
+    proc = _describe(*listed, "-o", "a.npz", cwd=folder)
+    assert "skipped old/bone.ply: already in old/bone.ply (same SHA-256)" in proc.stderr
+    assert "skipped new/bone_copy.ply: already in old/bone.ply (same SHA-256)" in proc.stderr
+    assert "2 descriptors" in proc.stdout
+    collection = load_descriptor_collection(folder / "a.npz")
+    assert collection.files == ("old/bone.ply", "new/cow.obj")
+
+
 @pytest.mark.parametrize(
     ("option", "value", "named"),
     [("--rings", "4", "rings 3 in the archive, 4 here"), ("-r", "5%", "radius 10% in the archive")],
