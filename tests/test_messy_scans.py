@@ -708,9 +708,10 @@ def test_an_output_folder_that_cannot_be_created_is_bad_input(command, unwritabl
         args = ["demo", "-o", unwritable / "demo"]
     else:
         archive = unwritable.parent / "a.npz"
-        assert main(["describe", str(plain), str(plain), "-o", str(archive)]) == 0
+        other = SAMPLES / "colored_airplane.ply"  # two meshes: one listed twice is one model
+        assert main(["describe", str(plain), str(other), "-o", str(archive)]) == 0
         labels = unwritable.parent / "labels.csv"
-        labels.write_text("name,label\nbone,a\n")
+        labels.write_text("name,label\nbone,a\ncolored_airplane,a\n")
         args = ["evaluate", archive, "--labels", labels, "-o", unwritable / "report"]
     capsys.readouterr()
     code, lines, _ = run_cli(capsys, *args)
