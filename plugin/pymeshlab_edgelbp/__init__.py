@@ -65,13 +65,26 @@ def register(cls: type = pymeshlab.MeshSet) -> None:
     """Bind every edgeLBP filter as a method of ``cls`` (done on import; idempotent).
 
     ``cls.apply_filter`` is wrapped so that it dispatches the edgeLBP names to the plugin and
-    every other name to PyMeshLab's own (kept as ``cls.apply_filter.__wrapped__``).
+    every other name to PyMeshLab's own (kept as ``cls.apply_filter.__wrapped__``);
+    ``pymeshlab.print_filter_parameter_list`` likewise, so that MeshLab's way of asking for a
+    filter's parameters works for the edgeLBP filters too.
     """
     for name, function in FILTERS.items():
         setattr(cls, name, function)
     original = getattr(cls.apply_filter, "__wrapped__", cls.apply_filter)
     meshset_apply_filter.__wrapped__ = original
     cls.apply_filter = meshset_apply_filter
+    printer = pymeshlab.print_filter_parameter_list
+    _print_meshlab_parameters.__wrapped__ = getattr(printer, "__wrapped__", printer)
+    pymeshlab.print_filter_parameter_list = _print_meshlab_parameters
+
+
+def _print_meshlab_parameters(filter_name: str) -> None:
+    """``pymeshlab.print_filter_parameter_list`` that knows the edgeLBP filters too."""
+    if filter_name in FILTERS:
+        print_filter_parameter_list(filter_name)
+    else:
+        _print_meshlab_parameters.__wrapped__(filter_name)
 
 
 def filter_list() -> list[str]:
