@@ -29,3 +29,12 @@ def test_pymeshlab_print_filter_parameter_list_knows_the_edgelbp_filters(capfd):
     with pytest.raises(pymeshlab.PyMeshLabException, match="not found"):
         pymeshlab.print_filter_parameter_list("no_such_filter")
 
+
+def test_save_filter_script_given_a_meshset_says_what_it_takes(tmp_path):
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(AIRPLANE))
+    out = tmp_path / "pipeline.mlx"
+    with pytest.raises(plugin.ScriptError, match="takes the steps to write, not a MeshSet"):
+        plugin.save_filter_script(ms, out)
+    assert not out.exists()
+

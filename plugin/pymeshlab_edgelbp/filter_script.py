@@ -567,6 +567,14 @@ def save_filter_script(
         exist; nothing is written then.
     """
     out = Path(path)
+    if isinstance(steps, pymeshlab.MeshSet):  # it iterates as meshes, which are no steps
+        raise ScriptError(
+            f"{out}: save_filter_script takes the steps to write, not a MeshSet: e.g. "
+            "[('meshing_isotropic_explicit_remeshing', {}), "
+            "('compute_scalar_by_edgelbp_per_vertex', {'rings': 5})]"
+            " (ms.save_filter_script records the MeshLab filters the edgeLBP ones run inside, "
+            "not the edgeLBP filters)"
+        )
     lines = ["<!DOCTYPE FilterScript>", "<FilterScript>"]
     if isinstance(steps, str | bytes | Step):  # one step, or a name, where a list belongs
         steps = [steps]
