@@ -213,7 +213,7 @@ def _codes_run(args: argparse.Namespace) -> int:
         for note in mesh.notes:
             _say(note)
         bar.update()
-        codes = compute_codes(mesh, **_parameters(args))
+        codes = compute_codes(mesh, **_parameters(args), progress=_progress)
         for warning in codes.warnings:
             _say(warning)
         bar.update()

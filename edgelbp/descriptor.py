@@ -476,17 +476,19 @@ def ring_codes(
     rings: int,
     samples: int,
     hole_tolerance: float,
+    update: Any = None,
 ) -> list[Any]:
     """:func:`edgelbp.rings.edge_lbp` once per channel and radius, in the descriptor's row order.
 
     ``topo`` is a :class:`edgelbp.mesh.Topology` (built once: the rings' geometry does not
-    depend on the channel), ``channels_h`` an (n, channels) array. Returns the
+    depend on the channel), ``channels_h`` an (n, channels) array, ``update`` a progress bar's
+    ``update`` (called with each block's vertex count, n x channels x radii in all). Returns the
     :class:`~edgelbp.rings.EdgeLBPResult` of (channel 0, radius 0), (channel 0, radius 1), ...
     """
     from .rings import edge_lbp  # imported here: the descriptor module must not need the kernels
 
     return [
-        edge_lbp(topo, None, channels_h[:, c], r, rings, samples, hole_tolerance)
+        edge_lbp(topo, None, channels_h[:, c], r, rings, samples, hole_tolerance, update=update)
         for c in range(channels_h.shape[1])
         for r in radii
     ]

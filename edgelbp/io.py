@@ -25,7 +25,7 @@ import contextlib
 import hashlib
 import os
 import re
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -487,6 +487,7 @@ def compute_codes(
     signal: str = "lightness",
     hole_tolerance: float = 0.5,
     codes: str = "sum",
+    progress: Callable[..., Any] | None = None,
 ) -> MeshCodes:
     """Per-vertex edgeLBP codes and the descriptor of a loaded mesh, in one pass.
 
@@ -499,6 +500,9 @@ def compute_codes(
         such as '2%,4%') give a multi-scale descriptor.
     rings, samples, signal, hole_tolerance, codes
         As in :func:`edgelbp.descriptor.describe` (``signal='lab'``: three channels).
+    progress : callable, optional
+        A tqdm-like bar, called as ``progress(total=N, desc=..., unit=...)``: the rings of
+        each vertex (channels x radii times), as they are computed.
 
     Returns
     -------
@@ -535,7 +539,15 @@ def compute_codes(
             radius=float(absolute),
         )
         topo = topology(mesh.vertices, mesh.faces)
-        results = ring_codes(topo, channels_h, radii, rings, samples, hole_tolerance)
+        total = topo.n_vertices * channels_h.shape[1] * len(radii)
+        bar = (
+            contextlib.nullcontext()
+            if progress is None
+            else progress(total=total, desc="rings", unit="vertex", leave=False)
+        )
+        with bar:
+            args = (topo, channels_h, radii, rings, samples, hole_tolerance)
+            results = ring_codes(*args, update=getattr(bar, "update", None))
         codes = check_codes(codes)
         result = stack_results(results)
         n_adm = min(r.n_admissible for r in results)

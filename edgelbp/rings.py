@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import enum
 import threading
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -249,8 +250,12 @@ def _prepare(vertices, faces, h, radius, rings, samples, hole_tolerance):
     return topo, args
 
 
-def _run_kernel(args: _KernelArgs, n_faces: int, lo: int, hi: int):
+def _run_kernel(
+    args: _KernelArgs, n_faces: int, lo: int, hi: int, update: Callable[[int], object] | None = None
+):
     """The ring kernel on vertices lo .. hi - 1, on numba.get_num_threads() Python threads.
+
+    ``update(n)`` is called, one thread at a time, after each block of n vertices.
 
     Returns values, transitions (hi - lo, rings) int16, reason (hi - lo,) int8, start
     (hi - lo, 3) and the last workspace used (for one vertex, its rings).
@@ -280,7 +285,7 @@ def _run_kernel(args: _KernelArgs, n_faces: int, lo: int, hi: int):
             if b is None:
                 last.append(ws)
                 return
-            end = min(hi, b + block)
+            first, end = b, min(hi, b + block)
             while b < end:
                 i, j = b - lo, end - lo
                 b = _kernels.edge_lbp_block(
@@ -288,6 +293,9 @@ def _run_kernel(args: _KernelArgs, n_faces: int, lo: int, hi: int):
                 )
                 if b < end:  # vertex b's region outgrew the workspace
                     ws = _kernels._alloc_workspace(2 * len(ws.region_faces), nr, args.samples)
+            if update is not None:
+                with take:
+                    update(end - first)
 
     if nthreads <= 1:
         work()
@@ -308,6 +316,7 @@ def edge_lbp(
     hole_tolerance: float = 0.5,
     *,
     reorder: bool = True,
+    update: Callable[[int], object] | None = None,
 ) -> EdgeLBPResult:
     """Per-vertex edgeLBP values of a triangle mesh.
 
@@ -335,6 +344,9 @@ def edge_lbp(
         Run the kernel on the mesh renumbered along a space-filling curve (results mapped
         back), so that speed does not depend on the input's vertex order. The codes are the
         same bit for bit either way; False is for tests and benchmarks.
+    update : callable, optional
+        Called with the number of vertices done after each block of them (a progress bar's
+        ``update``), from one thread at a time.
 
     Returns
     -------
@@ -365,7 +377,9 @@ def edge_lbp(
     topo, mesh, args = _prepare_mesh(
         vertices, faces, h, radius, rings, samples, hole_tolerance, reorder
     )
-    values, transitions, reason, start, _ = _run_kernel(args, len(topo.faces), 0, topo.n_vertices)
+    values, transitions, reason, start, _ = _run_kernel(
+        args, len(topo.faces), 0, topo.n_vertices, update
+    )
     reason = mesh.to_input(reason)
     return EdgeLBPResult(
         values=mesh.to_input(values),

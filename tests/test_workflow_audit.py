@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
+import numpy as np
 import pymeshlab
 import pytest
+from tqdm import tqdm
 
 import edgelbp.plugin as plugin
+from edgelbp.io import compute_codes, load_mesh
+from edgelbp.rings import edge_lbp
+from edgelbp.synthetic import icosphere
 
 SAMPLES = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes"
 AIRPLANE = SAMPLES / "colored_airplane.ply"  # 7,017 vertices with colours
@@ -38,3 +44,30 @@ def test_save_filter_script_given_a_meshset_says_what_it_takes(tmp_path):
         plugin.save_filter_script(ms, out)
     assert not out.exists()
 
+
+def test_edge_lbp_reports_progress_without_changing_the_codes():
+    V, F = icosphere(3)
+    h = V[:, 0] * V[:, 1]
+    done = []
+    with_bar = edge_lbp(V, F, h, 0.3, update=done.append)
+    assert sum(done) == len(V) and all(n > 0 for n in done)
+    plain = edge_lbp(V, F, h, 0.3)
+    assert np.array_equal(with_bar.values, plain.values)
+    assert np.array_equal(with_bar.reason, plain.reason)
+
+
+def test_compute_codes_shows_a_bar_over_the_vertices():
+    # `edgelbp codes` on a 655K-vertex sphere ran 6 minutes with its 3-step bar at 1/3.
+    mesh = load_mesh(AIRPLANE)
+    buffer, bars = io.StringIO(), []
+
+    def bar(**kwargs):
+        bars.append(tqdm(file=buffer, mininterval=0, disable=False, **kwargs))
+        return bars[-1]
+
+    codes = compute_codes(mesh, radius="3%", signal="lab", progress=bar)
+    runs = 3  # L*, a*, b*
+    assert [(b.n, b.total) for b in bars] == [(runs * mesh.n_vertices,) * 2]
+    assert f"| 256/{runs * mesh.n_vertices}" in buffer.getvalue()  # shown block by block
+    plain = compute_codes(mesh, radius="3%", signal="lab")
+    assert np.array_equal(codes.result.values, plain.result.values)
