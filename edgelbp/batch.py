@@ -17,6 +17,7 @@ outside edgelbp's own handling (a worker that cannot import a module, say) is re
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import sys
 import warnings
@@ -72,7 +73,7 @@ def _failure(error: str) -> dict[str, Any]:
 
 
 def describe_file(
-    path: str, parameters: dict[str, Any], threads: int | None = None
+    path: str, parameters: dict[str, Any], threads: int | None = None, progress: Any = None
 ) -> dict[str, Any]:
     """Describe one mesh file; never raises for bad input (a worker's task).
 
@@ -84,6 +85,8 @@ def describe_file(
         Keyword arguments of :func:`edgelbp.io.compute_codes` (radius, rings, samples, ...).
     threads : int, optional
         Numba threads for this task (default: leave the process's setting).
+    progress : callable, optional
+        A tqdm-like bar over the mesh's vertices (:func:`edgelbp.io.compute_codes`).
 
     Returns
     -------
@@ -99,7 +102,7 @@ def describe_file(
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             mesh = load_mesh(path)
-            codes = compute_codes(mesh, **parameters)
+            codes = compute_codes(mesh, **parameters, progress=progress)
         return {
             "descriptor": codes.descriptor,
             "sha256": file_sha256(path),
@@ -131,9 +134,13 @@ def _progress(total: int, show: bool) -> Any:
 
 
 def _run_serial(paths, parameters, strict, bar) -> list[dict | None]:
+    from tqdm import tqdm
+
     results: list[dict | None] = [None] * len(paths)
+    # Each mesh's vertices under the collection's bar (a large mesh takes minutes).
+    per_mesh = functools.partial(tqdm, disable=bar.disable, file=sys.stderr, dynamic_ncols=True)
     for i, path in enumerate(paths):
-        results[i] = describe_file(path, parameters)
+        results[i] = describe_file(path, parameters, progress=per_mesh)
         bar.update()
         if strict and results[i]["error"] is not None:
             break

@@ -71,3 +71,54 @@ def test_compute_codes_shows_a_bar_over_the_vertices():
     assert f"| 256/{runs * mesh.n_vertices}" in buffer.getvalue()  # shown block by block
     plain = compute_codes(mesh, radius="3%", signal="lab")
     assert np.array_equal(codes.result.values, plain.result.values)
+
+
+def _run_on_terminal(args: list[str], cwd: Path) -> str:
+    """Run ``python -m edgelbp ARGS`` with stderr on a 100-column pseudo-terminal."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import subprocess
+    import sys
+    import termios
+
+    leader, follower = pty.openpty()
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 100, 0, 0))
+    process = subprocess.Popen(
+        [sys.executable, "-m", "edgelbp", *args],
+        cwd=cwd,
+        stdout=subprocess.DEVNULL,
+        stderr=follower,
+        env=os.environ,
+    )
+    os.close(follower)
+    chunks = []
+    while True:
+        try:
+            chunk = os.read(leader, 4096)
+        except OSError:  # the terminal closed: the command has ended
+            break
+        if not chunk:
+            break
+        chunks.append(chunk)
+    os.close(leader)
+    assert process.wait(timeout=600) == 0
+    return b"".join(chunks).decode("utf-8", "replace")
+
+
+def test_describe_shows_a_bar_per_collection_and_per_mesh(tmp_path):
+    shown = _run_on_terminal(
+        [
+            "describe",
+            str(AIRPLANE),
+            str(SAMPLES / "bone.ply"),
+            "-o",
+            "d.npz",
+            "--signal",
+            "shape_index",
+        ],
+        tmp_path,
+    )
+    assert "describe: 100%" in shown and "2/2" in shown
+    assert "rings:" in shown and "vertex/s" in shown  # each mesh's vertices
