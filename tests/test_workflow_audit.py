@@ -122,3 +122,9 @@ def test_describe_shows_a_bar_per_collection_and_per_mesh(tmp_path):
     )
     assert "describe: 100%" in shown and "2/2" in shown
     assert "rings:" in shown and "vertex/s" in shown  # each mesh's vertices
+
+
+def test_view_shows_the_codes_bar_before_the_picture(tmp_path):
+    shown = _run_on_terminal(["view", str(AIRPLANE), "--png", "a.png", "--size", "64x48"], tmp_path)
+    assert "rings:" in shown and "vertex/s" in shown
+    assert (tmp_path / "a.png").stat().st_size > 0

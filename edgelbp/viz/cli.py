@@ -123,7 +123,7 @@ def _radius(args: argparse.Namespace, mesh: Any) -> float:
 
 
 def _codes(mesh: Any, args: argparse.Namespace, radius: float) -> Any:
-    from ..cli import _say
+    from ..cli import _progress, _say
     from ..io import compute_codes
 
     codes = compute_codes(
@@ -133,6 +133,7 @@ def _codes(mesh: Any, args: argparse.Namespace, radius: float) -> Any:
         samples=args.samples,
         signal=args.signal,
         hole_tolerance=args.hole_tolerance,
+        progress=_progress,  # minutes on a mesh of some 100K vertices
     )
     for warning in codes.warnings:
         _say(warning)
