@@ -128,3 +128,18 @@ def test_view_shows_the_codes_bar_before_the_picture(tmp_path):
     shown = _run_on_terminal(["view", str(AIRPLANE), "--png", "a.png", "--size", "64x48"], tmp_path)
     assert "rings:" in shown and "vertex/s" in shown
     assert (tmp_path / "a.png").stat().st_size > 0
+
+
+def test_filters_refuse_a_bad_ring_or_metric_before_computing():
+    # Both were checked only after every code was computed (minutes on a large mesh): here
+    # the codes themselves would fail (no vertex admissible at 100% of the diagonal), so the
+    # message shows which check came first.
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(AIRPLANE))
+    everything = pymeshlab.PercentageValue(100.0)
+    with pytest.raises(plugin.FilterError, match=r"ring must lie in 1\.\.5 .* got 7"):
+        ms.compute_scalar_by_edgelbp_per_vertex(radius=everything, ring=7)
+    with pytest.raises(plugin.FilterError, match="unknown metric 'cosine'"):
+        ms.get_edgelbp_distance_matrix(radius=everything, metric="cosine")
+    with pytest.raises(plugin.FilterError, match="no vertex .* is admissible"):
+        ms.compute_scalar_by_edgelbp_per_vertex(radius=everything, ring=5)

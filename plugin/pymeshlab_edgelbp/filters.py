@@ -17,7 +17,7 @@ import numpy as np
 import pymeshlab
 
 from edgelbp._files import atomic_path, check_writable_folder
-from edgelbp.distances import distance_matrix
+from edgelbp.distances import _check_metric, distance_matrix
 from edgelbp.errors import EdgeLBPError
 from edgelbp.io import NOT_ADMISSIBLE, MeshData, compute_codes
 from edgelbp.radius import DEFAULT_RADIUS as _DEFAULT
@@ -255,6 +255,9 @@ def compute_scalar_by_edgelbp_per_vertex(
         data = _mesh_data(mesh, mesh.label())
         if isinstance(ring, bool) or not isinstance(ring, (int, np.integer)):
             raise EdgeLBPError(f"ring must be an integer, got {ring!r}")
+        if isinstance(rings, (int, np.integer)) and ring != -1 and not 1 <= ring <= rings:
+            # before the codes, which take minutes on a large mesh
+            raise EdgeLBPError(f"ring must lie in 1..{rings} (or be -1, the largest), got {ring}")
         codes = compute_codes(
             data,
             radius=radius,
@@ -265,10 +268,6 @@ def compute_scalar_by_edgelbp_per_vertex(
             codes=codes,
         )
         chosen = codes.descriptor.rings if ring == -1 else int(ring)
-        if not 1 <= chosen <= codes.descriptor.rings:
-            raise EdgeLBPError(
-                f"ring must lie in 1..{codes.descriptor.rings} (or be -1, the largest), got {ring}"
-            )
     except EdgeLBPError as exc:
         raise _fail(name, exc) from None
     result = codes.result
@@ -364,6 +363,7 @@ def get_edgelbp_distance_matrix(
     name = "get_edgelbp_distance_matrix"
     try:
         radii = _scaled_radii(radius, scales)
+        _check_metric(metric)  # before describing every mesh
     except EdgeLBPError as exc:
         raise _fail(name, exc) from None
     ids: list[int] = []
