@@ -143,3 +143,67 @@ def test_filters_refuse_a_bad_ring_or_metric_before_computing():
         ms.get_edgelbp_distance_matrix(radius=everything, metric="cosine")
     with pytest.raises(plugin.FilterError, match="no vertex .* is admissible"):
         ms.compute_scalar_by_edgelbp_per_vertex(radius=everything, ring=5)
+
+
+PIPELINE = """<!DOCTYPE FilterScript>
+<FilterScript>
+ <filter name="Remeshing: Isotropic Explicit Remeshing">
+  <Param description="Iterations" tooltip="Number of iterations." name="Iterations" value="2"
+   type="RichInt" isxmlparam="0"/>
+  <Param description="Adaptive" tooltip="x" name="Adaptive" value="false" type="RichBool"/>
+  <Param description="Target Length" tooltip="x" name="TargetLen" max="2.26494" min="0"
+   value="3.39741e-02" type="RichAbsPerc"/>
+ </filter>
+ <filter name="compute_scalar_by_edgelbp_per_vertex">
+  <Param name="radius" type="RichAbsPerc" value="0.0905976" min="0" max="2.26494"/>
+  <Param name="{name}" type="{type}" value="{value}"/>
+ </filter>
+ <filter name="Colorize by vertex Quality">
+  <Param description="Max" name="maxVal" value="15" type="RichFloat"/>
+  <Param description="Percentile" name="perc" value="0" min="0" max="100" type="RichDynamicFloat"/>
+  <Param description="Color" name="colorMap" value="1" type="RichEnum" enum_val0="RGB"
+   enum_val1="Red-White-Blue" enum_cardinality="2"/>
+ </filter>
+</FilterScript>
+"""
+
+
+@pytest.mark.parametrize(
+    ("name", "kind", "value", "problem"),
+    [
+        ("rings", "RichInt", "0", "rings must be an integer >= 1"),
+        ("samples", "RichInt", "2", "samples must be an integer >= 3"),
+        ("holetolerance", "RichFloat", "1.5", r"hole_tolerance must be a fraction in \[0, 1\]"),
+        ("signal", "RichString", "colour", "unknown signal 'colour'"),
+        ("codes", "RichString", "uniform", "unknown codes 'uniform'"),
+        ("ring", "RichInt", "9", r"ring must lie in 1\.\.5"),
+    ],
+)
+def test_script_refuses_a_bad_edgelbp_value_before_the_remeshing_runs(
+    tmp_path, name, kind, value, problem
+):
+    script = tmp_path / "pipeline.mlx"
+    script.write_text(PIPELINE.format(name=name, type=kind, value=value))
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(AIRPLANE))
+    with pytest.raises(
+        plugin.ScriptError,
+        match=rf"pipeline.mlx:10: filter 'compute_scalar_by_edgelbp_per_vertex': {problem}",
+    ):
+        plugin.apply_filter_script(ms, script)
+    assert ms.current_mesh().vertex_number() == 7017  # the remeshing did not run
+
+
+def test_script_pipeline_remeshes_codes_colours_and_saves(tmp_path):
+    script = tmp_path / "pipeline.mlx"
+    script.write_text(PIPELINE.format(name="rings", type="RichInt", value="5"))
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(AIRPLANE))
+    _, codes, _ = plugin.apply_filter_script(ms, script)
+    mesh = ms.current_mesh()
+    assert mesh.vertex_number() != 7017 and codes["n_vertices"] == mesh.vertex_number()
+    assert codes["radius_given"] == "4%"  # RichAbsPerc 0.0905976 of 0..2.26494: of each mesh
+    out = plugin.save(ms, tmp_path / "out.ply")
+    back = load_mesh(out)
+    assert back.n_vertices == mesh.vertex_number() and back.colors is not None
+    assert np.array_equal(back.quality, mesh.vertex_scalar_array())

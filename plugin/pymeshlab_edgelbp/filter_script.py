@@ -52,6 +52,7 @@ import numpy as np
 import pymeshlab
 
 from edgelbp._files import atomic_write_text
+from edgelbp.errors import EdgeLBPError
 
 from .filters import FILTERS, FilterError
 
@@ -367,7 +368,12 @@ def _step(element: _Element, source: str) -> Step:
             params[pname] = _value(rich, attrs, kind)
         except ValueError as exc:
             raise ScriptError(f"{at}: parameter {attrs['name']!r}: {exc}") from None
-    if name not in FILTERS:
+    if name in FILTERS:
+        try:
+            _check_edgelbp_values(name, params)
+        except EdgeLBPError as exc:
+            raise ScriptError(f"{where}: filter {label!r}: {exc}") from None
+    else:
         try:  # PyMeshLab's own check of the values (enum ranges, percentages), without running
             _scratch().filter_parameter_values(name, **params)
         except _PYMESHLAB_ERRORS as exc:
@@ -376,6 +382,36 @@ def _step(element: _Element, source: str) -> Step:
                 f"{_pymeshlab_message(exc)}"
             ) from None
     return Step(name, params, element.line)
+
+
+def _check_edgelbp_values(name: str, params: dict[str, Any]) -> None:
+    """Refuse what an edgeLBP filter would refuse on any mesh, before the script runs."""
+    from edgelbp._parameters import check_ring_parameters
+    from edgelbp.descriptor import check_codes
+    from edgelbp.distances import _check_metric
+    from edgelbp.radius import parse_radius
+    from edgelbp.signals import CHANNEL_SIGNALS, SIGNALS
+
+    defaults = inspect.signature(FILTERS[name]).parameters
+    given = {key: params.get(key, defaults[key].default) for key in defaults if key != "self"}
+    if "rings" in given:  # the colour filter has none: its samples=-1 reads the mesh's
+        _, rings, _, _ = check_ring_parameters(
+            1.0, given["rings"], given["samples"], given["holetolerance"]
+        )
+        if given.get("ring", -1) != -1 and not 1 <= given["ring"] <= rings:
+            raise EdgeLBPError(f"ring must lie in 1..{rings} (or be -1, the largest)")
+    for key in ("radius", "window"):
+        if key in given:
+            parse_radius(given[key], key)
+    signal = given.get("signal", "lightness")
+    if signal not in SIGNALS and signal not in CHANNEL_SIGNALS:
+        raise EdgeLBPError(
+            f"unknown signal {signal!r}: use one of {', '.join([*SIGNALS, *CHANNEL_SIGNALS])}"
+        )
+    if "codes" in given:
+        check_codes(given["codes"])
+    if "metric" in given:
+        _check_metric(given["metric"])
 
 
 def _pymeshlab_version() -> str:
