@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
+import fcntl
 import io
+import os
+import pty
+import struct
+import subprocess
+import sys
+import termios
 from pathlib import Path
 
 import numpy as np
@@ -75,14 +82,6 @@ def test_compute_codes_shows_a_bar_over_the_vertices():
 
 def _run_on_terminal(args: list[str], cwd: Path) -> str:
     """Run ``python -m edgelbp ARGS`` with stderr on a 100-column pseudo-terminal."""
-    import fcntl
-    import os
-    import pty
-    import struct
-    import subprocess
-    import sys
-    import termios
-
     leader, follower = pty.openpty()
     fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 100, 0, 0))
     process = subprocess.Popen(
