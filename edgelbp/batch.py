@@ -106,7 +106,7 @@ def describe_file(
         return {
             "descriptor": codes.descriptor,
             "sha256": file_sha256(path),
-            "warnings": list(mesh.notes)
+            "warnings": list(mesh.notes_for(parameters.get("signal", "lightness")))
             + list(codes.warnings)
             + [str(w.message) for w in caught if issubclass(w.category, CodesWarning)],
             "error": None,

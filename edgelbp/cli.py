@@ -210,7 +210,7 @@ def _codes_run(args: argparse.Namespace) -> int:
     out = check_output_path(args.output, inputs=[args.mesh], force=args.force, suffix=".ply")
     with _progress(total=3, desc=Path(args.mesh).name, unit="step") as bar:
         mesh = load_mesh(args.mesh)
-        for note in mesh.notes:
+        for note in mesh.notes_for(args.signal):
             _say(note)
         bar.update()
         codes = compute_codes(mesh, **_parameters(args), progress=_progress)
@@ -441,7 +441,7 @@ def _descriptor_of(item: str, args: argparse.Namespace) -> Any:
     if Path(item).suffix.lower() == ".npz":
         return _descriptor_file(item)
     mesh = load_mesh(item)
-    for note in mesh.notes:
+    for note in mesh.notes_for(args.signal):
         _say(note)
     codes = compute_codes(mesh, **_parameters(args))
     for warning in codes.warnings:
@@ -542,7 +542,7 @@ def _locate_run(args: argparse.Namespace) -> int:
     )
     with _progress(total=3, desc=Path(args.mesh).name, unit="step") as bar:
         mesh = load_mesh(args.mesh)
-        for note in mesh.notes:
+        for note in mesh.notes_for(args.signal):
             _say(note)
         check_signal_source(mesh.name, args.signal, mesh)
         # One default radius (docs/method.md), taken from the searched mesh so that the sample

@@ -120,6 +120,9 @@ class MeshData:
         'vertex', 'texture', 'face' or 'none'.
     notes : tuple of str
         What the reader noticed and worked around (e.g. a texture image that is missing).
+    colour_notes : tuple of str
+        Those of ``notes`` about the colours only (a missing texture image, colours that cannot
+        be used): worth saying only for a signal that reads colours (:meth:`notes_for`).
     """
 
     vertices: np.ndarray
@@ -130,6 +133,16 @@ class MeshData:
     path: Path | None = None
     color_source: str = "none"
     notes: tuple[str, ...] = field(default=())
+    colour_notes: tuple[str, ...] = field(default=())
+
+    def notes_for(self, signal: Any) -> tuple[str, ...]:
+        """The notes worth saying when computing ``signal``: those about the colours only when
+        it reads them (a relief user need not hear that a texture image is missing)."""
+        from .signals import reads_colours
+
+        if reads_colours(signal):
+            return self.notes
+        return tuple(note for note in self.notes if note not in self.colour_notes)
 
     @property
     def n_vertices(self) -> int:
@@ -299,12 +312,14 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
                 )
         source_name = "none"
         ply_colours = None
+        colour_notes: list[str] = []
         if mesh.has_vertex_color():
             source_name = "vertex"
         elif header is not None and {"red", "green", "blue"} <= header.vertex_properties.keys():
             ply_colours, why = read_ply_colours(source, header.vertex_properties, n)
             if ply_colours is None:
                 notes.append(f"the vertex colours of {p.name} are not used: {why}")
+                colour_notes.append(notes[-1])
             else:
                 source_name = "vertex"
         elif mesh.texture_number() > 0 and (
@@ -319,6 +334,7 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
                     f"substituted {', '.join(missing)}), so the mesh has no colour: put the "
                     "image next to the mesh file"
                 )
+                colour_notes.append(notes[-1])
             else:
                 if not mesh.has_wedge_tex_coord():
                     ms.compute_texcoord_transfer_vertex_to_wedge()
@@ -362,6 +378,7 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
         path=p,
         color_source=source_name,
         notes=tuple(notes),
+        colour_notes=tuple(colour_notes),
     )
 
 
@@ -371,11 +388,11 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
 def check_signal_source(label: str, signal: Any, mesh: MeshData) -> None:
     """A named signal the mesh cannot give, with the alternatives this mesh does have."""
     from .errors import SignalError
-    from .signals import CHANNEL_SIGNALS
+    from .signals import reads_colours
 
     if not isinstance(signal, str):
         return
-    if (signal in ("lightness", "gray") or signal in CHANNEL_SIGNALS) and mesh.colors is None:
+    if reads_colours(signal) and mesh.colors is None:
         need = "per-vertex colours"
     elif signal == "quality" and mesh.quality is None:
         need = "a per-vertex quality"
@@ -385,7 +402,7 @@ def check_signal_source(label: str, signal: Any, mesh: MeshData) -> None:
     if mesh.colors is not None:
         others.append("signal='lightness'")
     others.append("signal='shape_index' (relief)")
-    notes = "".join(f" ({note})" for note in mesh.notes)
+    notes = "".join(f" ({note})" for note in mesh.notes_for(signal))
     raise SignalError(
         f"{label}: signal {signal!r} needs {need}, which the mesh does not have{notes}: use "
         + " or ".join(others)
@@ -552,7 +569,7 @@ def compute_codes(
         result = stack_results(results)
         n_adm = min(r.n_admissible for r in results)
     except EdgeLBPError as exc:
-        notes = "".join(f" ({note})" for note in mesh.notes)
+        notes = "".join(f" ({note})" for note in mesh.notes_for(signal))
         raise type(exc)(f"{label}: {exc}{notes}") from None
     counts = result.reason_counts()
     n = mesh.n_vertices

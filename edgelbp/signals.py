@@ -21,7 +21,7 @@ References
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -44,6 +44,7 @@ __all__ = [
     "lab",
     "lightness",
     "mean_curvature",
+    "reads_colours",
     "relief",
     "relief_fits",
     "shape_index",
@@ -430,6 +431,11 @@ def _per_vertex(values: ArrayLike, n: int, what: str) -> np.ndarray:
             "(e.g. np.nan_to_num, or the mean of the neighbours)"
         )
     return a
+
+
+def reads_colours(signal: Any) -> bool:
+    """Whether the named ``signal`` is computed from the vertex colours (an array is not)."""
+    return isinstance(signal, str) and (signal in _COLOUR_SIGNALS or signal in CHANNEL_SIGNALS)
 
 
 def compute_signal(

@@ -15,6 +15,7 @@ from edgelbp.archive import (
     read_descriptor_csv,
     save_descriptor_collection,
 )
+from edgelbp.cli import main
 from edgelbp.descriptor import Descriptor
 from edgelbp.errors import (
     IncompatibleDescriptorsError,
@@ -144,6 +145,21 @@ def test_textured_obj_without_its_image_has_no_colour(tmp_path):
         compute_codes(mesh, radius="3%")
     # the geometric signals still work
     assert compute_codes(mesh, radius="3%", signal="shape_index").descriptor.n_admissible > 0
+    # ... and are not told about the colours they do not read
+    assert mesh.colour_notes == mesh.notes[:1]
+    assert mesh.notes_for("shape_index") == mesh.notes[1:]
+    assert mesh.notes_for("lab") == mesh.notes_for("lightness") == mesh.notes
+
+
+def test_the_command_line_tells_of_a_missing_texture_only_to_colour_signals(tmp_path, capsys):
+    for name in ("bunny10k_textured.obj", "bunny10k_textured.mtl"):
+        (tmp_path / name).write_bytes((SAMPLES / name).read_bytes())
+    obj = str(tmp_path / "bunny10k_textured.obj")
+    args = ["codes", obj, "-r", "3%", "--rings", "2", "--samples", "8"]
+    assert main([*args, "--signal", "shape_index", "-o", str(tmp_path / "si.ply")]) == 0
+    assert "texture" not in capsys.readouterr().err
+    assert main([*args, "-o", str(tmp_path / "l.ply")]) == 2  # lightness: no colour, said why
+    assert "texture image of bunny10k_textured.obj was not found" in capsys.readouterr().err
 
 
 def test_polygons_are_triangulated(tmp_path):
