@@ -54,7 +54,7 @@ import pymeshlab
 from edgelbp._files import atomic_write_text
 from edgelbp.errors import EdgeLBPError
 
-from .filters import FILTERS, FilterError
+from .filters import FILTERS, FilterError, _check_ring
 
 __all__ = [
     "ScriptError",
@@ -398,8 +398,8 @@ def _check_edgelbp_values(name: str, params: dict[str, Any]) -> None:
         _, rings, _, _ = check_ring_parameters(
             1.0, given["rings"], given["samples"], given["holetolerance"]
         )
-        if given.get("ring", -1) != -1 and not 1 <= given["ring"] <= rings:
-            raise EdgeLBPError(f"ring must lie in 1..{rings} (or be -1, the largest)")
+        if "ring" in given:
+            _check_ring(given["ring"], rings)
     for key in ("radius", "window"):
         if key in given:
             parse_radius(given[key], key)

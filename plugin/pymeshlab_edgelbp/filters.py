@@ -61,6 +61,15 @@ def _fail(filter_name: str, exc: Exception) -> FilterError:
     return FilterError(f"Failed to apply filter: {filter_name}\nDetails: {exc}")
 
 
+def _check_ring(ring: Any, rings: Any) -> None:
+    """The ring shown as quality: an integer in 1..rings, or -1 for the largest (rings not yet
+    validated is left to the codes' own check)."""
+    if isinstance(ring, bool) or not isinstance(ring, (int, np.integer)):
+        raise EdgeLBPError(f"ring must be an integer, got {ring!r}")
+    if isinstance(rings, (int, np.integer)) and ring != -1 and not 1 <= ring <= rings:
+        raise EdgeLBPError(f"ring must lie in 1..{rings} (or be -1, the largest), got {ring}")
+
+
 def _mesh_data(mesh: Any, name: str) -> MeshData:
     if mesh.vertex_number() == 0:
         raise EdgeLBPError(f"mesh {name!r} is empty: load a mesh with faces first")
@@ -253,11 +262,7 @@ def compute_scalar_by_edgelbp_per_vertex(
             raise EdgeLBPError("the MeshSet is empty: load a mesh first (load_new_mesh)")
         mesh = self.current_mesh()
         data = _mesh_data(mesh, mesh.label())
-        if isinstance(ring, bool) or not isinstance(ring, (int, np.integer)):
-            raise EdgeLBPError(f"ring must be an integer, got {ring!r}")
-        if isinstance(rings, (int, np.integer)) and ring != -1 and not 1 <= ring <= rings:
-            # before the codes, which take minutes on a large mesh
-            raise EdgeLBPError(f"ring must lie in 1..{rings} (or be -1, the largest), got {ring}")
+        _check_ring(ring, rings)  # before the codes, which take minutes on a large mesh
         codes = compute_codes(
             data,
             radius=radius,
