@@ -1,9 +1,10 @@
 """What PyMeshLab's mesh readers get wrong, noticed or worked around for edgelbp.io.
 
 MeshLab drops vertices with NaN coordinates and faces on missing vertices without a word,
-reads binary big-endian PLYs as little-endian and gzipped files not at all, and keeps only
-8-bit PLY colours. These read the file's own bytes (headers, ``v`` / ``f`` lines) to notice
-it, or give PyMeshLab a copy it reads right; :func:`edgelbp.io.load_mesh` calls them.
+reads binary big-endian PLYs as little-endian and gzipped files not at all, keeps only
+8-bit PLY colours, and ignores the faces of a PLY beyond the count its header declares.
+These read the file's own bytes (headers, ``v`` / ``f`` lines) to notice it, or give
+PyMeshLab a copy it reads right; :func:`edgelbp.io.load_mesh` calls them.
 """
 
 from __future__ import annotations
@@ -63,6 +64,17 @@ class PlyHeader(NamedTuple):
     format: str  # ascii, binary_little_endian, binary_big_endian
     vertex_properties: dict[str, str]  # name -> type
     vertex_count: int | None  # None: not declared
+    # (name, count, properties): a property is its type, or (count type, item type) for a list
+    elements: tuple[tuple[str, int, tuple[str | tuple[str, str], ...]], ...] = ()
+    data_start: int = 0  # offset of the first byte after ``end_header`` and its line break
+
+
+#: Bytes of each PLY scalar type, under both of its names.
+_PLY_TYPES = {
+    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+    "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+}  # fmt: skip
 
 
 def ply_header(path: Path) -> PlyHeader | None:
@@ -77,19 +89,138 @@ def ply_header(path: Path) -> PlyHeader | None:
         return None
     if not head.startswith(b"ply"):
         return None
-    lines = head.split(b"end_header", 1)[0].decode("ascii", "replace").splitlines()
+    text, end, rest = head.partition(b"end_header")
+    # The header ends with the line break after end_header ("\n", or "\r\n" on Windows).
+    data_start = len(text) + len(end) + (2 if rest.startswith(b"\r\n") else 1)
     fmt, element, props, count = "", "", {}, None
-    for line in lines:
+    elements: list[tuple[str, int, list]] = []
+    for line in text.decode("ascii", "replace").splitlines():
         words = line.split()
         if len(words) >= 2 and words[0] == "format":
             fmt = words[1]
         elif len(words) >= 2 and words[0] == "element":
             element = words[1]
-            if element == "vertex" and len(words) >= 3 and words[2].isdigit():
-                count = int(words[2])
-        elif len(words) == 3 and words[0] == "property" and element == "vertex":
-            props[words[2]] = words[1]
-    return PlyHeader(fmt, props, count)
+            n = int(words[2]) if len(words) >= 3 and words[2].isdigit() else -1
+            elements.append((element, n, []))
+            if element == "vertex" and n >= 0:
+                count = n
+        elif len(words) == 3 and words[0] == "property" and elements:
+            elements[-1][2].append(words[1])
+            if element == "vertex":
+                props[words[2]] = words[1]
+        elif len(words) == 5 and words[:2] == ["property", "list"] and elements:
+            elements[-1][2].append((words[2], words[3]))
+    if not end:
+        elements = []
+    return PlyHeader(
+        fmt, props, count, tuple((e, n, tuple(ps)) for e, n, ps in elements), data_start
+    )
+
+
+def _ply_records_end(data: np.ndarray, start: int, n: int, props: tuple, order: str) -> int | None:
+    """Offset just after ``n`` binary records of ``props`` from ``start``; None if unknown.
+
+    Records of scalars have one size. An element with one list (faces) is read with the list
+    length of its first record for all, checked on every record; mixed lengths (triangles and
+    quads) are walked one record at a time, up to 2 million.
+    """
+    sizes = [np.dtype(_PLY_TYPES[p]).itemsize if isinstance(p, str) else None for p in props]
+    if sizes.count(None) > 1:
+        return None
+    if None not in sizes:
+        return start + n * sum(sizes)
+    i = sizes.index(None)
+    count_type, item_type = props[i]
+    before, after = sum(sizes[:i]), sum(sizes[i + 1 :])
+    ctype = np.dtype(_PLY_TYPES[count_type]).newbyteorder(order)
+    item = np.dtype(_PLY_TYPES[item_type]).itemsize
+    at = start + before
+    if n == 0:
+        return start
+    if at + ctype.itemsize > data.size:
+        return None
+    first = int(data[at : at + ctype.itemsize].view(ctype)[0])
+    record = before + ctype.itemsize + first * item + after
+    if first >= 0 and start + n * record <= data.size:
+        counts = np.ndarray((n,), ctype, data, at, (record,))
+        if (counts == first).all():
+            return start + n * record
+    if n > 2_000_000:
+        return None
+    offset = start
+    for _ in range(n):
+        at = offset + before
+        if at + ctype.itemsize > data.size:
+            return None
+        length = int(data[at : at + ctype.itemsize].view(ctype)[0])
+        offset = at + ctype.itemsize + length * item + after
+    return offset
+
+
+def ply_undeclared_records(path: Path, header: PlyHeader) -> tuple[str, int, int] | None:
+    """Records a PLY holds after the ones its header declares: (element, more, declared).
+
+    MeshLab reads the declared counts and ignores what follows, so a header that declares
+    fewer faces than the file holds (a hand-edited or mis-written count) loses faces without a
+    word. Counted for the last element (the faces, as exporters write them): whole records
+    after the declared ones, as many as look like records (a binary face list of the same
+    length with vertex indices in range; a non-blank text line). None when all are declared
+    or the layout is not one this reads.
+    """
+    if not header.elements or any(n < 0 for _, n, _ in header.elements):
+        return None
+    name, declared, props = header.elements[-1]
+    try:
+        if header.format == "ascii":
+            with open(path, "rb") as fh:
+                fh.seek(header.data_start)
+                text = fh.read()
+        else:
+            body = np.fromfile(path, dtype=np.uint8)[header.data_start :]
+    except OSError:
+        return None
+    if header.format == "ascii":
+        records = sum(n for _, n, _ in header.elements)
+        # One record a line. Counting line breaks is 30x faster than splitting into lines, and
+        # only a file with more of them than records (blank lines?) is looked at line by line.
+        if text.count(b"\n") + (not text.endswith(b"\n")) <= records:
+            return None
+        more = sum(1 for line in text.splitlines() if line.strip()) - records
+        return (name, more, declared) if more > 0 else None
+    order = {"binary_little_endian": "<", "binary_big_endian": ">"}.get(header.format)
+    if order is None:
+        return None
+    offset = 0
+    for _, n, element_props in header.elements:
+        end = _ply_records_end(body, offset, n, element_props, order)
+        if end is None or end > body.size:
+            return None
+        offset = end
+    if offset == body.size or len(props) != 1 or isinstance(props[0], str):
+        return None  # nothing after the records, or after records that are not bare faces
+    ctype = np.dtype(_PLY_TYPES[props[0][0]]).newbyteorder(order)
+    itype = np.dtype(_PLY_TYPES[props[0][1]]).newbyteorder(order)
+    nv = header.vertex_count or 0
+    more = 0
+    # Runs of records of one length (a few thousand at a time), while they look like faces.
+    for _ in range(100_000):
+        if body.size - offset < ctype.itemsize:
+            break
+        length = int(body[offset : offset + ctype.itemsize].view(ctype)[0])
+        record = ctype.itemsize + length * itype.itemsize
+        k = min((body.size - offset) // record, 4096) if length >= 3 else 0
+        if k == 0:
+            break
+        rows = body[offset : offset + k * record].reshape(k, record)
+        counts = rows[:, : ctype.itemsize].copy().view(ctype)[:, 0]
+        index = rows[:, ctype.itemsize :].copy().view(itype)
+        good = (counts == length) & ((index >= 0) & (index < nv)).all(axis=1)
+        run = k if good.all() else int(np.argmin(good))
+        if run == 0:
+            break
+        more += run
+        offset += run * record
+    return (name, more, declared) if more > 0 else None
 
 
 @contextlib.contextmanager

@@ -42,6 +42,7 @@ from ._mesh_files import (
     obj_lines,
     off_vertex_count,
     ply_header,
+    ply_undeclared_records,
     read_ply_colours,
     readable_copy,
 )
@@ -289,6 +290,19 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
                 f"{p}: {declared - n} of its {declared} vertices have NaN or infinite "
                 "coordinates (MeshLab drops them and their faces): repair or remove them"
             )
+        if header is not None:
+            # The original, not a little-endian copy: plyfile copies only the declared records.
+            original = p if p.suffix.lower() == ".ply" else source
+            undeclared = ply_undeclared_records(original, ply_header(original) or header)
+            if undeclared is not None:
+                element, more, count = undeclared
+                plural = "s" if more > 1 else ""
+                notes.append(
+                    f"{p.name} holds {more:,} more {element} record{plural} than the {count:,} "
+                    "its header declares, and MeshLab reads only those, so the mesh misses them: "
+                    f"if they belong to it, correct the header (element {element} "
+                    f"{count + more}) or export the mesh again"
+                )
         # Exporters end a text mesh with a line break; a copy or export interrupted does not.
         if obj and not obj[-64:].rstrip(b" \t").endswith((b"\n", b"\r")):
             notes.append(

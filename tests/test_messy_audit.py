@@ -529,3 +529,71 @@ def test_running_out_of_memory_says_what_makes_the_work_smaller(tmp_path, painte
     assert len(lines) == 1 and lines[0].startswith("edgelbp: error: out of memory (")
     assert "use fewer --rings or --samples, or a simplified mesh" in lines[0]
     assert "bug" not in lines[0] and not out.exists()
+
+
+# --- a PLY header that declares fewer faces than the file holds -----------------------------
+
+
+def _declare_fewer_faces(source: Path, target: Path, fewer: int) -> int:
+    """Copy ``source`` with its header's face count lowered by ``fewer``; the true count."""
+    data = source.read_bytes()
+    head, body = data.split(b"end_header", 1)
+    count = int(re.search(rb"element face (\d+)", head).group(1))
+    head = head.replace(b"element face %d" % count, b"element face %d" % (count - fewer))
+    target.write_bytes(head + b"end_header" + body)
+    return count
+
+
+@pytest.mark.parametrize("kind", ["binary", "text", "big-endian", "quads and triangles", "gzipped"])
+def test_a_ply_holding_more_faces_than_its_header_declares_is_told(kind, tmp_path, capsys):
+    # was: MeshLab read the declared faces and dropped the rest without a word (holes, codes
+    # changed around them); now the codes are computed and the note names the missing faces.
+    from edgelbp.io import load_mesh
+
+    v, f, rgb = bone()
+    polygons = None
+    if kind == "quads and triangles":  # mixed list lengths: walked face by face
+        polygons = [list(t) for t in f[:-2]] + [[*f[-2], f[-1][2]]]
+    full = write_ply(
+        tmp_path / "full.ply", v, f, rgb, text=kind == "text",
+        byte_order=">" if kind == "big-endian" else "<", polygons=polygons,
+    )  # fmt: skip
+    assert load_mesh(full).notes == ()
+    damaged = tmp_path / "damaged.ply"
+    count = _declare_fewer_faces(full, damaged, 5)
+    if kind == "gzipped":
+        import gzip
+
+        damaged = tmp_path / "damaged.ply.gz"
+        damaged.write_bytes(gzip.compress((tmp_path / "damaged.ply").read_bytes()))
+    mesh = load_mesh(damaged)
+    assert len(mesh.faces) < len(load_mesh(full).faces)  # MeshLab did drop them
+    (note,) = mesh.notes
+    assert f"holds 5 more face records than the {count - 5:,} its header declares" in note
+    assert f"element face {count}" in note
+    code, lines, _ = run_cli(capsys, "codes", damaged, "-o", tmp_path / "codes.ply")
+    assert code == 0
+    assert any("5 more face records" in line for line in lines)
+
+
+def test_bytes_after_the_declared_faces_that_are_not_faces_are_not_called_faces(tmp_path):
+    from edgelbp.io import load_mesh
+
+    full = write_ply(tmp_path / "full.ply", *bone())
+    padded = tmp_path / "padded.ply"
+    padded.write_bytes(full.read_bytes() + bytes(64))  # zero padding: no face has 0 corners
+    assert load_mesh(padded).notes == ()
+    one = tmp_path / "one.ply"
+    _declare_fewer_faces(full, one, 1)
+    assert "holds 1 more face record than" in load_mesh(one).notes[0]
+
+
+def test_every_sample_ply_declares_all_its_faces():
+    from edgelbp._mesh_files import ply_header, ply_undeclared_records
+
+    samples = sorted((Path(pymeshlab.__file__).parent / "tests" / "sample_meshes").glob("*.ply"))
+    assert samples
+    for path in samples:
+        header = ply_header(path)
+        assert header.elements[-1][0] == "face"
+        assert ply_undeclared_records(path, header) is None, path.name
