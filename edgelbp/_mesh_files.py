@@ -54,6 +54,34 @@ def off_vertex_count(path: Path) -> int | None:
     return None
 
 
+#: A line holding something before any ``#`` comment.
+_DATA_LINE = re.compile(rb"^[ \t]*[^\s#]", re.M)
+
+
+def off_undeclared_faces(data: bytes) -> tuple[int, int] | None:
+    """Face lines of a text OFF after the ones its header declares: (more, declared) or None.
+
+    As :func:`ply_undeclared_records`: MeshLab reads the declared counts and ignores the rest.
+    One vertex or face a line, after the ``OFF`` keyword and the counts; blank lines and
+    ``#`` comments are not records.
+    """
+    lines = (line.split(b"#", 1)[0].split() for line in data[:4096].splitlines()[:50])
+    head = [words for words in lines if words]
+    if not head or not head[0][0].upper().endswith(b"OFF"):
+        return None
+    counts = head[0][1:] or (head[1] if len(head) > 1 else [])
+    try:
+        nv, nf = int(counts[0]), int(counts[1])
+    except (IndexError, ValueError):
+        return None
+    declared = nv + nf + (1 if head[0][1:] else 2)
+    # Line breaks first (fast): only a file with more lines than it declares is looked into.
+    if data.rstrip().count(b"\n") + 1 <= declared:
+        return None
+    more = len(_DATA_LINE.findall(data)) - declared
+    return (more, nf) if more > 0 else None
+
+
 #: Compressed mesh files read by decompressing them first (``scan.ply.gz``).
 COMPRESSED = (".gz",)
 #: PLY vertex colour properties, in RGBA order.

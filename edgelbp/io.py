@@ -40,6 +40,7 @@ from ._mesh_files import (
     float32_note,
     obj_bad_face,
     obj_lines,
+    off_undeclared_faces,
     off_vertex_count,
     ply_header,
     ply_undeclared_records,
@@ -243,6 +244,16 @@ def _refuse_decimal_commas(p: Path, data: bytes) -> None:
         )
 
 
+def _undeclared_note(p: Path, element: str, more: int, declared: int) -> str:
+    # MeshLab reads the header's counts and drops what follows: holes, codes changed near them.
+    return (
+        f"{p.name} holds {more:,} more {element} record{'s' if more > 1 else ''} than the "
+        f"{declared:,} its header declares, and MeshLab reads only those, so the mesh misses "
+        f"them: if they belong to it, correct the count in the header ({declared + more:,} "
+        f"{element}s) or export the mesh again"
+    )
+
+
 def _load_source(p: Path, source: Path, label: str) -> MeshData:
     """:func:`load_mesh` of ``source`` (``p`` itself or a readable copy of it)."""
     import pymeshlab  # imported here: loading it takes a while and only I/O needs it
@@ -281,6 +292,9 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
             off = source.read_bytes()
             if not off[:64].split(b"\n", 1)[0].upper().rstrip().endswith(b"BINARY"):
                 _refuse_decimal_commas(p, off)
+                undeclared = off_undeclared_faces(off)
+                if undeclared is not None:
+                    notes.append(_undeclared_note(p, "face", *undeclared))
         if header is not None:
             declared = header.vertex_count
         else:
@@ -295,14 +309,7 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
             original = p if p.suffix.lower() == ".ply" else source
             undeclared = ply_undeclared_records(original, ply_header(original) or header)
             if undeclared is not None:
-                element, more, count = undeclared
-                plural = "s" if more > 1 else ""
-                notes.append(
-                    f"{p.name} holds {more:,} more {element} record{plural} than the {count:,} "
-                    "its header declares, and MeshLab reads only those, so the mesh misses them: "
-                    f"if they belong to it, correct the header (element {element} "
-                    f"{count + more}) or export the mesh again"
-                )
+                notes.append(_undeclared_note(p, *undeclared))
         # Exporters end a text mesh with a line break; a copy or export interrupted does not.
         if obj and not obj[-64:].rstrip(b" \t").endswith((b"\n", b"\r")):
             notes.append(

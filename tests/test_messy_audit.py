@@ -570,7 +570,7 @@ def test_a_ply_holding_more_faces_than_its_header_declares_is_told(kind, tmp_pat
     assert len(mesh.faces) < len(load_mesh(full).faces)  # MeshLab did drop them
     (note,) = mesh.notes
     assert f"holds 5 more face records than the {count - 5:,} its header declares" in note
-    assert f"element face {count}" in note
+    assert f"correct the count in the header ({count:,} faces)" in note
     code, lines, _ = run_cli(capsys, "codes", damaged, "-o", tmp_path / "codes.ply")
     assert code == 0
     assert any("5 more face records" in line for line in lines)
@@ -597,3 +597,18 @@ def test_every_sample_ply_declares_all_its_faces():
         header = ply_header(path)
         assert header.elements[-1][0] == "face"
         assert ply_undeclared_records(path, header) is None, path.name
+
+
+def test_an_off_holding_more_faces_than_its_header_declares_is_told(tmp_path):
+    from edgelbp.io import load_mesh
+
+    v, f, _ = bone()
+    body = [f"{x!r} {y!r} {z!r}" for x, y, z in v] + [f"3 {a} {b} {c}" for a, b, c in f]
+    full = tmp_path / "full.off"
+    full.write_text("OFF\n# exported\n" + f"{len(v)} {len(f)} 0\n" + "\n".join(body) + "\n\n")
+    assert load_mesh(full).notes == ()
+    damaged = tmp_path / "damaged.off"
+    damaged.write_text(full.read_text().replace(f"{len(v)} {len(f)} 0", f"{len(v)} {len(f) - 3} 0"))
+    mesh = load_mesh(damaged)
+    assert len(mesh.faces) == len(f) - 3  # MeshLab did drop them
+    assert f"holds 3 more face records than the {len(f) - 3:,} its header" in mesh.notes[0]
