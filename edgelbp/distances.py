@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike
 from .descriptor import Descriptor
 from .errors import IncompatibleDescriptorsError, ParameterError
 
-__all__ = ["METRICS", "distance", "distance_matrix"]
+__all__ = ["METRICS", "check_metric", "distance", "distance_matrix"]
 
 METRICS = ("bhattacharyya", "euclidean", "emd")
 
@@ -48,7 +48,12 @@ _Key = tuple[int, int, tuple | None]
 _KEY_NAMES = ("rings", "samples", "mapping (codes)", "channels", "radii (relative to the largest)")
 
 
-def _check_metric(metric: str) -> str:
+def check_metric(metric: str) -> str:
+    """``metric`` as its name in :data:`METRICS` (any case), or a ParameterError naming them.
+
+    Called by every function that takes a metric before any work, so that a misspelt metric
+    is refused before a collection is described or a mesh is located.
+    """
     name = metric.lower() if isinstance(metric, str) else metric
     if name not in METRICS:
         raise ParameterError(f"unknown metric {metric!r}: use one of {', '.join(METRICS)}")
@@ -202,7 +207,7 @@ def distance(a: DescriptorLike, b: DescriptorLike, metric: str = "bhattacharyya"
     IncompatibleDescriptorsError
         Different rings, samples, mapping, channels or radii (the message names which).
     """
-    metric = _check_metric(metric)
+    metric = check_metric(metric)
     ma, key_a = _one(a, "a")
     mb, key_b = _one(b, "b")
     _check_pair(key_a, key_b, "a", "b")
@@ -289,7 +294,7 @@ def distance_matrix(
     from the differences; EMD broadcasts the L1 distance between the per-ring CDFs in chunks of
     a few MB. A 1,000 x 1,000 matrix with rings=5, samples=15 takes well under a second.
     """
-    metric = _check_metric(metric)
+    metric = check_metric(metric)
     stack_a, key_a = _stack(descriptors, "descriptors")
     if others is None:
         stack_b, key_b = stack_a, key_a

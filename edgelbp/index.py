@@ -66,13 +66,13 @@ import numpy as np
 from ._files import NPZ_ERRORS, atomic_save_npz, open_npz
 from .descriptor import Descriptor
 from .distances import (
-    _check_metric,
     _check_pair,
     _check_raw,
     _embedding,
     _key,
     _one,
     _stack,
+    check_metric,
     distance_matrix,
 )
 from .errors import EdgeLBPError, ParameterError
@@ -358,7 +358,7 @@ class DescriptorIndex:
         ParameterError
             EMD, an unknown metric or mode, bad HNSW parameters, malformed descriptors.
         """
-        metric = _check_metric(metric)
+        metric = check_metric(metric)
         if metric not in INDEXED_METRICS:
             raise ParameterError(
                 f"no index for the {metric} distance: it is an L1 distance between per-ring "
@@ -809,7 +809,7 @@ def brute_force(
     indices : ndarray of int64, distances : ndarray of float64
         Nearest first, ``exclude`` left out.
     """
-    metric = _check_metric(metric)
+    metric = check_metric(metric)
     if metric in INDEXED_METRICS:
         d = exact_distances(query, stack, metric)
     else:
@@ -945,7 +945,7 @@ def nearest(
     how : str
         One line saying which path was taken and why, for the user.
     """
-    metric = _check_metric(metric)
+    metric = check_metric(metric)
     n = len(collection)
     k = min(k, n - (exclude is not None))
     why = None

@@ -114,7 +114,7 @@ from ._parameters import check_int
 from ._parameters import check_radius as _check_radius
 from .admissibility import no_admissible_error
 from .descriptor import Descriptor
-from .distances import _check_metric, distance_matrix
+from .distances import check_metric, distance_matrix
 from .errors import ParameterError
 from .mesh import Topology, topology
 from .rings import EdgeLBPResult, edge_lbp
@@ -899,7 +899,7 @@ def locate(
     cut_window_weight = _check_weight(
         "cut_window_weight", cut_window_weight, "0: the per-vertex evidence alone"
     )
-    metric = _check_metric(metric)
+    metric = check_metric(metric)
     if min_vertices is None:
         min_vertices = 4 * (samples + 1)
     min_vertices = check_int(

@@ -388,7 +388,7 @@ def _check_edgelbp_values(name: str, params: dict[str, Any]) -> None:
     """Refuse what an edgeLBP filter would refuse on any mesh, before the script runs."""
     from edgelbp._parameters import check_ring_parameters
     from edgelbp.descriptor import check_codes
-    from edgelbp.distances import _check_metric
+    from edgelbp.distances import check_metric
     from edgelbp.radius import parse_radius
     from edgelbp.signals import CHANNEL_SIGNALS, SIGNALS
 
@@ -411,7 +411,7 @@ def _check_edgelbp_values(name: str, params: dict[str, Any]) -> None:
     if "codes" in given:
         check_codes(given["codes"])
     if "metric" in given:
-        _check_metric(given["metric"])
+        check_metric(given["metric"])
 
 
 def _pymeshlab_version() -> str:

@@ -17,7 +17,7 @@ import numpy as np
 import pymeshlab
 
 from edgelbp._files import atomic_path, check_writable_folder
-from edgelbp.distances import _check_metric, distance_matrix
+from edgelbp.distances import check_metric, distance_matrix
 from edgelbp.errors import EdgeLBPError
 from edgelbp.io import NOT_ADMISSIBLE, MeshData, compute_codes
 from edgelbp.radius import DEFAULT_RADIUS as _DEFAULT
@@ -368,7 +368,7 @@ def get_edgelbp_distance_matrix(
     name = "get_edgelbp_distance_matrix"
     try:
         radii = _scaled_radii(radius, scales)
-        _check_metric(metric)  # before describing every mesh
+        check_metric(metric)  # before describing every mesh
     except EdgeLBPError as exc:
         raise _fail(name, exc) from None
     ids: list[int] = []
