@@ -407,7 +407,13 @@ _METRICS = ("bhattacharyya", "euclidean", "emd")
 def _distance_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("a", help="a mesh, or a descriptor .npz (Descriptor.save)")
     parser.add_argument("b", help="a mesh, or a descriptor .npz")
-    parser.add_argument("--metric", "-m", choices=_METRICS, default="bhattacharyya")
+    parser.add_argument(
+        "--metric",
+        "-m",
+        choices=_METRICS,
+        default="bhattacharyya",
+        help="the distance between descriptors (default bhattacharyya; docs/method.md)",
+    )
     _add_parameters(parser)
 
 
@@ -479,7 +485,13 @@ def _locate_arguments(parser: argparse.ArgumentParser) -> None:
         help="radius of each vertex's window: a length or a percentage of the bounding-box "
         "diagonal (15%%); 2.5-4 x the radius (3.75 x chose best on held-out models)",
     )
-    parser.add_argument("--metric", "-m", choices=_METRICS, default="bhattacharyya")
+    parser.add_argument(
+        "--metric",
+        "-m",
+        choices=_METRICS,
+        default="bhattacharyya",
+        help="the distance of each window's descriptor to the query's (default bhattacharyya)",
+    )
     parser.add_argument(
         "--rule",
         choices=("cut", "background", "otsu"),
@@ -622,7 +634,13 @@ def _retrieve_arguments(parser: argparse.ArgumentParser) -> None:
         help="a model of the collection (its name or file), or a mesh / descriptor file",
     )
     parser.add_argument("-k", type=int, default=10, help="number of results (default 10)")
-    parser.add_argument("--metric", "-m", choices=_METRICS, default="bhattacharyya")
+    parser.add_argument(
+        "--metric",
+        "-m",
+        choices=_METRICS,
+        default="bhattacharyya",
+        help="the distance between descriptors (default bhattacharyya; an index serves one metric)",
+    )
     parser.add_argument(
         "--format",
         choices=("table", "json", "csv"),
