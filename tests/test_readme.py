@@ -8,6 +8,8 @@ Conventions in README.md that this test reads:
 - ``<!-- test-setup -->`` on the line before a ```` ```bash ```` block: the block that makes the
   examples' files (``fragment.ply``, ``meshes/``, ``labels.csv``, ...); it is run with bash in
   that folder before the Python blocks (``edgelbp`` as ``python -m edgelbp``, the same command).
+- The one ```` ```xml ```` block (lines of a MeshLab filter script) is wrapped in a
+  ``<FilterScript>`` and applied to ``fragment.ply``.
 - Every ``edgelbp SUBCOMMAND ...`` line of a code block, and every inline code span that starts
   with ``edgelbp SUBCOMMAND``, has its options checked against that subcommand's argparse
   parser (:func:`edgelbp.cli.build_parser`), including the options named in a trailing ``#``
@@ -48,30 +50,53 @@ def _prose() -> str:
 # --- (a) the Python examples run ---------------------------------------------------------------
 
 
-def test_python_examples_run(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def examples(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder holding the examples' files, made by the README's own setup block."""
     setups = [code for mark, code in _blocks("bash") if mark == "<!-- test-setup -->"]
     assert len(setups) == 1, "README.md needs one <!-- test-setup --> bash block"
     script = re.sub(
         r"^edgelbp ", f"{shlex.quote(sys.executable)} -m edgelbp ", setups[0], flags=re.M
     )
+    folder = tmp_path_factory.mktemp("readme")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), str(ROOT / "plugin"), *sys.path]))
     done = subprocess.run(
-        ["bash", "-e", "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True
+        ["bash", "-e", "-c", script], cwd=folder, env=env, capture_output=True, text=True
     )
     assert done.returncode == 0, done.stderr
-    assert (tmp_path / "fragment.ply").is_file() and (tmp_path / "labels.csv").is_file()
+    for name in ("fragment.ply", "vase.ply", "sherd.ply", "labels.csv", "meshes/bunny.ply"):
+        assert (folder / name).is_file(), name
+    return folder
 
+
+def test_python_examples_run(examples: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     runnable = [code for mark, code in _blocks("python") if mark != "<!-- no-test -->"]
     assert len(runnable) >= 4, "the README's Python examples are no longer found"
+    monkeypatch.chdir(examples)
     namespace: dict = {"__name__": "readme"}
-    old = Path.cwd()
-    os.chdir(tmp_path)
-    try:
-        for k, code in enumerate(runnable, start=1):
-            exec(compile(code, f"README.md python block {k}", "exec"), namespace)
-    finally:
-        os.chdir(old)
-    assert (tmp_path / "fragment_lbp.ply").is_file() and (tmp_path / "pipeline.mlx").is_file()
+    for k, code in enumerate(runnable, start=1):
+        exec(compile(code, f"README.md python block {k}", "exec"), namespace)
+    # what the examples' comments say they give
+    n = len(namespace["V"])
+    assert namespace["codes"].values.shape == (n, 5)
+    assert namespace["res"].region.shape == (n,) and namespace["res"].region.dtype == bool
+    assert (examples / "fragment_lbp.ply").is_file() and (examples / "pipeline.mlx").is_file()
+
+
+def test_filter_script_example_runs(examples: Path) -> None:
+    """The README's .mlx lines, inside a FilterScript, run on a MeshSet as it says."""
+    import pymeshlab
+
+    import edgelbp.plugin
+
+    (xml,) = [code for _, code in _blocks("xml")]
+    script = examples / "readme.mlx"
+    script.write_text(f"<!DOCTYPE FilterScript>\n<FilterScript>\n{xml}</FilterScript>\n")
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(examples / "fragment.ply"))
+    results = edgelbp.plugin.apply_filter_script(ms, script)
+    assert len(results) == 3 and results[1]["radius_given"] == "2%"
+    assert ms.current_mesh().has_vertex_color()
 
 
 # --- (b) every option the README names exists --------------------------------------------------
