@@ -7,7 +7,8 @@ Conventions in README.md that this test reads:
   in one namespace, in a temporary folder.
 - ``<!-- test-setup -->`` on the line before a ```` ```bash ```` block: the block that makes the
   examples' files (``fragment.ply``, ``meshes/``, ``labels.csv``, ...); it is run with bash in
-  that folder before the Python blocks (``edgelbp`` as ``python -m edgelbp``, the same command).
+  that folder before the Python blocks (``edgelbp`` as ``python -m edgelbp``, the same command,
+  and ``python`` as the interpreter running the tests).
 - The one ```` ```xml ```` block (lines of a MeshLab filter script) is wrapped in a
   ``<FilterScript>`` and applied to ``fragment.ply``.
 - Every ``edgelbp SUBCOMMAND ...`` line of a code block, and every inline code span that starts
@@ -55,9 +56,9 @@ def examples(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A folder holding the examples' files, made by the README's own setup block."""
     setups = [code for mark, code in _blocks("bash") if mark == "<!-- test-setup -->"]
     assert len(setups) == 1, "README.md needs one <!-- test-setup --> bash block"
-    script = re.sub(
-        r"^edgelbp ", f"{shlex.quote(sys.executable)} -m edgelbp ", setups[0], flags=re.M
-    )
+    python = shlex.quote(sys.executable)  # this interpreter, whatever 'python' is on PATH
+    script = re.sub(r"(?<![\w/.-])python(?= )", python, setups[0])
+    script = re.sub(r"^edgelbp ", f"{python} -m edgelbp ", script, flags=re.M)
     folder = tmp_path_factory.mktemp("readme")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), str(ROOT / "plugin"), *sys.path]))
     done = subprocess.run(
