@@ -387,4 +387,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from _script import run
+
+    run(main)

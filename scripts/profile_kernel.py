@@ -162,4 +162,6 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from _script import run
+
+    run(main)

@@ -264,3 +264,22 @@ def test_experiment_scripts_name_a_missing_dataset(name, tmp_path):
     with pytest.raises(SystemExit, match="labels.csv does not exist"):
         _script(name).main([str(tmp_path / "nowhere"), "-o", str(out), "--quiet"])
     assert not out.exists()
+
+
+def test_a_set_too_small_for_a_held_out_choice_is_one_line_not_a_traceback(tiny, tmp_path):
+    # was: a ParameterError traceback ("every class has a single model") from select_radius.py,
+    # diagnose_relief.py and run_descriptor_variants.py on a set of two shapes
+    import subprocess
+
+    data, _ = tiny
+    script = SCRIPT.parent / "select_radius.py"
+    run = subprocess.run(
+        [sys.executable, str(script), str(data), "-o", str(tmp_path / "r"), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 1
+    assert "Traceback" not in run.stderr
+    (line,) = [x for x in run.stderr.splitlines() if x.startswith("select_radius.py: ")]
+    assert "single model" in line
