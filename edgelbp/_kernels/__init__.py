@@ -6,6 +6,10 @@ per concept:
 
 - ``rings``: the ring operator (region growth, cuts, chaining, start point, sampling);
 - ``topology``: face cleaning, unique edges, CSR adjacency, normals, Morton renumbering;
+- ``windows``: walks over geodesic balls (locate's pooling, means over balls, the relief's
+  low-pass);
+- ``relief``: the relief signal's local fits;
+- ``meshlbp``: the meshLBP baseline's ordered facet rings and codes;
 - ``cache``: whether the kernels are in Numba's disk cache (one line on stderr when not).
 
 Threading

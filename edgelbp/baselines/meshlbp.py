@@ -5,7 +5,7 @@ Around a central facet, ring 1 is the ordered ring of facets made of the three e
 "Fout" facets and the "Fgap" facets that bridge them around the shared vertices (12 facets when
 every vertex has valence 6); ring k + 1 is grown from ring k the same way, around the outer
 boundary of the facets collected so far (24, 36, ... facets on a regular mesh). The
-construction is in :mod:`edgelbp.baselines._meshlbp_kernels`.
+construction is in :mod:`edgelbp._kernels.meshlbp`.
 
 On ring k, ``P`` facets are taken at equally spaced indices ``floor(j L_k / P)``,
 ``j = 0..P-1`` (every k-th facet of a regular ring of ``12 k`` facets with ``P = 12``, as the
@@ -36,9 +36,9 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._kernels import meshlbp as _k
 from ..errors import NoAdmissibleVertexError, ParameterError, SignalError
 from ..mesh import Topology, topology
-from . import _meshlbp_kernels as _k
 
 __all__ = [
     "MeshLBPResult",
