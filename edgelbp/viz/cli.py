@@ -57,7 +57,12 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
     )
     _add_parameters(parser)
     view = parser.add_argument_group("picture options")
-    view.add_argument("--shading", choices=("lit", "unlit"), default="lit")
+    view.add_argument(
+        "--shading",
+        choices=("lit", "unlit"),
+        default="lit",
+        help="lit: the colours shaded by a head light (default); unlit: the colours exactly",
+    )
     view.add_argument(
         "--colormap",
         choices=PERCEPTUAL_COLORMAPS,
