@@ -19,9 +19,12 @@ from __future__ import annotations
 import contextlib
 import functools
 import os
+import queue
 import sys
+import time
+import uuid
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from .archive import DescriptorCollection, collection_parameters
@@ -41,7 +44,8 @@ _EXTRA = "pip install 'edgelbp[distributed]'"
 
 
 class DescribeWarning(UserWarning):
-    """A file of the collection was skipped, or its mesh or codes need attention."""
+    """A file of the collection was skipped, its mesh or codes need attention, or more worker
+    processes than cores were asked for."""
 
 
 def require_distributed() -> Any:
@@ -119,60 +123,214 @@ def describe_file(
         return _failure(f"{path}: unexpected {type(exc).__name__}: {exc}")
 
 
-def _progress(total: int, show: bool) -> Any:
-    from tqdm import tqdm
+def _bar_class(progress: Any) -> Callable[..., Any]:
+    """The run's tqdm-like bar class: tqdm on stderr (shown on a terminal only, or never), or
+    the caller's."""
+    if isinstance(progress, bool):
+        from tqdm import tqdm
 
-    # disable=None: shown on a terminal only.
-    return tqdm(
-        total=total,
-        desc="describe",
-        unit="mesh",
-        disable=None if show else True,
-        file=sys.stderr,
-        dynamic_ncols=True,
-    )
+        # disable=None: shown when stderr is a terminal.
+        return functools.partial(
+            tqdm, file=sys.stderr, dynamic_ncols=True, disable=None if progress else True
+        )
+    if not callable(progress):
+        raise ParameterError(f"progress must be True, False or a tqdm-like class, got {progress!r}")
+    return progress
 
 
-def _run_serial(paths, parameters, strict, bar) -> list[dict | None]:
-    from tqdm import tqdm
+def _oversubscribed(processes: int, name: str) -> None:
+    """Warn once when more worker processes than cores are asked for (not refused)."""
+    cores = os.cpu_count() or 1
+    if processes > cores:
+        warnings.warn(
+            f"{name}={processes} starts {processes} worker processes on this machine's {cores} "
+            "cores: each holds a whole mesh in memory (hundreds of MB for a large scan) and "
+            f"they share the cores, so the run is no faster than with {name}={cores}",
+            DescribeWarning,
+            stacklevel=4,
+        )
 
+
+#: Seconds between two progress reports of a worker's task (at most ~10 messages a second).
+REPORT_INTERVAL = 0.1
+
+
+class _Report:
+    """A tqdm-like bar of a worker's task that sends ``(*key, token, done, total)`` instead of
+    drawing itself: when made, then at most every :data:`REPORT_INTERVAL` seconds, and at its
+    end; the parent draws the bar (:class:`_MeshBars`). ``token`` is new for each bar, so that
+    a task run again (its Dask worker died) starts its bar over."""
+
+    def __init__(self, send: Callable[[tuple], Any], key: tuple, total: int, **_: Any) -> None:
+        self._send, self._key, self.total, self.n = send, key, int(total), 0
+        self._token, self._sent = uuid.uuid4().hex[:16], -1
+        self._post()
+
+    def _post(self) -> None:
+        self._last, self._sent = time.monotonic(), self.n
+        with contextlib.suppress(Exception):  # progress must never fail a mesh
+            self._send((*self._key, self._token, self.n, self.total))
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+        if self.n >= self.total or time.monotonic() - self._last >= REPORT_INTERVAL:
+            self._post()
+
+    def close(self) -> None:
+        if self._sent != self.n:
+            self._post()
+
+    def __enter__(self) -> _Report:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class _MeshBars:
+    """One bar per mesh a worker describes, under the collection's bar, drawn from the workers'
+    ``(index, token, done, total)`` reports (in this process: bars are not pickled)."""
+
+    def __init__(self, paths: Sequence[str], make: Callable[..., Any]) -> None:
+        self._paths, self._make = paths, make
+        self._open: dict[int, list] = {}  # index -> [token, bar, position]
+        self._old: dict[int, set[str]] = {}  # tokens of earlier runs of a task
+        self._finished: set[int] = set()
+
+    def report(self, index: int, token: str, done: int, total: int) -> None:
+        if index in self._finished or token in self._old.get(index, ()):
+            return  # a late report of a task that finished, or of a dead run of it
+        entry = self._open.get(index)
+        if entry is None:
+            taken = {position for *_, position in self._open.values()}
+            position = min(set(range(1, len(taken) + 2)) - taken)
+            name = os.path.basename(self._paths[index])
+            bar = self._make(total=total, desc=name, unit="vertex", position=position, leave=False)
+            entry = self._open[index] = [token, bar, position]
+        elif entry[0] != token:  # the task runs again (its worker died): its bar starts over
+            self._old.setdefault(index, set()).add(entry[0])
+            entry[0] = token
+            entry[1].reset(total=total)
+        entry[1].update(done - entry[1].n)
+
+    def close(self, index: int) -> None:
+        self._finished.add(index)
+        entry = self._open.pop(index, None)
+        if entry is not None:
+            entry[1].close()
+
+    def close_all(self) -> None:
+        for index in list(self._open):
+            self.close(index)
+
+
+def _named(make: Callable[..., Any], path: str) -> Callable[..., Any]:
+    """:func:`edgelbp.io.compute_codes`' bar of one mesh, named after its file."""
+    return lambda **kwargs: make(**{**kwargs, "desc": os.path.basename(path)})
+
+
+def _run_serial(paths, parameters, strict, bar, mesh_bars) -> list[dict | None]:
     results: list[dict | None] = [None] * len(paths)
-    # Each mesh's vertices under the collection's bar (a large mesh takes minutes).
-    per_mesh = functools.partial(tqdm, disable=bar.disable, file=sys.stderr, dynamic_ncols=True)
     for i, path in enumerate(paths):
-        results[i] = describe_file(path, parameters, progress=per_mesh)
+        # Each mesh's vertices under the collection's bar (a large mesh takes minutes).
+        progress = None if mesh_bars is None else _named(mesh_bars._make, path)
+        results[i] = describe_file(path, parameters, progress=progress)
         bar.update()
         if strict and results[i]["error"] is not None:
             break
     return results
 
 
-def _run_pool(paths, parameters, strict, bar, jobs: int) -> list[dict | None]:
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+def _collect(futures, paths, strict, bar, mesh_bars, events, failed, poll=None):
+    """The futures' results in input order, as they finish; the mesh bars drawn meanwhile.
 
+    ``events`` receives ``('done', index)`` from each future's callback and, on Dask,
+    ``('report', report)``; ``poll()`` returns the reports that came in another way (the pool's
+    queue), read every 0.1 s. ``failed(path, exc)``: the error of a task that raised.
+    """
     results: list[dict | None] = [None] * len(paths)
-    # 'spawn': Numba's threading layers and forked interpreters do not mix.
-    threads = max(1, (os.cpu_count() or 1) // jobs)
-    with ProcessPoolExecutor(
-        max_workers=jobs,
-        mp_context=multiprocessing.get_context("spawn"),
-        initializer=_set_threads,
-        initargs=(threads,),
-    ) as pool:
-        futures = {pool.submit(describe_file, p, parameters): i for i, p in enumerate(paths)}
-        for future in as_completed(futures):
-            i = futures[future]
-            try:
-                results[i] = future.result()
-            except Exception as exc:  # noqa: BLE001  # a worker died (e.g. a crash)
-                results[i] = _failure(f"{paths[i]}: the worker process failed ({exc})")
-            bar.update()
-            if strict and results[i]["error"] is not None:
-                for pending in futures:
-                    pending.cancel()
-                break
+    for i, future in enumerate(futures):
+        future.add_done_callback(lambda _, i=i: events.put(("done", i)))
+    left = len(futures)
+    while left:
+        try:
+            kind, item = events.get(timeout=None if poll is None else 0.1)
+        except queue.Empty:
+            kind, item = None, None
+        for report in poll() if poll is not None else ():
+            mesh_bars.report(*report)
+        if kind == "report" and mesh_bars is not None:
+            mesh_bars.report(*item)
+        if kind != "done":
+            continue
+        left -= 1
+        try:
+            results[item] = futures[item].result()
+        except Exception as exc:  # noqa: BLE001  # a worker died (a crash, KilledWorker)
+            results[item] = _failure(failed(paths[item], exc))
+        if mesh_bars is not None:
+            mesh_bars.close(item)
+        bar.update()
+        if strict and results[item]["error"] is not None:
+            break
     return results
+
+
+_POOL_REPORTS: Any = None  # a pool worker's queue of progress reports (None: no bars)
+
+
+def _pool_worker(threads: int, reports: Any) -> None:
+    global _POOL_REPORTS
+    _set_threads(threads)
+    if reports is not None:
+        reports.cancel_join_thread()  # a report left unsent must not hold the worker at exit
+    _POOL_REPORTS = reports
+
+
+def _pool_task(index: int, path: str, parameters: dict[str, Any]) -> dict[str, Any]:
+    reports = _POOL_REPORTS
+    progress = None if reports is None else functools.partial(_Report, reports.put, (index,))
+    return describe_file(path, parameters, progress=progress)
+
+
+def _drain(reports: Any) -> list[tuple]:
+    out = []
+    with contextlib.suppress(queue.Empty, OSError, EOFError):
+        while True:
+            out.append(reports.get_nowait())
+    return out
+
+
+def _run_pool(paths, parameters, strict, bar, mesh_bars, jobs: int) -> list[dict | None]:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    _oversubscribed(jobs, "jobs")
+    # 'spawn': Numba's threading layers and forked interpreters do not mix.
+    context = multiprocessing.get_context("spawn")
+    threads = max(1, (os.cpu_count() or 1) // jobs)
+    # Handed to each worker when it starts (a spawn queue cannot travel with a task).
+    reports = None if mesh_bars is None else context.Queue()
+    try:
+        with ProcessPoolExecutor(
+            max_workers=jobs,
+            mp_context=context,
+            initializer=_pool_worker,
+            initargs=(threads, reports),
+        ) as pool:
+            futures = [pool.submit(_pool_task, i, p, parameters) for i, p in enumerate(paths)]
+            try:
+                return _collect(
+                    futures, paths, strict, bar, mesh_bars, queue.SimpleQueue(),
+                    lambda path, exc: f"{path}: the worker process failed ({exc})",
+                    None if reports is None else functools.partial(_drain, reports),
+                )  # fmt: skip
+            finally:
+                for future in futures:  # strict stopped, or interrupted
+                    future.cancel()
+    finally:
+        if reports is not None:
+            reports.close()
 
 
 def _import_pymeshlab_plugin() -> Any:
@@ -196,31 +354,59 @@ def _import_pymeshlab_plugin() -> Any:
     return ImportPyMeshLab()
 
 
-def _run_dask(paths, parameters, strict, bar, client, threads) -> list[dict | None]:
-    distributed = require_distributed()
+#: The Dask event topic of the progress reports (one topic: the scheduler keeps each topic's
+#: last events, ``distributed.admin.low-level-log-length``); each report starts with its run.
+TOPIC = "edgelbp-progress"
+_DASK_RUNS: dict[str, Any] = {}  # run -> its events queue, for the topic's one handler
+
+
+def _dispatch(event: tuple[float, Any]) -> None:
+    """The client's handler of :data:`TOPIC` (on the client's event loop): to the run's queue."""
+    run, *report = event[1]
+    events = _DASK_RUNS.get(run)
+    if events is not None:
+        events.put(("report", report))
+
+
+def _dask_task(path, parameters, threads, key) -> dict[str, Any]:
+    """:func:`describe_file` on a Dask worker; with ``key`` (run, index), progress reports to
+    :data:`TOPIC` (``Worker.log_event``, sent through the scheduler to the subscribed client)."""
+    progress = None
+    if key is not None:
+        from distributed import get_worker
+
+        send = functools.partial(get_worker().log_event, TOPIC)
+        progress = functools.partial(_Report, send, tuple(key))
+    return describe_file(path, parameters, threads, progress=progress)
+
+
+def _run_dask(paths, parameters, strict, bar, mesh_bars, client, threads) -> list[dict | None]:
+    require_distributed()
     client.register_plugin(_import_pymeshlab_plugin())
-    results: list[dict | None] = [None] * len(paths)
+    events: queue.SimpleQueue = queue.SimpleQueue()
+    run = None if mesh_bars is None else uuid.uuid4().hex
+    if run is not None:
+        _DASK_RUNS[run] = events
+        client.subscribe_topic(TOPIC, _dispatch)
     # pure=False: a file's content may change between runs while its path stays the same.
     futures = [
-        client.submit(describe_file, p, parameters, threads, retries=RETRIES, pure=False)
-        for p in paths
-    ]
-    where = {f.key: i for i, f in enumerate(futures)}
+        client.submit(
+            _dask_task, p, parameters, threads, None if run is None else (run, i),
+            retries=RETRIES, pure=False,
+        )
+        for i, p in enumerate(paths)
+    ]  # fmt: skip
     try:
-        for future in distributed.as_completed(futures):
-            i = where[future.key]
-            try:
-                results[i] = future.result()
-            except Exception as exc:  # noqa: BLE001  # KilledWorker: died on it too many times
-                results[i] = _failure(
-                    f"{paths[i]}: the Dask task failed ({type(exc).__name__}: {exc})"
-                )
-            bar.update()
-            if strict and results[i]["error"] is not None:
-                break
+        return _collect(
+            futures, paths, strict, bar, mesh_bars, events,
+            lambda path, exc: f"{path}: the Dask task failed ({type(exc).__name__}: {exc})",
+        )  # fmt: skip
     finally:
         client.cancel(futures)
-    return results
+        if run is not None:
+            del _DASK_RUNS[run]
+            if not _DASK_RUNS:
+                client.unsubscribe_topic(TOPIC)
 
 
 @contextlib.contextmanager
@@ -257,6 +443,7 @@ def dask_client(
         with client:
             yield client, None
         return
+    _oversubscribed(n_workers, "n_workers")
     cluster = distributed.LocalCluster(
         n_workers=n_workers,
         threads_per_worker=1,
@@ -317,8 +504,10 @@ def describe_collection(
         client.
     threads : int, optional
         Numba threads of each Dask task (default: the worker's own setting).
-    progress : bool
-        Show a tqdm progress bar (on a terminal).
+    progress : bool or tqdm-like class
+        True: tqdm bars on stderr when it is a terminal: the collection's, and under it one per
+        mesh being described (its vertices, updated while a worker runs it). False: none. A
+        tqdm-like class (``tqdm.notebook.tqdm``, a subclass): those bars, made with it.
     strict : bool
         Raise at the first file that cannot be described instead of recording it.
     **parameters
@@ -347,13 +536,21 @@ def describe_collection(
     """
     paths = [os.fspath(p) for p in paths]
     given = _check_parameters(parameters)
-    with _progress(len(paths), progress) as bar:
-        if client is not None:
-            results = _run_dask(paths, parameters, strict, bar, client, threads)
-        elif (jobs is not None and jobs <= 1) or len(paths) <= 1:
-            results = _run_serial(paths, parameters, strict, bar)
-        else:
-            results = _run_pool(paths, parameters, strict, bar, jobs or os.cpu_count() or 1)
+    make = _bar_class(progress)
+    with make(total=len(paths), desc="describe", unit="mesh") as bar:
+        # Each mesh's vertices under the collection's bar, when the collection's is shown.
+        mesh_bars = None if getattr(bar, "disable", False) else _MeshBars(paths, make)
+        try:
+            if client is not None:
+                results = _run_dask(paths, parameters, strict, bar, mesh_bars, client, threads)
+            elif (jobs is not None and jobs <= 1) or len(paths) <= 1:
+                results = _run_serial(paths, parameters, strict, bar, mesh_bars)
+            else:
+                jobs = jobs or os.cpu_count() or 1
+                results = _run_pool(paths, parameters, strict, bar, mesh_bars, jobs)
+        finally:
+            if mesh_bars is not None:
+                mesh_bars.close_all()
     kept, files, hashes, failed = [], [], [], []
     for path, result in zip(paths, results, strict=True):
         if result is None:  # not run: strict stopped before it

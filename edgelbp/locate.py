@@ -841,7 +841,7 @@ def locate(
     quality : array_like, shape (n,), optional
         Per-vertex quality, for ``signal='quality'``.
     progress : bool
-        Show a tqdm bar while pooling.
+        Show tqdm bars (on a terminal) while the rings are computed and while pooling.
     smooth : float, optional
         Rules 'background' and 'cut': radius of the windows the window score is averaged
         over before its Otsu cut (model units); default ``window``, 0 for none.
@@ -927,13 +927,17 @@ def locate(
         values = compute_signal(
             signal, topo.vertices, topo.faces, colors=colors, quality=quality, radius=radius
         )
-    every = [
-        edge_lbp(
-            topo, None, values, r, rings=rings, samples=samples,
-            hole_tolerance=query.hole_tolerance,
-        )
-        for r in radii
-    ]  # fmt: skip
+    from tqdm import tqdm
+
+    total = topo.n_vertices * len(radii)
+    with tqdm(total=total, desc="rings", unit="vertex", disable=None if progress else True) as bar:
+        every = [
+            edge_lbp(
+                topo, None, values, r, rings=rings, samples=samples,
+                hole_tolerance=query.hole_tolerance, update=bar.update,
+            )
+            for r in radii
+        ]  # fmt: skip
     codes = every[-1]
     if codes.n_admissible == 0:  # nothing to pool: say why, not a map of NaN
         raise no_admissible_error("", topo, codes.reason_counts(), radii[-1])

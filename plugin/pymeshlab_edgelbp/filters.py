@@ -10,6 +10,7 @@ name, colours, texture and every other attribute. A failure raises :class:`Filte
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +51,23 @@ PARAMETER_ATTRIBUTES = {
 #: Default radius of the largest ring: edgelbp's one default (4% of the bounding-box diagonal,
 #: :data:`edgelbp.radius.DEFAULT_RADIUS`).
 DEFAULT_RADIUS = pymeshlab.PercentageValue(_DEFAULT.value)
+
+
+#: tqdm's ``disable`` for the filters' progress bars over the vertices: None shows them on
+#: stderr when it is a terminal (a 655K-vertex mesh takes minutes), and nothing otherwise, so
+#: that scripts' logs stay clean; False always shows them, True never.
+PROGRESS_DISABLE: bool | None = None
+
+
+def _progress(label: str) -> Any:
+    """compute_codes' progress bar (tqdm) for the mesh ``label``, kept when done."""
+    from tqdm import tqdm
+
+    def bar(**kwargs: Any) -> Any:
+        kwargs.update(desc=f"edgeLBP {label}", leave=True)
+        return tqdm(file=sys.stderr, dynamic_ncols=True, disable=PROGRESS_DISABLE, **kwargs)
+
+    return bar
 
 
 class FilterError(pymeshlab.PyMeshLabException, EdgeLBPError):
@@ -271,6 +289,7 @@ def compute_scalar_by_edgelbp_per_vertex(
             signal=signal,
             hole_tolerance=holetolerance,
             codes=codes,
+            progress=_progress(mesh.label()),
         )
         chosen = codes.descriptor.rings if ring == -1 else int(ring)
     except EdgeLBPError as exc:
@@ -388,6 +407,7 @@ def get_edgelbp_distance_matrix(
                     signal=signal,
                     hole_tolerance=holetolerance,
                     codes=codes,
+                    progress=_progress(label),
                 )
             )
             ids.append(mesh.id())
@@ -603,7 +623,13 @@ def _query_descriptor(ms: Any, query: Any, radius: Any, rings, samples, signal, 
         mesh = ms.mesh(int(query))
         data = _mesh_data(mesh, mesh.label())
         return compute_codes(
-            data, radius=radius, rings=rings, samples=samples, signal=signal, hole_tolerance=tol
+            data,
+            radius=radius,
+            rings=rings,
+            samples=samples,
+            signal=signal,
+            hole_tolerance=tol,
+            progress=_progress(mesh.label()),
         ).descriptor
     if isinstance(query, (str, Path)):
         if not Path(query).is_file():  # Descriptor.load's FileNotFoundError is no FilterError
@@ -713,6 +739,7 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
             rule=rule,
             threshold=None if threshold == -1 else float(threshold),
             quality=data.quality,
+            progress=PROGRESS_DISABLE is not True,  # on a terminal only (tqdm's disable=None)
         )
     except EdgeLBPError as exc:
         raise _fail(name, exc) from None
