@@ -78,6 +78,7 @@ _CLI_WORDS = (
     (re.compile(r"\bsignal='(\w+)'"), r"--signal \1"),
     (re.compile(r"\bhole_tolerance=(?=\S)"), "--hole-tolerance "),
     (re.compile(r"\bradius=(?=\S)"), "--radius "),
+    (re.compile(r"\b(?:jobs|n_workers)=(?=\d)"), "--jobs "),  # describe's workers
 )
 
 

@@ -1,0 +1,316 @@
+"""Per-mesh progress bars where long work runs: the process pool, Dask, the CLI, the filters.
+
+Real worker processes (a spawn pool, a distributed LocalCluster), real PyMeshLab meshes saved as
+PLY, real tqdm bars: a tqdm subclass drawn into a string that remembers what it showed. The
+reference is always the serial run in this process, without bars.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import io
+import multiprocessing
+import os
+import pty
+import signal
+import struct
+import subprocess
+import sys
+import termios
+import threading
+import time
+import warnings
+from pathlib import Path
+
+import pymeshlab
+import pytest
+from tqdm import tqdm
+
+import edgelbp.plugin  # noqa: F401  # registers the filters
+from edgelbp.batch import describe_collection
+from edgelbp.io import load_mesh
+
+distributed = pytest.importorskip("distributed")  # the 'test' extra installs it
+import pymeshlab_edgelbp.filters as filters  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+PARAMETERS = {"radius": "8%", "rings": 3, "samples": 8}
+STRIPES = "255*(sin(9*x)*cos(9*y)>0)"  # a grey pattern, so that lightness has codes
+
+
+class Bars(tqdm):
+    """Real tqdm bars, drawn into a string, that remember each count they showed."""
+
+    made: list[Bars] = []
+
+    def __init__(self, *args, **kwargs):
+        kwargs["file"] = io.StringIO()
+        super().__init__(*args, **kwargs)
+        self.shown, self.resets = [self.n], 0
+        type(self).made.append(self)
+
+    def update(self, n=1):
+        super().update(n)
+        self.shown.append(self.n)
+
+    def reset(self, total=None):
+        super().reset(total)
+        self.resets += 1
+        self.shown.append(self.n)
+
+
+@pytest.fixture
+def bars() -> type[Bars]:
+    class Recorded(Bars):
+        made: list[Bars] = []
+
+    return Recorded
+
+
+def _save(path: Path, make: str, **kwargs) -> str:
+    ms = pymeshlab.MeshSet()
+    getattr(ms, make)(**kwargs)
+    ms.compute_color_by_function_per_vertex(x=STRIPES, y=STRIPES, z=STRIPES)
+    ms.save_current_mesh(str(path))
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def meshes(tmp_path_factory) -> list[str]:
+    """Four small meshes of 2,400 to 10,242 vertices: several kernel blocks each."""
+    folder = tmp_path_factory.mktemp("progress")
+    return [
+        _save(folder / "torus_a.ply", "create_torus", hsubdiv=60, vsubdiv=40),
+        _save(folder / "sphere_a.ply", "create_sphere", subdiv=4),
+        _save(folder / "torus_b.ply", "create_torus", hsubdiv=80, vsubdiv=50),
+        _save(folder / "sphere_b.ply", "create_sphere", subdiv=5),
+    ]
+
+
+@pytest.fixture(scope="module")
+def vertices(meshes) -> dict[str, int]:
+    return {Path(m).name: load_mesh(m).n_vertices for m in meshes}
+
+
+@pytest.fixture(scope="module")
+def serial(meshes):
+    return describe_collection(meshes, jobs=1, progress=False, **PARAMETERS)
+
+
+@pytest.fixture(scope="module")
+def client():
+    with (
+        distributed.LocalCluster(
+            n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as c,
+    ):
+        yield c
+
+
+def _same(a, b) -> None:
+    """Bit-identical descriptors, the same files in the same (input) order."""
+    assert a.files == b.files and a.hashes == b.hashes and not a.failed
+    for x, y in zip(a.descriptors, b.descriptors, strict=True):
+        assert x.matrix.tobytes() == y.matrix.tobytes()
+
+
+def _mesh_bars(bars: type[Bars]) -> dict[str, Bars]:
+    made = {b.desc: b for b in bars.made if b.desc != "describe"}
+    assert len(made) == len([b for b in bars.made if b.desc != "describe"])  # one bar a mesh
+    return made
+
+
+def _check_bars(bars: type[Bars], vertices: dict[str, int]) -> None:
+    """One closed bar per mesh that reached its vertex count, under the collection's bar."""
+    (collection,) = [b for b in bars.made if b.desc == "describe"]
+    assert collection.n == collection.total == len(vertices)
+    made = _mesh_bars(bars)
+    assert set(made) == set(vertices)
+    for name, bar in made.items():
+        assert bar.total == vertices[name] and bar.n == vertices[name], name
+        assert bar.disable  # closed (tqdm disables a bar it closes)
+        assert bar.pos != 0  # a line of its own, under the collection's bar
+    # The largest mesh's bar moved while its worker ran it, not only at the end.
+    largest = made[max(vertices, key=vertices.get)]
+    assert any(0 < n < largest.total for n in largest.shown), largest.shown
+
+
+def test_process_pool_draws_a_bar_per_mesh(meshes, vertices, serial, bars):
+    pooled = describe_collection(meshes, jobs=2, progress=bars, **PARAMETERS)
+    _same(pooled, serial)
+    _check_bars(bars, vertices)
+
+
+def test_serial_run_names_each_mesh_bar_after_its_file(meshes, vertices, serial, bars):
+    _same(describe_collection(meshes, jobs=1, progress=bars, **PARAMETERS), serial)
+    _check_bars(bars, vertices)
+
+
+def test_crashed_pool_worker_is_a_failure_and_closes_its_bar(meshes, vertices, bars):
+    before = {p.pid for p in multiprocessing.active_children()}
+    box: dict = {}
+
+    def run() -> None:
+        with warnings.catch_warnings(record=True):
+            warnings.simplefilter("always")
+            box["collection"] = describe_collection(meshes, jobs=2, progress=bars, **PARAMETERS)
+
+    runner = threading.Thread(target=run)
+    runner.start()
+    largest = Path(meshes[-1]).name
+    deadline = time.monotonic() + 120
+    while not any(b.desc == largest and 0 < b.n < b.total for b in list(bars.made)):
+        assert time.monotonic() < deadline and runner.is_alive(), "the largest mesh never ran"
+        time.sleep(0.005)
+    workers = [p for p in multiprocessing.active_children() if p.pid not in before]
+    assert len(workers) == 2
+    os.kill(workers[0].pid, signal.SIGKILL)
+    runner.join(timeout=120)
+    assert not runner.is_alive()
+    collection = box["collection"]
+    failed = {Path(f["file"]).name: f["error"] for f in collection.failed}
+    assert largest in failed and "the worker process failed" in failed[largest]
+    assert len(collection) + len(failed) == len(meshes)
+    assert all(bar.disable for bar in bars.made)  # every bar closed, the crashed ones too
+
+
+def test_dask_workers_feed_a_bar_per_mesh(client, meshes, vertices, serial, bars):
+    on_dask = describe_collection(meshes, client, progress=bars, **PARAMETERS)
+    _same(on_dask, serial)
+    _check_bars(bars, vertices)
+
+
+def test_no_bar_means_no_report_and_the_same_result(client, meshes, serial):
+    from edgelbp.batch import TOPIC
+
+    before = len(client.get_events(TOPIC))
+    _same(describe_collection(meshes, client, progress=False, **PARAMETERS), serial)
+    assert len(client.get_events(TOPIC)) == before  # the workers sent nothing
+
+
+def test_killed_dask_worker_restarts_the_bar(client, meshes, bars):
+    # The largest mesh at a large radius: seconds of work, so that the kill lands while it runs.
+    mesh, parameters = meshes[-1], {**PARAMETERS, "radius": "25%"}
+    reference = describe_collection([mesh], jobs=1, progress=False, **parameters)
+    box: dict = {}
+
+    def run() -> None:
+        box["collection"] = describe_collection([mesh], client, progress=bars, **parameters)
+
+    runner = threading.Thread(target=run)
+    runner.start()
+    deadline = time.monotonic() + 120
+    while not any(b.desc != "describe" and b.n > 0 for b in list(bars.made)):
+        assert time.monotonic() < deadline and runner.is_alive(), "the task never ran"
+        time.sleep(0.005)
+    (busy,) = [w for w, tasks in client.processing().items() if tasks]
+    pid = client.run(os.getpid, workers=[busy])[busy]
+    os.kill(pid, signal.SIGKILL)
+    runner.join(timeout=300)
+    assert not runner.is_alive()
+    _same(box["collection"], reference)
+    (bar,) = _mesh_bars(bars).values()
+    assert bar.resets >= 1  # started over when the task ran again on another worker
+    assert bar.n == bar.total == load_mesh(mesh).n_vertices and bar.disable
+
+
+def _cli(*args: object, cwd: Path, stderr=subprocess.PIPE) -> subprocess.CompletedProcess:
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
+    }
+    return subprocess.run(
+        [sys.executable, "-m", "edgelbp", *map(str, args)],
+        stdout=subprocess.PIPE, stderr=stderr, text=True, env=env, cwd=cwd, timeout=600,
+    )  # fmt: skip
+
+
+def _errors(text: str) -> list[str]:
+    """stderr's lines but the one-time compile notice (a cold Numba cache)."""
+    return [line for line in text.splitlines() if "compiling the kernels" not in line]
+
+
+def test_cli_jobs_above_the_cores_warns_once_and_shows_no_bar_off_a_terminal(meshes, tmp_path):
+    cores = os.cpu_count() or 1
+    proc = _cli(
+        "describe", *meshes[:2], "-o", "a.npz", "-r", "8%", "--jobs", cores + 1, cwd=tmp_path
+    )
+    assert proc.returncode == 0, proc.stderr
+    (line,) = _errors(proc.stderr)  # the one warning, no bar text
+    assert line.startswith(f"edgelbp: warning: --jobs {cores + 1} starts {cores + 1} worker")
+    assert f"{cores} cores" in line and "memory" in line and f"--jobs {cores}" in line
+    assert proc.stdout.startswith("wrote a.npz") and len(proc.stdout.splitlines()) == 1
+
+
+def test_cli_bars_go_to_the_terminal_not_stdout(meshes, tmp_path):
+    main, terminal = pty.openpty()
+    fcntl.ioctl(terminal, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 120, 0, 0))
+    out: list[bytes] = []
+
+    def read() -> None:
+        while True:
+            try:
+                chunk = os.read(main, 4096)
+            except OSError:  # the terminal's other end closed
+                return
+            if not chunk:
+                return
+            out.append(chunk)
+
+    reader = threading.Thread(target=read)
+    reader.start()
+    try:
+        proc = _cli(
+            "describe", *meshes[:2], "-o", "a.npz", "-r", "8%", "--jobs", "2",
+            cwd=tmp_path, stderr=terminal,
+        )  # fmt: skip
+    finally:
+        os.close(terminal)
+        reader.join(timeout=30)
+        os.close(main)
+    shown = b"".join(out).decode(errors="replace")
+    assert proc.returncode == 0, shown
+    assert "describe" in shown and "mesh" in shown  # the collection's bar
+    for path in meshes[:2]:  # and a bar of each mesh's vertices
+        assert f"{Path(path).name}:" in shown, shown
+    assert "vertex" in shown
+    assert proc.stdout.startswith("wrote a.npz") and len(proc.stdout.splitlines()) == 1
+    assert "\r" not in proc.stdout and "%" not in proc.stdout
+
+
+def _colour_meshset(*subdivs: int) -> pymeshlab.MeshSet:
+    """A MeshSet of striped spheres, the last one current."""
+    ms = pymeshlab.MeshSet()
+    for subdiv in subdivs:
+        ms.create_sphere(subdiv=subdiv)
+        ms.compute_color_by_function_per_vertex(x=STRIPES, y=STRIPES, z=STRIPES)
+    return ms
+
+
+RADIUS = pymeshlab.PercentageValue(8.0)
+
+
+def test_filter_bar_reaches_the_vertex_count_when_shown(monkeypatch, capsys):
+    monkeypatch.setattr(filters, "PROGRESS_DISABLE", False)  # as on a terminal
+    ms = _colour_meshset(3, 4)
+    n, small = ms.current_mesh().vertex_number(), ms.mesh(0).vertex_number()
+    out = ms.compute_scalar_by_edgelbp_per_vertex(radius=RADIUS, rings=3)
+    captured = capsys.readouterr()
+    assert out["n_vertices"] == n and captured.out == ""
+    assert f"{n}/{n}" in captured.err and "edgeLBP" in captured.err
+    assert f"{small}/{small}" not in captured.err  # that mesh was not described
+    ms.get_edgelbp_distance_matrix(radius=RADIUS, rings=3)  # each visible mesh
+    captured = capsys.readouterr()
+    assert f"{n}/{n}" in captured.err and f"{small}/{small}" in captured.err
+    assert captured.out == ""
+
+
+def test_filters_write_nothing_off_a_terminal(capfd):
+    ms = _colour_meshset(3, 4)  # mesh 0: a sample of the pattern of mesh 1
+    ms.compute_scalar_by_edgelbp_per_vertex(radius=RADIUS, rings=3)
+    capfd.readouterr()  # a cold Numba cache says once that it compiles
+    ms.compute_scalar_by_edgelbp_per_vertex(radius=RADIUS, rings=3)
+    ms.get_edgelbp_distance_matrix(radius=RADIUS, rings=3)
+    ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(query=0, radius=RADIUS, rings=3)
+    assert capfd.readouterr() == ("", "")
