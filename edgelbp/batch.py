@@ -192,7 +192,7 @@ class _MeshBars:
     ``(index, token, done, total)`` reports (in this process: bars are not pickled)."""
 
     def __init__(self, paths: Sequence[str], make: Callable[..., Any]) -> None:
-        self._paths, self._make = paths, make
+        self._paths, self.make = paths, make
         self._open: dict[int, list] = {}  # index -> [token, bar, position]
         self._old: dict[int, set[str]] = {}  # tokens of earlier runs of a task
         self._finished: set[int] = set()
@@ -205,7 +205,7 @@ class _MeshBars:
             taken = {position for *_, position in self._open.values()}
             position = min(set(range(1, len(taken) + 2)) - taken)
             name = os.path.basename(self._paths[index])
-            bar = self._make(total=total, desc=name, unit="vertex", position=position, leave=False)
+            bar = self.make(total=total, desc=name, unit="vertex", position=position, leave=False)
             entry = self._open[index] = [token, bar, position]
         elif entry[0] != token:  # the task runs again (its worker died): its bar starts over
             self._old.setdefault(index, set()).add(entry[0])
@@ -213,10 +213,12 @@ class _MeshBars:
             entry[1].reset(total=total)
         entry[1].update(done - entry[1].n)
 
-    def close(self, index: int) -> None:
+    def close(self, index: int, described: bool = False) -> None:
         self._finished.add(index)
         entry = self._open.pop(index, None)
         if entry is not None:
+            if described:  # its last report may come after its result
+                entry[1].update(entry[1].total - entry[1].n)
             entry[1].close()
 
     def close_all(self) -> None:
@@ -233,7 +235,7 @@ def _run_serial(paths, parameters, strict, bar, mesh_bars) -> list[dict | None]:
     results: list[dict | None] = [None] * len(paths)
     for i, path in enumerate(paths):
         # Each mesh's vertices under the collection's bar (a large mesh takes minutes).
-        progress = None if mesh_bars is None else _named(mesh_bars._make, path)
+        progress = None if mesh_bars is None else _named(mesh_bars.make, path)
         results[i] = describe_file(path, parameters, progress=progress)
         bar.update()
         if strict and results[i]["error"] is not None:
@@ -269,7 +271,7 @@ def _collect(futures, paths, strict, bar, mesh_bars, events, failed, poll=None):
         except Exception as exc:  # noqa: BLE001  # a worker died (a crash, KilledWorker)
             results[item] = _failure(failed(paths[item], exc))
         if mesh_bars is not None:
-            mesh_bars.close(item)
+            mesh_bars.close(item, described=results[item]["error"] is None)
         bar.update()
         if strict and results[item]["error"] is not None:
             break

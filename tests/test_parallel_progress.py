@@ -28,6 +28,7 @@ from tqdm import tqdm
 
 import edgelbp.plugin  # noqa: F401  # registers the filters
 from edgelbp.batch import describe_collection
+from edgelbp.errors import EdgeLBPError
 from edgelbp.io import load_mesh
 
 distributed = pytest.importorskip("distributed")  # the 'test' extra installs it
@@ -173,6 +174,17 @@ def test_crashed_pool_worker_is_a_failure_and_closes_its_bar(meshes, vertices, b
     assert largest in failed and "the worker process failed" in failed[largest]
     assert len(collection) + len(failed) == len(meshes)
     assert all(bar.disable for bar in bars.made)  # every bar closed, the crashed ones too
+
+
+def test_strict_pool_stops_at_the_first_failure_with_bars(meshes, tmp_path, bars):
+    broken = tmp_path / "broken.ply"
+    broken.write_bytes(Path(meshes[0]).read_bytes()[:300])
+    paths = [str(broken), *meshes[:2]]
+    with pytest.raises(EdgeLBPError, match="broken.ply"):
+        describe_collection(paths, jobs=2, progress=bars, strict=True, **PARAMETERS)
+    (collection,) = [b for b in bars.made if b.desc == "describe"]
+    assert collection.n < len(paths)  # stopped before the last result
+    assert all(bar.disable for bar in bars.made)  # every bar closed
 
 
 def test_dask_workers_feed_a_bar_per_mesh(client, meshes, vertices, serial, bars):
