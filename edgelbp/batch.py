@@ -226,16 +226,11 @@ class _MeshBars:
             self.close(index)
 
 
-def _named(make: Callable[..., Any], path: str) -> Callable[..., Any]:
-    """:func:`edgelbp.io.compute_codes`' bar of one mesh, named after its file."""
-    return lambda **kwargs: make(**{**kwargs, "desc": os.path.basename(path)})
-
-
 def _run_serial(paths, parameters, strict, bar, mesh_bars) -> list[dict | None]:
     results: list[dict | None] = [None] * len(paths)
+    # Each mesh's vertices under the collection's bar (a large mesh takes minutes).
+    progress = None if mesh_bars is None else mesh_bars.make
     for i, path in enumerate(paths):
-        # Each mesh's vertices under the collection's bar (a large mesh takes minutes).
-        progress = None if mesh_bars is None else _named(mesh_bars.make, path)
         results[i] = describe_file(path, parameters, progress=progress)
         bar.update()
         if strict and results[i]["error"] is not None:

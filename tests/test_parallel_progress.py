@@ -143,9 +143,11 @@ def test_process_pool_draws_a_bar_per_mesh(meshes, vertices, serial, bars):
     _check_bars(bars, vertices)
 
 
-def test_serial_run_names_each_mesh_bar_after_its_file(meshes, vertices, serial, bars):
+def test_serial_run_draws_the_same_bars_in_this_process(meshes, vertices, serial, bars):
     _same(describe_collection(meshes, jobs=1, progress=bars, **PARAMETERS), serial)
-    _check_bars(bars, vertices)
+    rings = [b for b in bars.made if b.desc == "rings"]  # compute_codes' own bar, one a mesh
+    assert [(b.n, b.total) for b in rings] == [(n, n) for n in vertices.values()]
+    assert all(b.disable and b.pos != 0 for b in rings)
 
 
 def test_crashed_pool_worker_is_a_failure_and_closes_its_bar(meshes, vertices, bars):
