@@ -12,6 +12,12 @@ On Dask, a task whose worker dies (killed, out of memory) is run again on anothe
 the scheduler (up to ``distributed.scheduler.allowed-failures`` times, 3 by default; then the
 file is recorded as failed), and tasks are submitted with ``retries=`` so that an exception
 outside edgelbp's own handling (a worker that cannot import a module, say) is retried too.
+
+Progress: under the collection's bar, one bar per mesh a worker is describing (its vertices),
+drawn in this process from the workers' reports, at most ~10 a second per worker: on the pool
+through a queue each worker gets when it starts, on Dask as events of topic :data:`TOPIC`
+(``Worker.log_event``, ``Client.subscribe_topic``). A task run again starts its bar over.
+Without bars (``progress=False``, or stderr not a terminal) workers send nothing.
 """
 
 from __future__ import annotations
@@ -482,7 +488,7 @@ def describe_collection(
     *,
     jobs: int | None = None,
     threads: int | None = None,
-    progress: bool = True,
+    progress: bool | Callable[..., Any] = True,
     strict: bool = False,
     **parameters: Any,
 ) -> DescriptorCollection:

@@ -33,6 +33,10 @@ from edgelbp.io import load_mesh
 
 distributed = pytest.importorskip("distributed")  # the 'test' extra installs it
 import pymeshlab_edgelbp.filters as filters  # noqa: E402
+import test_batch  # noqa: E402
+from test_batch import _same  # noqa: E402
+
+client = test_batch.client  # its fixture: a LocalCluster of 2 processes, one per module
 
 REPO = Path(__file__).resolve().parent.parent
 PARAMETERS = {"radius": "8%", "rings": 3, "samples": 8}
@@ -96,24 +100,6 @@ def vertices(meshes) -> dict[str, int]:
 @pytest.fixture(scope="module")
 def serial(meshes):
     return describe_collection(meshes, jobs=1, progress=False, **PARAMETERS)
-
-
-@pytest.fixture(scope="module")
-def client():
-    with (
-        distributed.LocalCluster(
-            n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
-        ) as cluster,
-        distributed.Client(cluster) as c,
-    ):
-        yield c
-
-
-def _same(a, b) -> None:
-    """Bit-identical descriptors, the same files in the same (input) order."""
-    assert a.files == b.files and a.hashes == b.hashes and not a.failed
-    for x, y in zip(a.descriptors, b.descriptors, strict=True):
-        assert x.matrix.tobytes() == y.matrix.tobytes()
 
 
 def _mesh_bars(bars: type[Bars]) -> dict[str, Bars]:

@@ -623,14 +623,9 @@ def _query_descriptor(ms: Any, query: Any, radius: Any, rings, samples, signal, 
         mesh = ms.mesh(int(query))
         data = _mesh_data(mesh, mesh.label())
         return compute_codes(
-            data,
-            radius=radius,
-            rings=rings,
-            samples=samples,
-            signal=signal,
-            hole_tolerance=tol,
+            data, radius=radius, rings=rings, samples=samples, signal=signal, hole_tolerance=tol,
             progress=_progress(mesh.label()),
-        ).descriptor
+        ).descriptor  # fmt: skip
     if isinstance(query, (str, Path)):
         if not Path(query).is_file():  # Descriptor.load's FileNotFoundError is no FilterError
             problem = "is not a file" if Path(query).exists() else "does not exist"
