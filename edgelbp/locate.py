@@ -118,7 +118,7 @@ from .distances import check_metric, distance_matrix
 from .errors import ParameterError
 from .mesh import Topology, topology
 from .rings import EdgeLBPResult, edge_lbp
-from .signals import compute_signal
+from .signals import CHANNEL_SIGNALS, compute_signal
 
 __all__ = [
     "QUERY_SCALES",
@@ -126,6 +126,7 @@ __all__ = [
     "LocateResult",
     "background_score",
     "code_evidence",
+    "check_signal",
     "code_histogram",
     "cut_region",
     "locate",
@@ -743,6 +744,17 @@ def _separation(x: np.ndarray, region: np.ndarray) -> float:
     return abs(float(x[ok & region].mean()) - float(x[ok & ~region].mean())) / pooled
 
 
+def check_signal(signal: Any) -> None:
+    """Refuse a signal of several channels (``'lab'``): locate pools one channel's codes."""
+    if isinstance(signal, str) and signal in CHANNEL_SIGNALS:
+        channels = ", ".join(CHANNEL_SIGNALS[signal])
+        raise ParameterError(
+            f"signal {signal!r} has {len(CHANNEL_SIGNALS[signal])} channels ({channels}) and "
+            "locating a pattern pools one channel's codes: use 'lightness' (the L* of 'lab') "
+            "or another one-channel signal"
+        )
+
+
 def _check_query(query: Any, radius: Any, rings: int, samples: int) -> tuple[float, ...]:
     """The query's radii (increasing, one or several), checked against ``radius``."""
     if not isinstance(query, Descriptor):
@@ -889,6 +901,7 @@ def locate(
     histogram is normalised per ring by its admissible count, as :class:`~edgelbp.Descriptor`
     is.
     """
+    check_signal(signal)
     radii = _check_query(query, radius, rings, samples)
     radius = radii[-1]
     window = _check_window(window)

@@ -611,3 +611,31 @@ def test_a_mesh_without_admissible_vertices_is_refused_with_its_cause():
     soup_v, soup_f = v[f].reshape(-1, 3), np.arange(3 * len(f)).reshape(-1, 3)
     with pytest.raises(NoAdmissibleVertexError, match="merge them first"):
         edgelbp.locate(soup_v, soup_f, query, h=h[f].ravel(), radius=0.3, window=0.8)
+
+
+def test_a_three_channel_signal_is_refused_naming_the_signal_not_the_query(tmp_path):
+    # was: the pattern filter described its query with signal='lab', then locate said "the
+    # query has channels=['L', 'a', 'b'] ... describe the query with a one-channel signal"
+    import edgelbp.plugin as plugin
+
+    airplane = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes" / "colored_airplane.ply"
+    mesh = load_mesh(airplane)
+    query = edgelbp.describe(mesh.vertices, mesh.faces, mesh.colors, radius=0.1)
+    with pytest.raises(ParameterError, match=r"signal 'lab' has 3 channels \(L, a, b\)"):
+        edgelbp.locate(
+            mesh.vertices, mesh.faces, query, mesh.colors, radius=0.1, window=0.3, signal="lab"
+        )
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(airplane))
+    ms.load_new_mesh(str(airplane))
+    window = pymeshlab.PercentageValue(15)
+    quality = ms.current_mesh().vertex_scalar_array().copy()
+    with pytest.raises(plugin.FilterError, match="use 'lightness'"):
+        ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(
+            query=0, signal="lab", window=window
+        )
+    assert np.array_equal(ms.current_mesh().vertex_scalar_array(), quality)  # nothing written
+    step = ("compute_scalar_by_edgelbp_pattern_distance_per_vertex", {"query": 0, "signal": "lab"})
+    script = plugin.save_filter_script([step], tmp_path / "locate.mlx")
+    with pytest.raises(plugin.ScriptError, match=r"locate\.mlx:\d+: .*signal 'lab' has 3"):
+        plugin.apply_filter_script(ms, script)

@@ -389,6 +389,7 @@ def _check_edgelbp_values(name: str, params: dict[str, Any]) -> None:
     from edgelbp._parameters import check_ring_parameters
     from edgelbp.descriptor import check_codes
     from edgelbp.distances import check_metric
+    from edgelbp.locate import check_signal
     from edgelbp.radius import parse_radius
     from edgelbp.signals import CHANNEL_SIGNALS, SIGNALS
 
@@ -408,6 +409,8 @@ def _check_edgelbp_values(name: str, params: dict[str, Any]) -> None:
         raise EdgeLBPError(
             f"unknown signal {signal!r}: use one of {', '.join([*SIGNALS, *CHANNEL_SIGNALS])}"
         )
+    if name == "compute_scalar_by_edgelbp_pattern_distance_per_vertex":
+        check_signal(signal)
     if "codes" in given:
         check_codes(given["codes"])
     if "metric" in given:

@@ -704,11 +704,12 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
         max of the defined distances), and the parameters ``radius`` and ``window`` (absolute),
         ``rings``, ``samples``, ``signal``, ``metric``, ``min_vertices``, ``query``.
     """
-    from edgelbp.locate import locate, query_radii
+    from edgelbp.locate import check_signal, locate, query_radii
     from edgelbp.radius import parse_radius
 
     name = "compute_scalar_by_edgelbp_pattern_distance_per_vertex"
     try:
+        check_signal(signal)  # before the query is described with it
         if self.mesh_number() == 0:
             raise EdgeLBPError("the MeshSet is empty: load a mesh first (load_new_mesh)")
         if isinstance(query, (int, np.integer)) and query == -1:
