@@ -581,6 +581,7 @@ def _locate_run(args: argparse.Namespace) -> int:
                 rule=args.rule,
                 threshold=args.threshold,
                 quality=mesh.quality,
+                progress=True,  # the rings' and windows' bars, on a terminal only
             )
         except ParameterError as exc:
             raise ParameterError(f"query {args.query}: {exc}") from None

@@ -12,6 +12,7 @@ import io
 import multiprocessing
 import os
 import pty
+import re
 import signal
 import struct
 import subprocess
@@ -243,7 +244,9 @@ def test_cli_jobs_above_the_cores_warns_once_and_shows_no_bar_off_a_terminal(mes
     assert proc.stdout.startswith("wrote a.npz") and len(proc.stdout.splitlines()) == 1
 
 
-def test_cli_bars_go_to_the_terminal_not_stdout(meshes, tmp_path):
+def _on_a_terminal(*args: object, cwd: Path) -> tuple[subprocess.CompletedProcess, str]:
+    """``edgelbp ARGS`` with stderr on a pseudo-terminal: the process, and what the terminal
+    showed."""
     main, terminal = pty.openpty()
     fcntl.ioctl(terminal, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 120, 0, 0))
     out: list[bytes] = []
@@ -261,15 +264,18 @@ def test_cli_bars_go_to_the_terminal_not_stdout(meshes, tmp_path):
     reader = threading.Thread(target=read)
     reader.start()
     try:
-        proc = _cli(
-            "describe", *meshes[:2], "-o", "a.npz", "-r", "8%", "--jobs", "2",
-            cwd=tmp_path, stderr=terminal,
-        )  # fmt: skip
+        proc = _cli(*args, cwd=cwd, stderr=terminal)
     finally:
         os.close(terminal)
         reader.join(timeout=30)
         os.close(main)
-    shown = b"".join(out).decode(errors="replace")
+    return proc, b"".join(out).decode(errors="replace")
+
+
+def test_cli_bars_go_to_the_terminal_not_stdout(meshes, tmp_path):
+    proc, shown = _on_a_terminal(
+        "describe", *meshes[:2], "-o", "a.npz", "-r", "8%", "--jobs", "2", cwd=tmp_path
+    )
     assert proc.returncode == 0, shown
     assert "describe" in shown and "mesh" in shown  # the collection's bar
     for path in meshes[:2]:  # and a bar of each mesh's vertices
@@ -277,6 +283,17 @@ def test_cli_bars_go_to_the_terminal_not_stdout(meshes, tmp_path):
     assert "vertex" in shown
     assert proc.stdout.startswith("wrote a.npz") and len(proc.stdout.splitlines()) == 1
     assert "\r" not in proc.stdout and "%" not in proc.stdout
+
+
+def test_cli_locate_shows_the_rings_and_windows_bars_on_a_terminal(meshes, tmp_path):
+    proc, shown = _on_a_terminal(
+        "locate", meshes[0], "--query", meshes[1], "-o", "where.ply", "--window", "25%",
+        "-r", "8%", cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, shown
+    assert re.search(r"rings: +100%", shown), shown  # the ring kernel's vertices, both radii
+    assert re.search(r"windows: +100%", shown), shown
+    assert proc.stdout.startswith("wrote where.ply") and "%|" not in proc.stdout
 
 
 def _colour_meshset(*subdivs: int) -> pymeshlab.MeshSet:
