@@ -59,28 +59,18 @@ def _local(F, f, v):
 
 
 @njit(cache=True)
-def _rings_of(
-    c,
-    F,
-    face_edges,
-    ef_ptr,
-    ef_idx,
-    n_rings,
-    fmark,
-    vmark,
-    vnext,
-    vowner,
-    loop,
-    owner,
-    ring_buf,
-    ring_ptr,
-):
+def _rings_of(c, mesh, n_rings, work):
     """Build the ordered rings of central facet ``c`` into ``ring_buf`` / ``ring_ptr``.
+
+    ``mesh`` is (F, face_edges, edge_face_ptr, edge_face_idx) and ``work`` the workspace
+    (:func:`new_workspace`), both tuples of arrays.
 
     ``ring_ptr[k]:ring_ptr[k + 1]`` delimits ring ``k + 1`` in ``ring_buf``. Returns the reason
     code: ADMISSIBLE when all ``n_rings`` rings were built, else why not (the rings built so far
     stay in the buffers).
     """
+    F, face_edges, ef_ptr, ef_idx = mesh
+    fmark, vmark, vnext, vowner, loop, owner, ring_buf, ring_ptr = work
     cap = ring_buf.shape[0]
     loop_cap = loop.shape[0]
     base = c * (n_rings + 1)
@@ -210,45 +200,10 @@ def _sample_index(j, size, P):
 
 
 @njit(cache=True)
-def _lbp_range(
-    lo,
-    hi,
-    F,
-    face_edges,
-    ef_ptr,
-    ef_idx,
-    h,
-    n_rings,
-    P,
-    fmark,
-    vmark,
-    vnext,
-    vowner,
-    loop,
-    owner,
-    ring_buf,
-    ring_ptr,
-    values,
-    reason,
-    sizes,
-):
+def _lbp_range(lo, hi, mesh, h, n_rings, P, work, values, reason, sizes):
+    ring_buf, ring_ptr = work[6], work[7]
     for c in range(lo, hi):
-        r = _rings_of(
-            c,
-            F,
-            face_edges,
-            ef_ptr,
-            ef_idx,
-            n_rings,
-            fmark,
-            vmark,
-            vnext,
-            vowner,
-            loop,
-            owner,
-            ring_buf,
-            ring_ptr,
-        )
+        r = _rings_of(c, mesh, n_rings, work)
         reason[c] = r
         hc = h[c]
         for k in range(n_rings):
@@ -265,83 +220,41 @@ def _lbp_range(
             values[c, k] = cnt
 
 
+@njit(cache=True)
+def new_workspace(n_faces, n_vertices, n_rings, cap):
+    """One thread's workspace of :func:`_rings_of`: facet and vertex stamps, the boundary's
+    successor and owning facet per vertex, the loop's vertices and owners, every ring's facets
+    (``ring_buf``, capacity ``cap``) and the ring offsets (``ring_ptr``)."""
+    return (
+        np.full(n_faces, -1, dtype=np.int64),
+        np.full(n_vertices, -1, dtype=np.int64),
+        np.zeros(n_vertices, dtype=np.int64),
+        np.zeros(n_vertices, dtype=np.int64),
+        np.zeros(cap, dtype=np.int64),
+        np.zeros(cap, dtype=np.int64),
+        np.zeros(cap, dtype=np.int64),
+        np.zeros(n_rings + 1, dtype=np.int64),
+    )
+
+
 @njit(cache=True, parallel=True)
-def mesh_lbp_all(
-    F, face_edges, ef_ptr, ef_idx, h, n_rings, P, n_vertices, n_chunks, cap, values, reason, sizes
-):
+def mesh_lbp_all(mesh, h, n_rings, P, n_vertices, n_chunks, cap, values, reason, sizes):
     """meshLBP of every facet: ``values[f, k]`` = #{sampled facets of ring k+1 with h > h[f]}.
 
-    ``values`` is -1 and ``reason[f]`` non-zero where facet ``f`` is not admissible; ``sizes``
-    holds the ring sizes (0 for rings not built). Facets are split into ``n_chunks`` contiguous
-    chunks, each with its own workspace (the results do not depend on the split).
+    ``mesh`` is (F, face_edges, edge_face_ptr, edge_face_idx). ``values`` is -1 and
+    ``reason[f]`` non-zero where facet ``f`` is not admissible; ``sizes`` holds the ring sizes
+    (0 for rings not built). Facets are split into ``n_chunks`` contiguous chunks, each with its
+    own workspace (the results do not depend on the split).
     """
-    m = F.shape[0]
+    m = mesh[0].shape[0]
     for t in prange(n_chunks):
         lo = (m * t) // n_chunks
         hi = (m * (t + 1)) // n_chunks
-        fmark = np.full(m, -1, dtype=np.int64)
-        vmark = np.full(n_vertices, -1, dtype=np.int64)
-        vnext = np.zeros(n_vertices, dtype=np.int64)
-        vowner = np.zeros(n_vertices, dtype=np.int64)
-        loop = np.zeros(cap, dtype=np.int64)
-        owner = np.zeros(cap, dtype=np.int64)
-        ring_buf = np.zeros(cap, dtype=np.int64)
-        ring_ptr = np.zeros(n_rings + 1, dtype=np.int64)
-        _lbp_range(
-            lo,
-            hi,
-            F,
-            face_edges,
-            ef_ptr,
-            ef_idx,
-            h,
-            n_rings,
-            P,
-            fmark,
-            vmark,
-            vnext,
-            vowner,
-            loop,
-            owner,
-            ring_buf,
-            ring_ptr,
-            values,
-            reason,
-            sizes,
-        )
+        work = new_workspace(m, n_vertices, n_rings, cap)
+        _lbp_range(lo, hi, mesh, h, n_rings, P, work, values, reason, sizes)
 
 
 @njit(cache=True)
-def mesh_lbp_rings_one(
-    c,
-    F,
-    face_edges,
-    ef_ptr,
-    ef_idx,
-    n_rings,
-    fmark,
-    vmark,
-    vnext,
-    vowner,
-    loop,
-    owner,
-    ring_buf,
-    ring_ptr,
-):
+def mesh_lbp_rings_one(c, mesh, n_rings, work):
     """Ordered rings of one facet (for pictures and tests); returns the reason code."""
-    return _rings_of(
-        c,
-        F,
-        face_edges,
-        ef_ptr,
-        ef_idx,
-        n_rings,
-        fmark,
-        vmark,
-        vnext,
-        vowner,
-        loop,
-        owner,
-        ring_buf,
-        ring_ptr,
-    )
+    return _rings_of(c, mesh, n_rings, work)

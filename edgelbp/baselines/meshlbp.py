@@ -131,21 +131,6 @@ def _capacity(rings: int) -> int:
     return 32 * rings * (rings + 1) + 64
 
 
-def _workspace(topo: Topology, rings: int):
-    cap = _capacity(rings)
-    n = topo.n_vertices
-    return (
-        np.full(topo.n_faces, -1, dtype=np.int64),  # facet stamps
-        np.full(n, -1, dtype=np.int64),  # vertex stamps
-        np.zeros(n, dtype=np.int64),  # boundary successor
-        np.zeros(n, dtype=np.int64),  # facet owning the boundary half-edge
-        np.zeros(cap, dtype=np.int64),  # loop vertices
-        np.zeros(cap, dtype=np.int64),  # loop owners
-        np.zeros(cap, dtype=np.int64),  # ring facets, all rings
-        np.zeros(rings + 1, dtype=np.int64),  # ring offsets
-    )
-
-
 def _kernel_args(topo: Topology):
     return (
         np.ascontiguousarray(topo.faces, dtype=np.int64),
@@ -207,17 +192,9 @@ def mesh_lbp(
     # A few chunks per thread balance the load; each chunk allocates its own marks.
     chunks = max(1, min(4 * numba.get_num_threads(), m // 2048))
     _k.mesh_lbp_all(
-        *_kernel_args(topo),
-        hf,
-        rings,
-        samples,
-        topo.n_vertices,
-        chunks,
-        _capacity(rings),
-        values,
-        reason,
-        sizes,
-    )
+        _kernel_args(topo), hf, rings, samples, topo.n_vertices, chunks, _capacity(rings),
+        values, reason, sizes,
+    )  # fmt: skip
     return MeshLBPResult(
         values=values.astype(np.int16),
         admissible=reason == _k.ADMISSIBLE,
@@ -256,8 +233,8 @@ def ordered_rings(
         raise ParameterError(f"facet must be an integer index, got {facet!r}")
     if not 0 <= facet < topo.n_faces:
         raise ParameterError(f"facet must lie in [0, {topo.n_faces - 1}], got {facet}")
-    work = _workspace(topo, rings)
-    code = _k.mesh_lbp_rings_one(int(facet), *_kernel_args(topo), rings, *work)
+    work = _k.new_workspace(topo.n_faces, topo.n_vertices, rings, _capacity(rings))
+    code = _k.mesh_lbp_rings_one(int(facet), _kernel_args(topo), rings, work)
     buf, ptr = work[6], work[7]
     out = [buf[ptr[k] : ptr[k + 1]].copy() for k in range(rings) if ptr[k + 1] > ptr[k]]
     return out, REASONS[int(code)]
