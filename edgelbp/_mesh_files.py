@@ -195,8 +195,15 @@ def ply_undeclared_records(path: Path, header: PlyHeader) -> tuple[str, int, int
     length with vertex indices in range; a non-blank text line). None when all are declared
     or the layout is not one this reads.
     """
-    if not header.elements or any(n < 0 for _, n, _ in header.elements):
-        return None
+    types = {
+        t for _, _, ps in header.elements for p in ps for t in ((p,) if isinstance(p, str) else p)
+    }
+    if (
+        not header.elements
+        or any(n < 0 for _, n, _ in header.elements)
+        or types - _PLY_TYPES.keys()
+    ):
+        return None  # a count or a type this does not read: PyMeshLab's reading stands
     name, declared, props = header.elements[-1]
     try:
         if header.format == "ascii":
@@ -211,9 +218,9 @@ def ply_undeclared_records(path: Path, header: PlyHeader) -> tuple[str, int, int
         records = sum(n for _, n, _ in header.elements)
         # One record a line. Counting line breaks is 30x faster than splitting into lines, and
         # only a file with more of them than records (blank lines?) is looked at line by line.
-        if text.count(b"\n") + (not text.endswith(b"\n")) <= records:
+        if text.rstrip().count(b"\n") + 1 <= records:
             return None
-        more = sum(1 for line in text.splitlines() if line.strip()) - records
+        more = len(_DATA_LINE.findall(text)) - records
         return (name, more, declared) if more > 0 else None
     order = {"binary_little_endian": "<", "binary_big_endian": ">"}.get(header.format)
     if order is None:
