@@ -304,6 +304,17 @@ def _drain(reports: Any) -> list[tuple]:
     return out
 
 
+def _stop_workers(pool: Any) -> None:
+    """Terminate a process pool's workers now (a task running there would hold its exit for
+    the rest of its mesh: minutes on a large scan)."""
+    terminate = getattr(pool, "terminate_workers", None)  # Python 3.14
+    if terminate is not None:
+        terminate()
+        return
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        process.terminate()
+
+
 def _run_pool(paths, parameters, strict, bar, mesh_bars, jobs: int) -> list[dict | None]:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
@@ -328,6 +339,11 @@ def _run_pool(paths, parameters, strict, bar, mesh_bars, jobs: int) -> list[dict
                     lambda path, exc: f"{path}: the worker process failed ({exc})",
                     None if reports is None else functools.partial(_drain, reports),
                 )  # fmt: skip
+            except BaseException:
+                _stop_workers(
+                    pool
+                )  # interrupted (Ctrl-C): the meshes being described are not waited for
+                raise
             finally:
                 for future in futures:  # strict stopped, or interrupted
                     future.cancel()

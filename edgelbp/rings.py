@@ -270,6 +270,7 @@ def _run_kernel(
     block = _block_size(hi - lo, nthreads)
     blocks = iter(range(lo, hi, block))
     take = threading.Lock()
+    stop = False  # an interrupt (Ctrl-C) came: the threads take no further block
     last = []
     fixed = (mesh, args.radii, args.samples, args.hole_tolerance)
     outputs = (values, transitions, reason, start)
@@ -281,7 +282,7 @@ def _run_kernel(
         ws = _kernels._alloc_workspace(512, nr, args.samples)
         while True:
             with take:
-                b = next(blocks, None)
+                b = None if stop else next(blocks, None)
             if b is None:
                 last.append(ws)
                 return
@@ -298,11 +299,17 @@ def _run_kernel(
                     update(end - first)
 
     if nthreads <= 1:
-        work()
+        work()  # an interrupt is raised when the block being computed returns
     else:
         with ThreadPoolExecutor(nthreads) as pool:
-            for done in [pool.submit(work) for _ in range(nthreads)]:
-                done.result()
+            try:
+                for done in [pool.submit(work) for _ in range(nthreads)]:
+                    done.result()
+            except BaseException:
+                # The main thread is interrupted while the threads compute: they finish their
+                # block and stop, instead of the whole mesh (minutes on a large scan).
+                stop = True
+                raise
     return values, transitions, reason, start, last[-1]
 
 

@@ -331,3 +331,45 @@ def test_filters_write_nothing_off_a_terminal(capfd):
     ms.get_edgelbp_distance_matrix(radius=RADIUS, rings=3)
     ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(query=0, radius=RADIUS, rings=3)
     assert capfd.readouterr() == ("", "")
+
+
+class _Interrupt(BaseException):
+    """Raised by the test's signal handler: a KeyboardInterrupt that came after the call would
+    end the pytest session."""
+
+
+def test_an_interrupt_terminates_the_pool_workers_instead_of_waiting_for_their_meshes(
+    tmp_path, bars
+):
+    # was: Ctrl-C in `describe --jobs 2` waited 43 s for the meshes being described (163K
+    # vertices each) before the run stopped; now the workers are terminated at once
+    import multiprocessing
+
+    big = [  # 30,000 and 30,300 vertices: several kernel blocks each
+        _save(tmp_path / f"big_{i}.ply", "create_torus", hsubdiv=300, vsubdiv=100 + i)
+        for i in range(2)
+    ]
+    workers: list = []
+
+    class Interrupting(bars):
+        def update(self, n=1):
+            super().update(n)
+            if self.desc != "describe" and 0 < self.n < self.total and not workers:
+                workers.extend(multiprocessing.active_children())
+                os.kill(os.getpid(), signal.SIGUSR1)  # "Ctrl-C" while a worker is mid-mesh
+
+    def interrupt(signum, frame):
+        raise _Interrupt
+
+    previous = signal.signal(signal.SIGUSR1, interrupt)
+    try:
+        with pytest.raises(_Interrupt):
+            describe_collection(big, jobs=2, progress=Interrupting, **PARAMETERS)
+    finally:
+        signal.signal(signal.SIGUSR1, previous)
+    pool = [p for p in workers if p.name.startswith("SpawnProcess")]
+    assert pool, workers
+    for process in pool:
+        process.join(timeout=30)
+        assert process.exitcode == -signal.SIGTERM, (process, process.exitcode)
+    assert not [b for b in bars.made if b.desc != "describe" and not b.disable]  # bars closed
