@@ -373,3 +373,34 @@ def test_an_interrupt_terminates_the_pool_workers_instead_of_waiting_for_their_m
         process.join(timeout=30)
         assert process.exitcode == -signal.SIGTERM, (process, process.exitcode)
     assert not [b for b in bars.made if b.desc != "describe" and not b.disable]  # bars closed
+
+
+def test_strict_pool_terminates_the_workers_still_describing_at_the_first_failure(tmp_path):
+    # was: strict raised only once the other workers had finished their meshes
+    import multiprocessing
+
+    broken = tmp_path / "broken.ply"
+    broken.write_bytes(b"ply\nformat ascii 1.0\nelement vertex 3\n")  # cut short: fails at once
+    big = _save(tmp_path / "big.ply", "create_torus", hsubdiv=300, vsubdiv=100)
+    seen: dict = {}
+    running = True
+
+    def watch() -> None:  # the pool's worker processes, as they come
+        while running:
+            for process in multiprocessing.active_children():
+                seen[process.pid] = process
+            time.sleep(0.02)
+
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    try:
+        with pytest.raises(EdgeLBPError, match="broken.ply"):
+            describe_collection([str(broken), big], jobs=2, progress=False, strict=True)
+    finally:
+        running = False
+        watcher.join()
+    pool = [p for p in seen.values() if p.name.startswith("SpawnProcess")]
+    assert len(pool) == 2, seen
+    for process in pool:
+        process.join(timeout=30)
+        assert process.exitcode == -signal.SIGTERM, (process, process.exitcode)
