@@ -35,46 +35,48 @@ def obj_lines(data: bytes) -> tuple[int, int]:
     return vertices, len(kinds) - vertices
 
 
-def off_vertex_count(path: Path) -> int | None:
-    """Number of vertices an OFF file's header declares; None if unknown (or not an OFF).
+def off_counts(data: bytes) -> tuple[int, int, int] | None:
+    """(vertices, faces, header lines) a text OFF's header declares; None if not one.
 
-    As :func:`obj_lines` and :func:`ply_header` for their formats: the count MeshLab's must
-    reach, or it dropped vertices with NaN or infinite coordinates.
+    The counts follow the ``OFF`` keyword (``NOFF``, ``COFF``, ...) on its line or the next
+    ones; ``#`` comments and blank lines are skipped, and the header lines are the lines that
+    hold the keyword and the counts. As :func:`obj_lines` and :func:`ply_header` for their
+    formats: the vertex count MeshLab's must reach, or it dropped vertices with NaN or infinite
+    coordinates.
     """
-    if path.suffix.lower() != ".off":
-        return None
+    numbers: list[bytes] = []
+    lines = 0
+    for line in data[: 1 << 16].splitlines()[:50]:
+        words = line.split(b"#", 1)[0].split()
+        if not words:
+            continue
+        if lines == 0:
+            if not words[0].upper().endswith(b"OFF"):
+                return None
+            words = words[1:]
+        lines += 1
+        numbers += words
+        if len(numbers) >= 2:
+            break
     try:
-        with open(path, "rb") as fh:
-            text = fh.read(1 << 16).decode("ascii", "replace")
-        tokens = " ".join(line.split("#", 1)[0] for line in text.splitlines()[:50]).split()
-        if tokens and tokens[0].upper().endswith("OFF") and len(tokens) > 1:
-            return int(tokens[1])
-    except (OSError, ValueError):
+        return int(numbers[0]), int(numbers[1]), lines
+    except (IndexError, ValueError):  # a binary OFF ("OFF BINARY") or a damaged header
         return None
-    return None
 
 
 #: A line holding something before any ``#`` comment.
 _DATA_LINE = re.compile(rb"^[ \t]*[^\s#]", re.M)
 
 
-def off_undeclared_faces(data: bytes) -> tuple[int, int] | None:
+def off_undeclared_faces(data: bytes, counts: tuple[int, int, int]) -> tuple[int, int] | None:
     """Face lines of a text OFF after the ones its header declares: (more, declared) or None.
 
-    As :func:`ply_undeclared_records`: MeshLab reads the declared counts and ignores the rest.
-    One vertex or face a line, after the ``OFF`` keyword and the counts; blank lines and
-    ``#`` comments are not records.
+    ``counts`` is :func:`off_counts` of ``data``. As :func:`ply_undeclared_records`: MeshLab
+    reads the declared counts and ignores the rest. One vertex or face a line after the header;
+    blank lines and ``#`` comments are not records.
     """
-    lines = (line.split(b"#", 1)[0].split() for line in data[:4096].splitlines()[:50])
-    head = [words for words in lines if words]
-    if not head or not head[0][0].upper().endswith(b"OFF"):
-        return None
-    counts = head[0][1:] or (head[1] if len(head) > 1 else [])
-    try:
-        nv, nf = int(counts[0]), int(counts[1])
-    except (IndexError, ValueError):
-        return None
-    declared = nv + nf + (1 if head[0][1:] else 2)
+    nv, nf, header_lines = counts
+    declared = nv + nf + header_lines
     # Line breaks first (fast): only a file with more lines than it declares is looked into.
     if data.rstrip().count(b"\n") + 1 <= declared:
         return None

@@ -40,8 +40,8 @@ from ._mesh_files import (
     float32_note,
     obj_bad_face,
     obj_lines,
+    off_counts,
     off_undeclared_faces,
-    off_vertex_count,
     ply_header,
     ply_undeclared_records,
     read_ply_colours,
@@ -286,19 +286,24 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
         header = ply_header(source) if ext.lower() == ".ply" else None
         obj = source.read_bytes() if ext.lower() == ".obj" else None
         obj_vertices, obj_faces = obj_lines(obj) if obj is not None else (None, None)
+        off_header = None
         if obj is not None:
             _refuse_decimal_commas(p, obj)
         elif ext.lower() == ".off":
             off = source.read_bytes()
+            off_header = off_counts(off)
             if not off[:64].split(b"\n", 1)[0].upper().rstrip().endswith(b"BINARY"):
                 _refuse_decimal_commas(p, off)
-                undeclared = off_undeclared_faces(off)
-                if undeclared is not None:
-                    notes.append(_undeclared_note(p, "face", *undeclared))
+                if off_header is not None:
+                    undeclared = off_undeclared_faces(off, off_header)
+                    if undeclared is not None:
+                        notes.append(_undeclared_note(p, "face", *undeclared))
         if header is not None:
             declared = header.vertex_count
+        elif obj is not None:
+            declared = obj_vertices
         else:
-            declared = obj_vertices if obj is not None else off_vertex_count(source)
+            declared = off_header[0] if off_header is not None else None
         if declared is not None and n < declared:
             raise MeshError(
                 f"{p}: {declared - n} of its {declared} vertices have NaN or infinite "
@@ -307,7 +312,8 @@ def _load_source(p: Path, source: Path, label: str) -> MeshData:
         if header is not None:
             # The original, not a little-endian copy: plyfile copies only the declared records.
             original = p if p.suffix.lower() == ".ply" else source
-            undeclared = ply_undeclared_records(original, ply_header(original) or header)
+            own = header if original == source else ply_header(original)
+            undeclared = ply_undeclared_records(original, own or header)
             if undeclared is not None:
                 notes.append(_undeclared_note(p, *undeclared))
         # Exporters end a text mesh with a line break; a copy or export interrupted does not.
