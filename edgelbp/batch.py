@@ -26,13 +26,13 @@ import contextlib
 import functools
 import os
 import queue
-import sys
 import time
 import uuid
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
+from ._progress import bar_factory
 from .archive import DescriptorCollection, collection_parameters
 from .errors import EdgeLBPError, ParameterError
 
@@ -127,21 +127,6 @@ def describe_file(
         return _failure(f"{path}: {exc}")
     except Exception as exc:  # noqa: BLE001  # one bad mesh must not stop a collection
         return _failure(f"{path}: unexpected {type(exc).__name__}: {exc}")
-
-
-def _bar_class(progress: Any) -> Callable[..., Any]:
-    """The run's tqdm-like bar class: tqdm on stderr (shown on a terminal only, or never), or
-    the caller's."""
-    if isinstance(progress, bool):
-        from tqdm import tqdm
-
-        # disable=None: shown when stderr is a terminal.
-        return functools.partial(
-            tqdm, file=sys.stderr, dynamic_ncols=True, disable=None if progress else True
-        )
-    if not callable(progress):
-        raise ParameterError(f"progress must be True, False or a tqdm-like class, got {progress!r}")
-    return progress
 
 
 def _oversubscribed(processes: int, name: str) -> None:
@@ -558,7 +543,7 @@ def describe_collection(
     """
     paths = [os.fspath(p) for p in paths]
     given = _check_parameters(parameters)
-    make = _bar_class(progress)
+    make = bar_factory(progress)
     with make(total=len(paths), desc="describe", unit="mesh") as bar:
         # Each mesh's vertices under the collection's bar, when the collection's is shown.
         mesh_bars = None if getattr(bar, "disable", False) else _MeshBars(paths, make)

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ._progress import bar as _progress  # on stderr, drawn only on a terminal
 from .errors import EdgeLBPError, NoAdmissibleVertexError, ParameterError
 
 __all__ = ["Command", "COMMANDS", "EXTERNAL_COMMANDS", "build_parser", "main", "run_demo"]
@@ -91,13 +92,6 @@ def _cli_words(message: str) -> str:
 def _say(message: str, kind: str = "warning") -> None:
     text = _cli_words(" ".join(str(message).split()))
     print(f"{PROG}: {kind}: {text}", file=sys.stderr)
-
-
-def _progress(iterable: Any = None, **kwargs: Any) -> Any:
-    """A tqdm progress bar on stderr, shown only on a terminal."""
-    from tqdm import tqdm
-
-    return tqdm(iterable, disable=None, file=sys.stderr, dynamic_ncols=True, **kwargs)
 
 
 # --- shared arguments ----------------------------------------------------------------------

@@ -102,6 +102,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -112,6 +113,7 @@ from numpy.typing import ArrayLike
 from ._kernels import windows as _kernels
 from ._parameters import check_int
 from ._parameters import check_radius as _check_radius
+from ._progress import bar_factory
 from .admissibility import no_admissible_error
 from .descriptor import Descriptor
 from .distances import check_metric, distance_matrix
@@ -317,7 +319,7 @@ def pool_windows(
     nbins: int,
     window: float,
     *,
-    progress: bool = False,
+    progress: bool | Callable[..., Any] = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Histograms of per-vertex labels pooled over the surface window of every vertex.
 
@@ -336,8 +338,9 @@ def pool_windows(
         Bins per label (samples + 1 for codes).
     window : float
         Radius of the window's ball (model units).
-    progress : bool
-        Show a tqdm bar over chunks of vertices.
+    progress : bool or tqdm-like class
+        True: a tqdm bar over chunks of vertices, on stderr when it is a terminal; a tqdm-like
+        class (``tqdm.notebook.tqdm``): that bar.
 
     Returns
     -------
@@ -372,11 +375,7 @@ def pool_windows(
     counts = np.empty((n, values.shape[1] * nbins), np.int32)
     window_count = np.empty(n, np.int32)
     blocks = 4 * numba.get_num_threads()
-    starts = range(0, n, _CHUNK)
-    if progress:
-        from tqdm import tqdm
-
-        starts = tqdm(starts, desc="windows", unit="chunk", disable=None)
+    starts = bar_factory(progress)(range(0, n, _CHUNK), desc="windows", unit="chunk")
     for s in starts:
         chunk = np.arange(s, min(n, s + _CHUNK), dtype=np.int64)
         c, k = _kernels.pool_counts(
@@ -803,7 +802,7 @@ def locate(
     rule: str = "cut",
     threshold: float | None = None,
     quality: ArrayLike | None = None,
-    progress: bool = False,
+    progress: bool | Callable[..., Any] = False,
     smooth: float | None = None,
     signal_weight: float = 1.0,
     beta: float = CUT_BETA,
@@ -852,8 +851,9 @@ def locate(
         A fixed distance instead of the rule: the region is ``distance <= threshold``.
     quality : array_like, shape (n,), optional
         Per-vertex quality, for ``signal='quality'``.
-    progress : bool
-        Show tqdm bars (on a terminal) while the rings are computed and while pooling.
+    progress : bool or tqdm-like class
+        True: tqdm bars on stderr when it is a terminal, while the rings are computed and
+        while pooling; a tqdm-like class (``tqdm.notebook.tqdm``): those bars, made with it.
     smooth : float, optional
         Rules 'background' and 'cut': radius of the windows the window score is averaged
         over before its Otsu cut (model units); default ``window``, 0 for none.
@@ -940,10 +940,8 @@ def locate(
         values = compute_signal(
             signal, topo.vertices, topo.faces, colors=colors, quality=quality, radius=radius
         )
-    from tqdm import tqdm
-
     total = topo.n_vertices * len(radii)
-    with tqdm(total=total, desc="rings", unit="vertex", disable=None if progress else True) as bar:
+    with bar_factory(progress)(total=total, desc="rings", unit="vertex") as bar:
         every = [
             edge_lbp(
                 topo, None, values, r, rings=rings, samples=samples,

@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 import edgelbp.plugin  # noqa: F401  # registers the filters
 from edgelbp.batch import describe_collection
-from edgelbp.errors import EdgeLBPError
+from edgelbp.errors import EdgeLBPError, ParameterError
 from edgelbp.io import load_mesh
 
 distributed = pytest.importorskip("distributed")  # the 'test' extra installs it
@@ -323,6 +323,60 @@ def test_filter_bar_reaches_the_vertex_count_when_shown(monkeypatch, capsys):
     assert captured.out == ""
 
 
+def test_pattern_filter_bars_follow_progress_disable(monkeypatch, capsys):
+    # locate's rings and windows bars obey the filters' switch, as compute_codes' bar does.
+    monkeypatch.setattr(filters, "PROGRESS_DISABLE", False)  # as on a terminal
+    ms = _colour_meshset(3, 4)
+    n = ms.current_mesh().vertex_number()
+    ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(query=0, radius=RADIUS, rings=3)
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert re.search(r"rings: +100%", captured.err), captured.err
+    assert re.search(r"windows: +100%", captured.err), captured.err
+    assert f"{2 * n}/{2 * n}" in captured.err  # the rings at the query's two radii
+    monkeypatch.setattr(filters, "PROGRESS_DISABLE", True)
+    ms.compute_scalar_by_edgelbp_pattern_distance_per_vertex(query=0, radius=RADIUS, rings=3)
+    assert capsys.readouterr().err == ""
+
+
+def test_locate_takes_a_bar_class():
+    made = []
+
+    class Recording:
+        def __init__(self, iterable=None, **kwargs):
+            self.iterable, self.n = iterable, 0
+            made.append((kwargs.get("desc"), self))
+
+        def __iter__(self):
+            for item in self.iterable:
+                self.n += 1
+                yield item
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def update(self, k=1):
+            self.n += k
+
+    ms = _colour_meshset(3, 4)
+    v, f = ms.current_mesh().vertex_matrix(), ms.current_mesh().face_matrix()
+    rgb = ms.current_mesh().vertex_color_matrix()[:, :3]
+    sample = ms.mesh(0)
+    query = edgelbp.describe(
+        sample.vertex_matrix(), sample.face_matrix(), colors=sample.vertex_color_matrix()[:, :3],
+        radius=0.3, rings=3,
+    )  # fmt: skip
+    edgelbp.locate(v, f, query, colors=rgb, radius=0.3, window=0.6, rings=3, progress=Recording)
+    bars = dict(made)
+    assert set(bars) == {"rings", "windows"}
+    assert bars["rings"].n == len(v) and bars["windows"].n >= 1
+    with pytest.raises(ParameterError, match="progress must be"):
+        edgelbp.locate(v, f, query, colors=rgb, radius=0.3, window=0.6, rings=3, progress="yes")
+
+
 def test_filters_write_nothing_off_a_terminal(capfd):
     ms = _colour_meshset(3, 4)  # mesh 0: a sample of the pattern of mesh 1
     ms.compute_scalar_by_edgelbp_per_vertex(radius=RADIUS, rings=3)
@@ -333,13 +387,8 @@ def test_filters_write_nothing_off_a_terminal(capfd):
     assert capfd.readouterr() == ("", "")
 
 
-class _Interrupt(BaseException):
-    """Raised by the test's signal handler: a KeyboardInterrupt that came after the call would
-    end the pytest session."""
-
-
 def test_an_interrupt_terminates_the_pool_workers_instead_of_waiting_for_their_meshes(
-    tmp_path, bars
+    tmp_path, bars, interrupt
 ):
     # was: Ctrl-C in `describe --jobs 2` waited 43 s for the meshes being described (163K
     # vertices each) before the run stopped; now the workers are terminated at once
@@ -358,15 +407,8 @@ def test_an_interrupt_terminates_the_pool_workers_instead_of_waiting_for_their_m
                 workers.extend(multiprocessing.active_children())
                 os.kill(os.getpid(), signal.SIGUSR1)  # "Ctrl-C" while a worker is mid-mesh
 
-    def interrupt(signum, frame):
-        raise _Interrupt
-
-    previous = signal.signal(signal.SIGUSR1, interrupt)
-    try:
-        with pytest.raises(_Interrupt):
-            describe_collection(big, jobs=2, progress=Interrupting, **PARAMETERS)
-    finally:
-        signal.signal(signal.SIGUSR1, previous)
+    with pytest.raises(interrupt):
+        describe_collection(big, jobs=2, progress=Interrupting, **PARAMETERS)
     pool = [p for p in workers if p.name.startswith("SpawnProcess")]
     assert pool, workers
     for process in pool:

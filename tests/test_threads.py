@@ -5,6 +5,7 @@ from __future__ import annotations
 import threading
 
 import numpy as np
+import pytest
 
 from edgelbp import edge_lbp, mean_edge_length, synthetic
 
@@ -41,12 +42,7 @@ def test_two_python_threads_at_once_give_the_serial_result():
                 assert getattr(got, name).tobytes() == getattr(want, name).tobytes(), name
 
 
-class _Interrupt(BaseException):
-    """What a signal handler raises here: a KeyboardInterrupt would end the pytest session
-    if it came after the call."""
-
-
-def test_an_interrupt_stops_the_threads_after_their_block_not_after_the_mesh():
+def test_an_interrupt_stops_the_threads_after_their_block_not_after_the_mesh(interrupt):
     # was: Ctrl-C during edge_lbp on 2 threads waited for every vertex (17.9 s of a 163K-vertex
     # sphere interrupted at 1 s); now each thread finishes its block and takes no other
     import os
@@ -64,20 +60,11 @@ def test_an_interrupt_stops_the_threads_after_their_block_not_after_the_mesh():
         if len(done) == 1:  # after the first block: "Ctrl-C", delivered to the main thread
             os.kill(os.getpid(), signal.SIGUSR1)
 
-    def interrupt(signum, frame):
-        raise _Interrupt
-
-    previous = signal.signal(signal.SIGUSR1, interrupt)
     threads = numba.get_num_threads()
     try:
         numba.set_num_threads(2)
-        try:
+        with pytest.raises(interrupt):
             edge_lbp(v, f, h, radius, update=update)
-        except _Interrupt:
-            pass
-        else:
-            raise AssertionError("the interrupt did not surface")
     finally:
         numba.set_num_threads(threads)
-        signal.signal(signal.SIGUSR1, previous)
     assert sum(done) < len(v) // 2, (sum(done), len(v))  # a few blocks, not the mesh

@@ -10,7 +10,6 @@ name, colours, texture and every other attribute. A failure raises :class:`Filte
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +17,7 @@ import numpy as np
 import pymeshlab
 
 from edgelbp._files import atomic_path, check_writable_folder
+from edgelbp._progress import bar
 from edgelbp.distances import check_metric, distance_matrix
 from edgelbp.errors import EdgeLBPError
 from edgelbp.io import NOT_ADMISSIBLE, MeshData, compute_codes
@@ -59,15 +59,17 @@ DEFAULT_RADIUS = pymeshlab.PercentageValue(_DEFAULT.value)
 PROGRESS_DISABLE: bool | None = None
 
 
-def _progress(label: str) -> Any:
-    """compute_codes' progress bar (tqdm) for the mesh ``label``, kept when done."""
-    from tqdm import tqdm
+def _progress(label: str | None = None) -> Any:
+    """The filters' bar maker (``PROGRESS_DISABLE``); with ``label``, compute_codes' bar for
+    the mesh ``label``, kept when done."""
+    disable = PROGRESS_DISABLE
 
-    def bar(**kwargs: Any) -> Any:
-        kwargs.update(desc=f"edgeLBP {label}", leave=True)
-        return tqdm(file=sys.stderr, dynamic_ncols=True, disable=PROGRESS_DISABLE, **kwargs)
+    def make(iterable: Any = None, **kwargs: Any) -> Any:
+        if label is not None:
+            kwargs.update(desc=f"edgeLBP {label}", leave=True)
+        return bar(iterable, disable=disable, **kwargs)
 
-    return bar
+    return make
 
 
 class FilterError(pymeshlab.PyMeshLabException, EdgeLBPError):
@@ -735,7 +737,7 @@ def compute_scalar_by_edgelbp_pattern_distance_per_vertex(
             rule=rule,
             threshold=None if threshold == -1 else float(threshold),
             quality=data.quality,
-            progress=PROGRESS_DISABLE is not True,  # on a terminal only (tqdm's disable=None)
+            progress=_progress(),
         )
     except EdgeLBPError as exc:
         raise _fail(name, exc) from None
