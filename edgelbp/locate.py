@@ -141,7 +141,10 @@ __all__ = [
     "window_mean",
 ]
 
-_CHUNK = 1 << 16  # vertices pooled per kernel call: bounds the (chunk, rings * bins) counts
+_CHUNK = 1 << 16  # windows per distance call: bounds the (chunk, rings, bins) histograms
+# Windows pooled per kernel call: Ctrl-C and the bar act between calls (0.5-1 s a call on a
+# 100K torus at window 2 R_max, 2 threads; the same time in all as 1 << 16 a call).
+_POOL_CHUNK = 1 << 14
 _OTSU_BINS = 256
 _RADIUS_TOLERANCE = 1e-6  # relative: a radius read back from a file or a percentage
 #: The region rules of :func:`locate` (module docstring).
@@ -375,9 +378,9 @@ def pool_windows(
     counts = np.empty((n, values.shape[1] * nbins), np.int32)
     window_count = np.empty(n, np.int32)
     blocks = 4 * numba.get_num_threads()
-    starts = bar_factory(progress)(range(0, n, _CHUNK), desc="windows", unit="chunk")
+    starts = bar_factory(progress)(range(0, n, _POOL_CHUNK), desc="windows", unit="chunk")
     for s in starts:
-        chunk = np.arange(s, min(n, s + _CHUNK), dtype=np.int64)
+        chunk = np.arange(s, min(n, s + _POOL_CHUNK), dtype=np.int64)
         c, k = _kernels.pool_counts(
             topo.vertices, ptr, adj, values, adm, window, nbins, chunk, blocks
         )

@@ -639,3 +639,30 @@ def test_a_three_channel_signal_is_refused_naming_the_signal_not_the_query(tmp_p
     script = plugin.save_filter_script([step], tmp_path / "locate.mlx")
     with pytest.raises(plugin.ScriptError, match=r"locate\.mlx:\d+: .*signal 'lab' has 3"):
         plugin.apply_filter_script(ms, script)
+
+
+def test_an_interrupt_stops_the_pooling_between_chunks(interrupt):
+    # was: one kernel call pooled 65,536 windows, so Ctrl-C waited for all of them on most
+    # meshes; now it acts after the chunk of 16,384 being pooled
+    import os
+    import signal
+
+    from edgelbp import synthetic
+    from edgelbp.locate import _POOL_CHUNK
+
+    v, f = synthetic.torus(3.0, 1.0, 300, 200)  # 60,000 vertices: 4 chunks
+    h = np.sin(5 * v[:, 0]) * np.cos(3 * v[:, 1])
+    radius = 2 * edgelbp.mean_edge_length(v, f)
+    codes = edgelbp.edge_lbp(v, f, h, radius, rings=3)
+    pooled = []
+
+    def chunks(iterable, **kwargs):
+        for i, item in enumerate(iterable):
+            if i == 1:  # "Ctrl-C" once the first chunk is pooled
+                os.kill(os.getpid(), signal.SIGUSR1)
+            pooled.append(item)
+            yield item
+
+    with pytest.raises(interrupt):
+        pool_windows(v, f, codes.values, codes.admissible, 16, 2 * radius, progress=chunks)
+    assert len(v) > 3 * _POOL_CHUNK and len(pooled) < 3, pooled
