@@ -883,8 +883,8 @@ def locate(
     ------
     ParameterError
         A query of other rings / samples / radius / signal, a bad window, metric, rule,
-        threshold, min_vertices, smooth, signal_weight, beta, cut_smooth or
-        cut_window_weight.
+        threshold, min_vertices, smooth, signal_weight, beta, cut_smooth,
+        cut_window_weight or progress.
     SignalError, MeshError
         As :func:`~edgelbp.edge_lbp`.
     NoAdmissibleVertexError
@@ -916,6 +916,7 @@ def locate(
         "cut_window_weight", cut_window_weight, "0: the per-vertex evidence alone"
     )
     metric = check_metric(metric)
+    make_bar = bar_factory(progress)
     if min_vertices is None:
         min_vertices = 4 * (samples + 1)
     min_vertices = check_int(
@@ -944,7 +945,7 @@ def locate(
             signal, topo.vertices, topo.faces, colors=colors, quality=quality, radius=radius
         )
     total = topo.n_vertices * len(radii)
-    with bar_factory(progress)(total=total, desc="rings", unit="vertex") as bar:
+    with make_bar(total=total, desc="rings", unit="vertex") as bar:
         every = [
             edge_lbp(
                 topo, None, values, r, rings=rings, samples=samples,
@@ -960,7 +961,7 @@ def locate(
     labels = np.hstack([c.values for c in every])
     admissible = np.repeat(np.stack([c.admissible for c in every], axis=1), rings, axis=1)
     counts, window_count = pool_windows(
-        topo, None, labels, admissible, samples + 1, window, progress=progress
+        topo, None, labels, admissible, samples + 1, window, progress=make_bar
     )
     distance = window_distance(counts, window_count, query, metric, min_vertices)
     background = None
