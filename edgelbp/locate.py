@@ -115,7 +115,7 @@ from ._parameters import check_int
 from ._parameters import check_radius as _check_radius
 from ._progress import bar_factory
 from .admissibility import no_admissible_error
-from .descriptor import Descriptor
+from .descriptor import _UNIFORM_TRANSITIONS, Descriptor, n_bins
 from .distances import check_metric, distance_matrix
 from .errors import ParameterError
 from .mesh import Topology, topology
@@ -764,11 +764,11 @@ def _check_query(query: Any, radius: Any, rings: int, samples: int) -> tuple[flo
             f"query must be an edgelbp Descriptor, got {type(query).__name__}: describe a "
             "sample mesh with edgelbp.describe, or load one with Descriptor.load"
         )
-    if query.channels or query.mapping != "sum":
+    if query.channels:
         raise ParameterError(
-            "locate pools one channel's codes with the paper's 'sum' codes, but the query has "
-            f"channels={list(query.channels)}, codes={query.mapping!r}: describe the query "
-            "with codes='sum' and a one-channel signal (e.g. 'lightness')"
+            "locate pools one channel's codes, but the query has "
+            f"channels={list(query.channels)}: describe the query with a one-channel signal "
+            "(e.g. 'lightness')"
         )
     if (query.rings, query.samples) != (rings, samples):
         raise ParameterError(
@@ -958,10 +958,11 @@ def locate(
         raise no_admissible_error("", topo, codes.reason_counts(), radii[-1])
     # The codes of all radii side by side (smallest first, as the query's rows), each column
     # counted over the vertices admissible at its radius.
-    labels = np.hstack([c.values for c in every])
+    labels = np.hstack([_labels(c, query.mapping, samples) for c in every])
+    nbins = n_bins(samples, query.mapping)
     admissible = np.repeat(np.stack([c.admissible for c in every], axis=1), rings, axis=1)
     counts, window_count = pool_windows(
-        topo, None, labels, admissible, samples + 1, window, progress=make_bar
+        topo, None, labels, admissible, nbins, window, progress=make_bar
     )
     distance = window_distance(counts, window_count, query, metric, min_vertices)
     background = None
@@ -992,7 +993,7 @@ def locate(
                 region, t = threshold_region(score, "otsu")
         if rule == "cut" and _splits(region, score):
             score, region = _cut_score(
-                topo, labels, admissible, query, values, score, region, t, samples + 1,
+                topo, labels, admissible, query, values, score, region, t, nbins,
                 signal_weight, beta, cut_smooth, cut_window_weight,
             )  # fmt: skip
             score[np.isnan(distance)] = np.nan
@@ -1023,6 +1024,15 @@ def locate(
         cut_smooth=cut_smooth if cut_rule else 0.0,
         cut_window_weight=cut_window_weight if cut_rule else 0.0,
     )
+
+
+def _labels(codes: EdgeLBPResult, mapping: str, samples: int) -> np.ndarray:
+    """Each ring's histogram bin (-1 where not admissible), as :func:`~edgelbp.describe` bins
+    it: the value, or for 'riu2' codes bin P + 1 where the ring's pattern is not uniform."""
+    if mapping == "sum":
+        return codes.values
+    nonuniform = codes.admissible[:, None] & (codes.transitions > _UNIFORM_TRANSITIONS)
+    return np.where(nonuniform, samples + 1, codes.values).astype(codes.values.dtype)
 
 
 def _splits(region: np.ndarray, score: np.ndarray) -> bool:

@@ -130,13 +130,15 @@ def best_iou(value: np.ndarray, truth: np.ndarray) -> float:
     return float((inside / (truth.sum() + np.arange(1, truth.size + 1) - inside)).max())
 
 
-def run_model(folder: Path, entry: dict, radii: list[float], window: float, metric: str) -> dict:
+def run_model(
+    folder: Path, entry: dict, radii: list[float], window: float, metric: str, codes: str = "sum"
+) -> dict:
     mesh = load_mesh(folder / entry["file"])
     truth = read_truth(folder / entry["file"])
     query_mesh = load_mesh(folder / entry["query"])
     query = edgelbp.describe(
         query_mesh.vertices, query_mesh.faces, colors=query_mesh.colors,
-        radius=radii if len(radii) > 1 else radii[0],
+        radius=radii if len(radii) > 1 else radii[0], codes=codes,
     )  # fmt: skip
     radius = radii[-1]
     started = time.perf_counter()
@@ -314,6 +316,9 @@ def main(argv: list[str] | None = None) -> int:
         "(default 0.5,1: the held-out choice; 1 for one radius)",
     )
     parser.add_argument("--metric", default="bhattacharyya", choices=edgelbp.METRICS)
+    parser.add_argument(
+        "--codes", default="sum", choices=("sum", "riu2"), help="the query's codes (default sum)"
+    )
     parser.add_argument("--pictures", type=int, default=4, help="models pictured (default 4)")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
@@ -337,7 +342,7 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     load = os.getloadavg()
     rows = [
-        run_model(args.dataset, entries[n], radii, window, args.metric)
+        run_model(args.dataset, entries[n], radii, window, args.metric, args.codes)
         for n in tqdm(names, disable=args.quiet, desc="models")
     ]
     pictures = []
@@ -362,6 +367,7 @@ def main(argv: list[str] | None = None) -> int:
         "target_vertices": meta.get("target_vertices", 0),
         "radius": radius,
         "radii": radii,
+        "codes": args.codes,
         "window": window,
         "metric": args.metric,
         "seconds": time.perf_counter() - started,

@@ -395,16 +395,32 @@ def test_queries_of_other_parameters_are_refused(cap_sphere):
         edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, rule="kmeans")
     with pytest.raises(ParameterError, match="threshold must be a finite distance"):
         edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, threshold="otsu")
-    # Descriptors locate cannot pool: riu2 codes, three channels.
-    whole = _two_patterns(v, np.ones(len(v), bool), 0.25)
+    # A descriptor locate cannot pool: three channels.
     rgb = np.random.default_rng(0).random((len(v), 3))
-    for kwargs, named in (
-        ({"h": whole, "radius": 0.1, "codes": "riu2"}, "codes='riu2'"),
-        ({"colors": rgb, "radius": 0.1, "signal": "lab"}, "channels=['L', 'a', 'b']"),
-    ):
-        other = edgelbp.describe(v, f, **kwargs)
-        with pytest.raises(ParameterError, match=re.escape(named)):
-            edgelbp.locate(v, f, other, h=h, radius=0.1, window=0.25)
+    other = edgelbp.describe(v, f, colors=rgb, radius=0.1, signal="lab")
+    with pytest.raises(ParameterError, match=re.escape("channels=['L', 'a', 'b']")):
+        edgelbp.locate(v, f, other, h=h, radius=0.1, window=0.25)
+
+
+def test_a_riu2_query_pools_riu2_bins(cap_sphere):
+    # Each window is binned as describe(codes='riu2') bins a mesh: P + 2 bins, the last for
+    # the rings whose pattern is not uniform.
+    v, f, h, cap, _ = cap_sphere
+    whole = _two_patterns(v, np.ones(len(v), bool), 0.25)
+    query = edgelbp.describe(v, f, h=whole, radius=0.1, codes="riu2")
+    assert query.matrix.shape == (5, 17) and query.matrix[:, 16].max() > 0
+    res = edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, metric="emd", rule="otsu")
+    i = int(np.flatnonzero(cap)[0])
+    inside = np.linalg.norm(v - v[i], axis=1) < 0.25  # a convex cap: the ball is connected
+    keep = np.flatnonzero(inside & res.codes.admissible)
+    values, trans = res.codes.values[keep], res.codes.transitions[keep]
+    bins = np.where(trans <= 2, values, 16)
+    d = np.stack([np.bincount(bins[:, k], minlength=17) for k in range(5)]) / len(keep)
+    assert res.distance[i] == pytest.approx(edgelbp.distance(query, d, "emd"), abs=1e-12)
+    for rule in ("background", "cut"):
+        found = edgelbp.locate(v, f, query, h=h, radius=0.1, window=0.25, rule=rule)
+        assert _auc(-found.score, cap) > 0.95
+        assert (found.region & cap).sum() / (found.region | cap).sum() > 0.7
 
 
 def test_otsu_splits_two_modes():
