@@ -104,10 +104,13 @@ _RADIUS_HELP = (
 
 
 def _add_parameters(
-    parser: argparse.ArgumentParser, radius_help: str = _RADIUS_HELP, descriptor: bool = False
+    parser: argparse.ArgumentParser,
+    radius_help: str = _RADIUS_HELP,
+    descriptor: bool = False,
+    codes: bool | None = None,
 ) -> None:
     """The ring parameters; with ``descriptor`` (codes, describe) also --codes, --signal lab
-    and several radii."""
+    and several radii; with ``codes`` (default: ``descriptor``) --codes."""
     from .descriptor import MAPPINGS
     from .radius import DEFAULT_RADIUS
     from .signals import CHANNEL_SIGNALS, SIGNALS
@@ -127,7 +130,7 @@ def _add_parameters(
         help="the scalar the pattern lives in (default lightness: CIELab L* of the colours"
         + ("; lab: L*, a* and b*, three channels)" if descriptor else ")"),
     )
-    if descriptor:
+    if descriptor if codes is None else codes:
         group.add_argument(
             "--codes",
             default="sum",
@@ -152,7 +155,7 @@ def _parameters(args: argparse.Namespace) -> dict[str, Any]:
         "signal": args.signal,
         "hole_tolerance": args.hole_tolerance,
     }
-    if getattr(args, "codes", "sum") != "sum":  # only codes and describe have --codes
+    if getattr(args, "codes", "sum") != "sum":  # codes, describe and locate have --codes
         out["codes"] = args.codes
     return out
 
@@ -509,6 +512,7 @@ def _locate_arguments(parser: argparse.ArgumentParser) -> None:
         radius_help="radius of the largest ring: a length in model units (0.05) or a percentage "
         f"of the bounding-box diagonal (2%%); default: a descriptor .npz query's own radius, "
         f"{default} of this mesh's diagonal for a mesh query (docs/method.md)",
+        codes=True,
     )
     parser.set_defaults(radius=None)
     _add_force(parser)
@@ -559,6 +563,11 @@ def _locate_run(args: argparse.Namespace) -> int:
             spec = str(DEFAULT_RADIUS)
         radius = None if spec is None else parse_radius(spec).resolve(mesh.vertices)
         query = _locate_query(args, radius)
+        if query.mapping != args.codes:  # as locate checks rings and samples against the query
+            raise ParameterError(
+                f"query {args.query}: the query was described with codes={query.mapping!r} but "
+                f"--codes {args.codes} was asked: pass --codes {query.mapping}"
+            )
         bar.update()
         try:
             result = locate(

@@ -113,6 +113,7 @@ def test_cli_descriptor_query_and_bad_queries(files, capsys):
     bad.write_bytes(b"not an archive")
     cases = [
         (["-q", str(npz), "--rings", "4"], "rings=5"),
+        (["-q", str(npz), "--codes", "riu2"], "codes='sum' but --codes riu2"),
         (["-q", str(npz), "--radius", "0.2"], "radius"),
         (["-q", str(bad)], "not a descriptor"),
         (["-q", str(folder / "missing.ply"), "--radius", "0.1"], "does not exist"),
@@ -211,3 +212,26 @@ def test_view_command_renders_the_locate_picture(files, tmp_path, capsys):
     assert Image.open(out).size == (600, 224)
     assert main(["view", str(mesh), "--picture", "locate", "--png", str(tmp_path / "x.png")]) == 2
     assert "--query" in capsys.readouterr().err
+
+
+def test_cli_riu2_codes_for_a_sample_mesh_and_a_descriptor(files, capsys):
+    folder, mesh, sample, _ = files
+    s, m = load_mesh(sample), load_mesh(mesh)
+    q = edgelbp.describe(
+        s.vertices, s.faces, colors=s.colors, radius=query_radii(RADIUS), codes="riu2"
+    )
+    expected = edgelbp.locate(m.vertices, m.faces, q, colors=m.colors, radius=RADIUS, window=WINDOW)
+    npz = folder / "riu2.npz"
+    q.save(npz)
+    base = ["locate", str(mesh), "-w", str(WINDOW), "--codes", "riu2"]
+    for query in (str(sample), str(npz)):
+        out = folder / "riu2.ply"
+        assert main([*base, "-q", query, "-o", str(out), "--radius", str(RADIUS), "--force"]) == 0
+        capsys.readouterr()
+        vertex = plyfile.PlyData.read(str(out))["vertex"]
+        np.testing.assert_allclose(vertex["edgelbp_distance"], expected.distance, rtol=1e-6)
+        np.testing.assert_array_equal(vertex["edgelbp_region"] == 1, expected.region)
+    assert not np.array_equal(expected.distance, _library(mesh, sample).distance)
+    target = folder / "never.ply"
+    assert main(["locate", str(mesh), "-q", str(npz), "-o", str(target), "-w", str(WINDOW)]) == 2
+    assert "pass --codes riu2" in capsys.readouterr().err and not target.exists()
