@@ -191,7 +191,7 @@ class LocateResult:
         The cut on ``score``: Otsu's threshold of the scores for 'background' and of the
         distances for 'otsu', the given distance for 'fixed'; 0 for 'cut' (the unary's
         sign, the region at ``beta`` = 0).
-    background : ndarray of float64, shape (rings, samples + 1), or None
+    background : ndarray of float64, shape (rings x radii, samples + 1; + 2 for riu2), or None
         Rule 'background': the background model b, the per-ring code histogram of the
         admissible vertices outside the region; None for the other rules.
     window_count : ndarray of int32, shape (n,)
