@@ -61,6 +61,15 @@ def check_codes(codes: Any) -> str:
     return codes
 
 
+def ring_bins(values: np.ndarray, transitions: np.ndarray, samples: int, codes: str) -> np.ndarray:
+    """Each ring's histogram bin: its value, or for 'riu2' bin P + 1 where its pattern is not
+    uniform (more than 2 transitions). Rows of non-admissible vertices (-1 in both arrays of
+    an EdgeLBPResult) stay -1."""
+    if codes != "riu2":
+        return values
+    return np.where(transitions > _UNIFORM_TRANSITIONS, samples + 1, values)
+
+
 def histogram_matrix(
     values: ArrayLike,
     admissible: ArrayLike,
@@ -141,8 +150,7 @@ def histogram_matrix(
                 f"transitions must be an integer array of the values' shape {vals.shape}, got "
                 f"shape {trans.shape} and dtype {trans.dtype}: pass EdgeLBPResult.transitions"
             )
-        uniform = trans[adm] <= _UNIFORM_TRANSITIONS
-        chosen = np.where(uniform, chosen, samples + 1)
+        chosen = ring_bins(chosen, trans[adm], samples, codes)
     bins = n_bins(samples, codes)
     # One bincount over all rings: ring k's bins are shifted by k * bins.
     offsets = np.arange(rings, dtype=np.int64) * bins

@@ -115,7 +115,7 @@ from ._parameters import check_int
 from ._parameters import check_radius as _check_radius
 from ._progress import bar_factory
 from .admissibility import no_admissible_error
-from .descriptor import _UNIFORM_TRANSITIONS, Descriptor, n_bins
+from .descriptor import Descriptor, n_bins, ring_bins
 from .distances import check_metric, distance_matrix
 from .errors import ParameterError
 from .mesh import Topology, topology
@@ -958,7 +958,7 @@ def locate(
         raise no_admissible_error("", topo, codes.reason_counts(), radii[-1])
     # The codes of all radii side by side (smallest first, as the query's rows), each column
     # counted over the vertices admissible at its radius.
-    labels = np.hstack([_labels(c, query.mapping, samples) for c in every])
+    labels = np.hstack([ring_bins(c.values, c.transitions, samples, query.mapping) for c in every])
     nbins = n_bins(samples, query.mapping)
     admissible = np.repeat(np.stack([c.admissible for c in every], axis=1), rings, axis=1)
     counts, window_count = pool_windows(
@@ -1024,15 +1024,6 @@ def locate(
         cut_smooth=cut_smooth if cut_rule else 0.0,
         cut_window_weight=cut_window_weight if cut_rule else 0.0,
     )
-
-
-def _labels(codes: EdgeLBPResult, mapping: str, samples: int) -> np.ndarray:
-    """Each ring's histogram bin (-1 where not admissible), as :func:`~edgelbp.describe` bins
-    it: the value, or for 'riu2' codes bin P + 1 where the ring's pattern is not uniform."""
-    if mapping == "sum":
-        return codes.values
-    nonuniform = codes.admissible[:, None] & (codes.transitions > _UNIFORM_TRANSITIONS)
-    return np.where(nonuniform, samples + 1, codes.values).astype(codes.values.dtype)
 
 
 def _splits(region: np.ndarray, score: np.ndarray) -> bool:
