@@ -318,23 +318,19 @@ def _run_pool(paths, parameters, strict, bar, mesh_bars, jobs: int) -> list[dict
             initargs=(threads, reports),
         ) as pool:
             futures = [pool.submit(_pool_task, i, p, parameters) for i, p in enumerate(paths)]
-            # Interrupted (Ctrl-C), or stopped by strict at a failure: the meshes still being
-            # described are not waited for.
             try:
-                results = _collect(
+                return _collect(
                     futures, paths, strict, bar, mesh_bars, queue.SimpleQueue(),
                     lambda path, exc: f"{path}: the worker process failed ({exc})",
                     None if reports is None else functools.partial(_drain, reports),
                 )  # fmt: skip
-            except BaseException:
-                _stop_workers(pool)
-                raise
             finally:
+                # Interrupted (Ctrl-C), or stopped by strict at a failure: the meshes not
+                # started are cancelled and those still being described are not waited for.
                 for future in futures:
                     future.cancel()
-            if not all(future.done() for future in futures):
-                _stop_workers(pool)
-            return results
+                if not all(future.done() for future in futures):
+                    _stop_workers(pool)
     finally:
         if reports is not None:
             reports.close()

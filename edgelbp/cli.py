@@ -107,10 +107,10 @@ def _add_parameters(
     parser: argparse.ArgumentParser,
     radius_help: str = _RADIUS_HELP,
     descriptor: bool = False,
-    codes: bool | None = None,
+    codes: bool = False,
 ) -> None:
     """The ring parameters; with ``descriptor`` (codes, describe) also --codes, --signal lab
-    and several radii; with ``codes`` (default: ``descriptor``) --codes."""
+    and several radii; with ``codes`` (locate) --codes alone."""
     from .descriptor import MAPPINGS
     from .radius import DEFAULT_RADIUS
     from .signals import CHANNEL_SIGNALS, SIGNALS
@@ -130,7 +130,7 @@ def _add_parameters(
         help="the scalar the pattern lives in (default lightness: CIELab L* of the colours"
         + ("; lab: L*, a* and b*, three channels)" if descriptor else ")"),
     )
-    if descriptor if codes is None else codes:
+    if descriptor or codes:
         group.add_argument(
             "--codes",
             default="sum",

@@ -58,6 +58,7 @@ from select_radius import split_shapes  # noqa: E402
 
 import edgelbp  # noqa: E402
 from edgelbp._files import atomic_write_text  # noqa: E402
+from edgelbp.descriptor import MAPPINGS  # noqa: E402
 from edgelbp.io import load_mesh  # noqa: E402
 from edgelbp.locate import (  # noqa: E402
     CUT_BETA,
@@ -317,7 +318,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--metric", default="bhattacharyya", choices=edgelbp.METRICS)
     parser.add_argument(
-        "--codes", default="sum", choices=("sum", "riu2"), help="the query's codes (default sum)"
+        "--codes", default="sum", choices=MAPPINGS, help="the query's codes (default sum)"
     )
     parser.add_argument("--pictures", type=int, default=4, help="models pictured (default 4)")
     parser.add_argument("--quiet", action="store_true")
