@@ -339,28 +339,7 @@ def test_pattern_filter_bars_follow_progress_disable(monkeypatch, capsys):
     assert capsys.readouterr().err == ""
 
 
-def test_locate_takes_a_bar_class():
-    made = []
-
-    class Recording:
-        def __init__(self, iterable=None, **kwargs):
-            self.iterable, self.n = iterable, 0
-            made.append((kwargs.get("desc"), self))
-
-        def __iter__(self):
-            for item in self.iterable:
-                self.n += 1
-                yield item
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *exc):
-            return False
-
-        def update(self, k=1):
-            self.n += k
-
+def test_locate_takes_a_bar_class(bars):
     ms = _colour_meshset(3, 4)
     v, f = ms.current_mesh().vertex_matrix(), ms.current_mesh().face_matrix()
     rgb = ms.current_mesh().vertex_color_matrix()[:, :3]
@@ -369,10 +348,10 @@ def test_locate_takes_a_bar_class():
         sample.vertex_matrix(), sample.face_matrix(), colors=sample.vertex_color_matrix()[:, :3],
         radius=0.3, rings=3,
     )  # fmt: skip
-    edgelbp.locate(v, f, query, colors=rgb, radius=0.3, window=0.6, rings=3, progress=Recording)
-    bars = dict(made)
-    assert set(bars) == {"rings", "windows"}
-    assert bars["rings"].n == len(v) and bars["windows"].n >= 1
+    edgelbp.locate(v, f, query, colors=rgb, radius=0.3, window=0.6, rings=3, progress=bars)
+    made = {bar.desc: bar for bar in bars.made}
+    assert set(made) == {"rings", "windows"}
+    assert made["rings"].n == len(v) and made["windows"].n >= 1
     with pytest.raises(ParameterError, match="progress must be"):
         edgelbp.locate(v, f, query, colors=rgb, radius=0.3, window=0.6, rings=3, progress="yes")
 
