@@ -97,6 +97,7 @@ class PlyHeader(NamedTuple):
     # (name, count, properties): a property is its type, or (count type, item type) for a list
     elements: tuple[tuple[str, int, tuple[str | tuple[str, str], ...]], ...] = ()
     data_start: int = 0  # offset of the first byte after ``end_header`` and its line break
+    last_names: tuple[str, ...] = ()  # the names of the last element's properties
 
 
 #: Bytes of each PLY scalar type, under both of its names.
@@ -122,7 +123,7 @@ def ply_header(path: Path) -> PlyHeader | None:
     text, end, rest = head.partition(b"end_header")
     # The header ends with the line break after end_header ("\n", or "\r\n" on Windows).
     data_start = len(text) + len(end) + (2 if rest.startswith(b"\r\n") else 1)
-    fmt, element, props, count = "", "", {}, None
+    fmt, element, props, count, names = "", "", {}, None, []
     elements: list[tuple[str, int, list]] = []
     for line in text.decode("ascii", "replace").splitlines():
         words = line.split()
@@ -132,59 +133,107 @@ def ply_header(path: Path) -> PlyHeader | None:
             element = words[1]
             n = int(words[2]) if len(words) >= 3 and words[2].isdigit() else -1
             elements.append((element, n, []))
+            names = []
             if element == "vertex" and n >= 0:
                 count = n
         elif len(words) == 3 and words[0] == "property" and elements:
             elements[-1][2].append(words[1])
+            names.append(words[2])
             if element == "vertex":
                 props[words[2]] = words[1]
         elif len(words) == 5 and words[:2] == ["property", "list"] and elements:
             elements[-1][2].append((words[2], words[3]))
+            names.append(words[4])
     if not end:
         elements = []
     return PlyHeader(
-        fmt, props, count, tuple((e, n, tuple(ps)) for e, n, ps in elements), data_start
+        fmt,
+        props,
+        count,
+        tuple((e, n, tuple(ps)) for e, n, ps in elements),
+        data_start,
+        tuple(names),
     )
+
+
+def _ply_record_spec(props: tuple, order: str) -> list[int | tuple[np.dtype, np.dtype]]:
+    """Each property of a binary record: its size, or (count type, item type) for a list."""
+    return [
+        np.dtype(_PLY_TYPES[p]).itemsize
+        if isinstance(p, str)
+        else tuple(np.dtype(_PLY_TYPES[t]).newbyteorder(order) for t in p)
+        for p in props
+    ]
+
+
+def _ply_record_layout(
+    data: np.ndarray, at: int, spec: list
+) -> tuple[int, list[tuple[int, np.dtype, int, int, np.dtype]]] | None:
+    """Size of the binary record of ``spec`` (:func:`_ply_record_spec`) at ``at``, and its lists.
+
+    Each list is (offset of its count in the record, count type, its length here, offset of
+    its items, item type). None when the record runs past the data.
+    """
+    size, lists = 0, []
+    for prop in spec:
+        if isinstance(prop, int):
+            size += prop
+            continue
+        ctype, itype = prop
+        if at + size + ctype.itemsize > data.size:
+            return None
+        length = int(data[at + size : at + size + ctype.itemsize].view(ctype)[0])
+        if length < 0:
+            return None
+        lists.append((size, ctype, length, size + ctype.itemsize, itype))
+        size += ctype.itemsize + length * itype.itemsize
+    return size, lists
+
+
+def _same_layout(rows: np.ndarray, lists: list) -> np.ndarray:
+    """Which of the records ``rows`` (k, record size) have every list of the first's length."""
+    good = np.ones(len(rows), bool)
+    for at, ctype, length, _, _ in lists:
+        good &= rows[:, at : at + ctype.itemsize].copy().view(ctype)[:, 0] == length
+    return good
 
 
 def _ply_records_end(data: np.ndarray, start: int, n: int, props: tuple, order: str) -> int | None:
     """Offset just after ``n`` binary records of ``props`` from ``start``; None if unknown.
 
-    Records of scalars have one size. An element with one list (faces) is read with the list
-    length of its first record for all, checked on every record; mixed lengths (triangles and
-    quads) are walked one record at a time, up to 2 million.
+    Records whose lists (a face's vertex indices, MeshLab's per-face texture coordinates) have
+    the lengths of the first record's are read as one block and checked on every record; mixed
+    lengths (triangles and quads) are walked one record at a time, up to 2 million.
     """
-    sizes = [np.dtype(_PLY_TYPES[p]).itemsize if isinstance(p, str) else None for p in props]
-    if sizes.count(None) > 1:
-        return None
-    if None not in sizes:
-        return start + n * sum(sizes)
-    i = sizes.index(None)
-    count_type, item_type = props[i]
-    before, after = sum(sizes[:i]), sum(sizes[i + 1 :])
-    ctype = np.dtype(_PLY_TYPES[count_type]).newbyteorder(order)
-    item = np.dtype(_PLY_TYPES[item_type]).itemsize
-    at = start + before
     if n == 0:
         return start
-    if at + ctype.itemsize > data.size:
+    spec = _ply_record_spec(props, order)
+    layout = _ply_record_layout(data, start, spec)
+    if layout is None:
         return None
-    first = int(data[at : at + ctype.itemsize].view(ctype)[0])
-    record = before + ctype.itemsize + first * item + after
-    if first >= 0 and start + n * record <= data.size:
-        counts = np.ndarray((n,), ctype, data, at, (record,))
-        if (counts == first).all():
-            return start + n * record
+    record, lists = layout
+    if start + n * record <= data.size and (
+        not lists or _same_layout(data[start : start + n * record].reshape(n, record), lists).all()
+    ):
+        return start + n * record
     if n > 2_000_000:
         return None
     offset = start
     for _ in range(n):
-        at = offset + before
-        if at + ctype.itemsize > data.size:
+        layout = _ply_record_layout(data, offset, spec)
+        if layout is None:
             return None
-        length = int(data[at : at + ctype.itemsize].view(ctype)[0])
-        offset = at + ctype.itemsize + length * item + after
+        offset += layout[0]
     return offset
+
+
+def _index_list(props: tuple, names: tuple[str, ...]) -> int | None:
+    """Which of the element's lists holds the vertex indices (by name, else the first)."""
+    lists = [i for i, p in enumerate(props) if not isinstance(p, str)]
+    for k, i in enumerate(lists):
+        if names[i] in ("vertex_indices", "vertex_index"):
+            return k
+    return 0 if lists else None
 
 
 def ply_undeclared_records(path: Path, header: PlyHeader) -> tuple[str, int, int] | None:
@@ -193,9 +242,9 @@ def ply_undeclared_records(path: Path, header: PlyHeader) -> tuple[str, int, int
     MeshLab reads the declared counts and ignores what follows, so a header that declares
     fewer faces than the file holds (a hand-edited or mis-written count) loses faces without a
     word. Counted for the last element (the faces, as exporters write them): whole records
-    after the declared ones, as many as look like records (a binary face list of the same
-    length with vertex indices in range; a non-blank text line). None when all are declared
-    or the layout is not one this reads.
+    after the declared ones, as many as look like records (binary: a face record of the same
+    layout, with at least 3 vertex indices, all in range; text: a non-blank line). None when
+    all are declared or the layout is not one this reads.
     """
     types = {
         t for _, _, ps in header.elements for p in ps for t in ((p,) if isinstance(p, str) else p)
@@ -233,25 +282,25 @@ def ply_undeclared_records(path: Path, header: PlyHeader) -> tuple[str, int, int
         if end is None or end > body.size:
             return None
         offset = end
-    if offset == body.size or len(props) != 1 or isinstance(props[0], str):
-        return None  # nothing after the records, or after records that are not bare faces
-    ctype = np.dtype(_PLY_TYPES[props[0][0]]).newbyteorder(order)
-    itype = np.dtype(_PLY_TYPES[props[0][1]]).newbyteorder(order)
+    which = _index_list(props, header.last_names)
+    if offset == body.size or which is None:
+        return None  # nothing after the records, or after records that hold no faces
     nv = header.vertex_count or 0
+    spec = _ply_record_spec(props, order)
     more = 0
-    # Runs of records of one length (a few thousand at a time), while they look like faces.
+    # Runs of records of one layout (a few thousand at a time), while they look like faces.
     for _ in range(100_000):
-        if body.size - offset < ctype.itemsize:
+        layout = _ply_record_layout(body, offset, spec)
+        if layout is None:
             break
-        length = int(body[offset : offset + ctype.itemsize].view(ctype)[0])
-        record = ctype.itemsize + length * itype.itemsize
+        record, lists = layout
+        _, _, length, items, itype = lists[which]
         k = min((body.size - offset) // record, 4096) if length >= 3 else 0
         if k == 0:
             break
         rows = body[offset : offset + k * record].reshape(k, record)
-        counts = rows[:, : ctype.itemsize].copy().view(ctype)[:, 0]
-        index = rows[:, ctype.itemsize :].copy().view(itype)
-        good = (counts == length) & ((index >= 0) & (index < nv)).all(axis=1)
+        index = rows[:, items : items + length * itype.itemsize].copy().view(itype)
+        good = _same_layout(rows, lists) & ((index >= 0) & (index < nv)).all(axis=1)
         run = k if good.all() else int(np.argmin(good))
         if run == 0:
             break

@@ -588,6 +588,29 @@ def test_bytes_after_the_declared_faces_that_are_not_faces_are_not_called_faces(
     assert "holds 1 more face record than" in load_mesh(one).notes[0]
 
 
+def test_meshlabs_textured_ply_holding_undeclared_faces_is_told(tmp_path):
+    # was: a face element with two lists (MeshLab's export of a textured scan writes each
+    # face's vertex indices, its texture coordinates and its colour) was not checked, so a
+    # lowered count lost faces without a word.
+    from edgelbp.io import load_mesh
+
+    ms = pymeshlab.MeshSet()
+    samples = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes"
+    ms.load_new_mesh(str(samples / "bunny10k_textured.obj"))
+    full = tmp_path / "full.ply"
+    ms.save_current_mesh(str(full), save_wedge_texcoord=True, save_face_color=True)
+    head = full.read_bytes().split(b"end_header")[0]
+    assert b"property list uchar float texcoord" in head and b"property uchar red" in head
+    assert load_mesh(full).notes == ()
+    damaged = tmp_path / "damaged.ply"
+    count = _declare_fewer_faces(full, damaged, 7)
+    (note,) = load_mesh(damaged).notes
+    assert f"holds 7 more face records than the {count - 7:,} its header declares" in note
+    padded = tmp_path / "padded.ply"  # bytes that are not faces are not counted as faces
+    padded.write_bytes(full.read_bytes() + bytes(64))
+    assert load_mesh(padded).notes == ()
+
+
 def test_every_sample_ply_declares_all_its_faces():
     from edgelbp._mesh_files import ply_header, ply_undeclared_records
 
