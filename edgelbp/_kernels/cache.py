@@ -1,6 +1,6 @@
 """Whether the kernels are in Numba's on-disk cache, and one line on stderr when they are not.
 
-The first call on a fresh install compiles the kernels (tens of seconds) and would otherwise sit
+The first call on a fresh install compiles the kernels (5-20 s) and would otherwise sit
 silent; later runs load them from the cache in about a second and print nothing.
 """
 
@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import sys
 
-# Cold compile of what edge_lbp needs (topology and ring kernels, fresh cache) on a 2-vCPU AMD
-# EPYC (Zen 1, Numba target znver1): 12.4 s wall, 12.7 s of CPU idle (bench_kernel.py); 14.7-15.5
-# s of CPU at load 7-9. Slower CPUs and loaded machines take longer.
-COLD_COMPILE = "about 15 s"
+# Cold compile of what edge_lbp needs (topology and ring kernels, fresh cache; bench_kernel.py):
+# 4.4 s wall on a 2-vCPU AMD EPYC Zen 5 (znver5), 12.4-18 s on a Zen 1 (znver1), about 1.7x
+# the Zen 1's on a 2.0 GHz Skylake-SP. Loaded machines take longer.
+COLD_COMPILE = "5-20 s, by CPU"
 _announced = False
 
 
