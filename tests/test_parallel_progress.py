@@ -137,7 +137,10 @@ def test_serial_run_draws_the_same_bars_in_this_process(meshes, vertices, serial
     assert all(b.disable and b.pos != 0 for b in rings)
 
 
-def test_crashed_pool_worker_is_a_failure_and_closes_its_bar(meshes, vertices, bars):
+def test_crashed_pool_worker_is_a_failure_and_closes_its_bar(meshes, bars, tmp_path):
+    # The last mesh is the largest and long enough (40,962 vertices) to be caught running on
+    # a fast CPU, where the module's 10K-vertex sphere can end between two looks.
+    meshes = [*meshes, _save(tmp_path / "sphere_c.ply", "create_sphere", subdiv=6)]
     before = {p.pid for p in multiprocessing.active_children()}
     box: dict = {}
 
