@@ -154,7 +154,13 @@ def collection_parameters(
 
 
 def parameter_mismatches(archive: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
-    """The parameters in both mappings whose values differ, as 'NAME A (archive) vs B (new)'."""
+    """The parameters in both mappings whose values differ, as 'NAME A (archive) vs B (new)'.
+
+    ``pool`` is absent where it is 'all' (:attr:`Descriptor.parameters`), so it is compared
+    as 'all' when one side lacks it.
+    """
+    archive = {"pool": "all", **archive}
+    new = {"pool": "all", **new}
     return [
         f"{key} {archive[key]} in the archive, {new[key]} here"
         for key in archive

@@ -109,8 +109,8 @@ def _add_parameters(
     descriptor: bool = False,
     codes: bool = False,
 ) -> None:
-    """The ring parameters; with ``descriptor`` (codes, describe) also --codes, --signal lab
-    and several radii; with ``codes`` (locate) --codes alone."""
+    """The ring parameters; with ``descriptor`` (codes, describe) also --codes, --pool,
+    --signal lab and several radii; with ``codes`` (locate) --codes alone."""
     from .descriptor import MAPPINGS
     from .radius import DEFAULT_RADIUS
     from .signals import CHANNEL_SIGNALS, SIGNALS
@@ -138,6 +138,15 @@ def _add_parameters(
             help="sum: the paper's count of ones (default); riu2: the count for uniform "
             "patterns (at most 2 transitions), one extra bin for the others",
         )
+    if descriptor:
+        group.add_argument(
+            "--pool",
+            default="auto",
+            choices=("auto", "all", "quiet"),
+            help="which vertices the descriptor counts: all, or quiet (where the signal is "
+            "quietest, keeping a shape's own detail out of a relief descriptor); auto "
+            "(default): quiet for --signal relief, all otherwise",
+        )
     group.add_argument(
         "--hole-tolerance",
         type=float,
@@ -157,6 +166,10 @@ def _parameters(args: argparse.Namespace) -> dict[str, Any]:
     }
     if getattr(args, "codes", "sum") != "sum":  # codes, describe and locate have --codes
         out["codes"] = args.codes
+    if hasattr(args, "pool"):  # codes and describe; resolved here so that --append checks it
+        out["pool"] = (
+            args.pool if args.pool != "auto" else "quiet" if args.signal == "relief" else "all"
+        )
     return out
 
 
@@ -231,10 +244,11 @@ def _codes_run(args: argparse.Namespace) -> int:
         bar.update()
     d = codes.descriptor
     given = f" ({codes.radius_given})" if codes.radius_given.endswith("%") else ""
+    pooled = f" (the descriptor counts the {d.pool} {d.n_admissible:,})" if d.pool != "all" else ""
     print(
-        f"wrote {out}: {d.n_admissible:,} of {d.n_vertices:,} vertices admissible, radius "
-        f"{codes.radius:.6g}{given}, {d.rings} rings x {d.samples} samples of {d.signal}; "
-        f"quality = {d.row_labels[ring - 1].replace('ring', 'ring ').replace('_', ' ')}"
+        f"wrote {out}: {codes.result.n_admissible:,} of {d.n_vertices:,} vertices admissible"
+        f"{pooled}, radius {codes.radius:.6g}{given}, {d.rings} rings x {d.samples} samples of "
+        f"{d.signal}; quality = {d.row_labels[ring - 1].replace('ring', 'ring ').replace('_', ' ')}"
     )
     return 0
 

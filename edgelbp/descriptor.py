@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -40,10 +40,15 @@ __all__ = ["MAPPINGS", "Descriptor", "describe", "histogram_matrix", "n_bins"]
 #: How a ring's bits become a histogram bin: 'sum' (the paper's count of ones, P + 1 bins) or
 #: 'riu2' (the count when the pattern is uniform, else bin P + 1: P + 2 bins).
 MAPPINGS = ("sum", "riu2")
+#: Which vertices the histograms count: 'all' (every admissible vertex, the paper's), 'quiet'
+#: (those of :func:`edgelbp.signals.quiet_vertices`, the default for relief signals) or
+#: 'custom' (a mask of the caller's).
+POOLS = ("all", "quiet", "custom")
 _FORMAT = "edgelbp.Descriptor"
 # Version 1: one channel, one radius, 'sum' codes. Version 2 adds the optional header keys
 # 'channels' and 'radii' and the 'riu2' mapping; a descriptor that uses none of them is still
-# written as version 1 (the same bytes as before), and both versions are read.
+# written as version 1 (the same bytes as before), and both versions are read. The optional
+# key 'pool' (absent: 'all') is written only when not 'all'.
 _FORMAT_VERSIONS = (1, 2)
 # Uniform patterns have at most this many circular 0/1 transitions (the "u2" of riu2).
 _UNIFORM_TRANSITIONS = 2
@@ -202,9 +207,9 @@ class Descriptor:
         ordered channel, then radius (smallest first), then ring, and bins =
         :func:`n_bins` (samples, mapping). :attr:`histograms` is the same array with those axes.
     n_admissible : int
-        Number of admissible vertices the histograms count (1..n_vertices). With several radii
-        each radius's rows count the vertices admissible at that radius, and this is the
-        smallest of those counts.
+        Number of admissible vertices the histograms count (1..n_vertices; of the pool only,
+        see ``pool``). With several radii each radius's rows count the vertices admissible at
+        that radius, and this is the smallest of those counts.
     n_vertices : int
         Number of vertices of the mesh.
     radius : float
@@ -229,12 +234,16 @@ class Descriptor:
     radii : tuple of float
         The radii R_max of a multi-scale descriptor, increasing, ending with ``radius``; () for
         one radius.
+    pool : str
+        Which vertices the histograms count (:data:`POOLS`): 'all' admissible vertices, the
+        'quiet' ones of :func:`edgelbp.signals.quiet_vertices`, or a 'custom' mask.
 
     Notes
     -----
     Two descriptors are equal when all fields are equal and the matrices are identical.
     ``channels`` and ``radii`` are left out of :attr:`parameters` (and of the saved file) when
-    empty, so that a one-channel, one-radius descriptor is saved exactly as before.
+    empty, and ``pool`` when 'all', so that a one-channel, one-radius descriptor of every
+    vertex is saved exactly as before.
     """
 
     matrix: np.ndarray = field(repr=False)
@@ -249,6 +258,7 @@ class Descriptor:
     name: str = ""
     channels: tuple[str, ...] = ()
     radii: tuple[float, ...] = ()
+    pool: str = "all"
 
     def __post_init__(self) -> None:
         def put(attr: str, value: Any) -> None:
@@ -271,7 +281,7 @@ class Descriptor:
             )
         put("n_vertices", n_vertices)
         put("n_admissible", n_adm)
-        for attr in ("signal", "mapping", "name"):
+        for attr in ("signal", "mapping", "name", "pool"):
             if not isinstance(getattr(self, attr), str):
                 raise ParameterError(
                     f"{attr} must be a string, got {getattr(self, attr)!r}: pass its name"
@@ -280,6 +290,8 @@ class Descriptor:
             raise ParameterError(
                 f"unknown mapping {self.mapping!r}: use one of {', '.join(MAPPINGS)}"
             )
+        if self.pool not in POOLS:
+            raise ParameterError(f"unknown pool {self.pool!r}: use one of {', '.join(POOLS)}")
         put("channels", _check_channels(self.channels))
         radii = _check_radii(self.radii)
         if radii and radii[-1] != self.radius:
@@ -332,12 +344,14 @@ class Descriptor:
     @property
     def parameters(self) -> dict[str, Any]:
         """Every field except the matrix, as plain Python values (``channels`` and ``radii`` as
-        lists, and only when not empty)."""
+        lists, and only when not empty; ``pool`` only when not 'all')."""
         out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "matrix"}
         for key in ("channels", "radii"):
             out[key] = list(out[key])
             if not out[key]:
                 del out[key]
+        if out["pool"] == "all":
+            del out["pool"]
         return out
 
     @property
@@ -364,7 +378,7 @@ class Descriptor:
 
     @property
     def _version(self) -> int:
-        paper = (self.mapping, self.channels, self.radii) == ("sum", (), ())
+        paper = (self.mapping, self.channels, self.radii, self.pool) == ("sum", (), (), "all")
         return _FORMAT_VERSIONS[0] if paper else _FORMAT_VERSIONS[1]
 
     def to_dict(self) -> dict[str, Any]:
@@ -383,7 +397,7 @@ class Descriptor:
             When keys are missing or unknown, or values are invalid.
         """
         names = {f.name for f in fields(cls)}
-        optional = ("mapping", "name", "channels", "radii")
+        optional = ("mapping", "name", "channels", "radii", "pool")
         required = {f.name for f in fields(cls) if f.name not in optional}
         if not isinstance(data, dict):
             raise EdgeLBPError(f"a descriptor dict is needed, got {type(data).__name__}")
@@ -542,6 +556,67 @@ def stack_results(results: list[Any]) -> Any:
     )
 
 
+def check_pool(pool: str | ArrayLike, signal: str, n: int, channels: int) -> str | np.ndarray:
+    """:func:`describe`'s ``pool``, checked before any work: 'all', 'quiet' ('auto' resolved
+    by the descriptor's ``signal`` name) or a bool mask of the ``n`` vertices."""
+    if isinstance(pool, str):
+        if pool == "auto":
+            return "quiet" if signal == "relief" else "all"
+        if pool == "quiet" and channels != 1:
+            raise ParameterError(
+                f"pool 'quiet' ranks the vertices by one signal, and {signal!r} has {channels} "
+                "channels: pool 'all' of them (--pool all) or pass a mask of your own"
+            )
+        if pool in ("all", "quiet"):
+            return pool
+        raise ParameterError(
+            f"unknown pool {pool!r}: use 'auto', 'all', 'quiet' or a bool array of one value "
+            "per vertex"
+        )
+    mask = np.asarray(pool)
+    if mask.dtype != np.bool_ or mask.shape != (n,):
+        raise ParameterError(
+            f"pool must be 'auto', 'all', 'quiet' or a bool array of one value per vertex "
+            f"({n}), got {mask.dtype} of shape {mask.shape}"
+        )
+    if not mask.any():
+        raise ParameterError("pool selects no vertex: pass pool='all' to count them all")
+    return mask
+
+
+def pooled(
+    results: list[Any],
+    pool: str | np.ndarray,
+    values: np.ndarray,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+) -> tuple[list[Any], str]:
+    """:func:`ring_codes`' results with only the vertices of the pool (:func:`check_pool`)
+    admissible, for the histograms, and the pool's name (:attr:`Descriptor.pool`).
+
+    'quiet' ranks the vertices admissible at the largest radius (``results[-1]``) by the
+    energy of ``values`` (n, 1) about them (:func:`edgelbp.signals.quiet_vertices`).
+    """
+    if isinstance(pool, str) and pool == "all":
+        return results, "all"
+    if isinstance(pool, str):
+        from .signals import quiet_vertices
+
+        last = results[-1]
+        mask = quiet_vertices(
+            vertices, faces, values[:, 0], float(last.radii[-1]), among=last.admissible
+        )
+    else:
+        mask = pool
+    out = [replace(r, admissible=r.admissible & mask) for r in results]
+    if not min(r.n_admissible for r in out):
+        raise NoAdmissibleVertexError(
+            f"none of the {int(mask.sum()):,} vertices of the pool is admissible: pool "
+            "admissible vertices, or pass pool='all'"
+        )
+    return out, "quiet" if isinstance(pool, str) else "custom"
+
+
 def describe(
     vertices: ArrayLike,
     faces: ArrayLike,
@@ -556,6 +631,7 @@ def describe(
     quality: ArrayLike | None = None,
     name: str = "",
     codes: str = "sum",
+    pool: str | ArrayLike = "auto",
 ) -> Descriptor:
     """Compute the edgeLBP descriptor of a triangle mesh.
 
@@ -595,6 +671,14 @@ def describe(
         'sum' (the paper's count of ones, P + 1 bins) or 'riu2' (the count when the ring's
         pattern is uniform, at most 2 circular transitions, else bin P + 1: P + 2 bins).
         Stored as :attr:`Descriptor.mapping`.
+    pool : {'auto', 'all', 'quiet'} or array_like of bool, shape (n,)
+        Which vertices the histograms count, of those admissible (:attr:`Descriptor.pool`):
+        'all'; 'quiet', where the signal is quietest at twice R_max
+        (:func:`edgelbp.signals.quiet_vertices`; one channel only), which keeps the base
+        shape's own detail out of a relief descriptor; or a mask of the caller's ('custom': as
+        describing the part of the mesh it covers). 'auto' (default): 'quiet' for
+        ``signal='relief'`` (the held-out choice, docs/results "Pooling where the relief is
+        quiet"), 'all' otherwise.
 
     Returns
     -------
@@ -637,12 +721,14 @@ def describe(
         label = signal if isinstance(signal, str) else "custom"
     channels = CHANNEL_SIGNALS.get(label, ()) if h is None else ()
 
+    pool = check_pool(pool, label, len(v), values.shape[1])
     topo = topology(v, f)
     results = ring_codes(topo, values, radii, rings, samples, hole_tolerance)
     # Admissibility depends on the radius, not on the channel: the first channel's results say.
     for radius, result in zip(radii, results, strict=False):
         if not result.n_admissible:
             raise no_admissible_error("", topo, result.reason_counts(), radius)
+    results, pool_name = pooled(results, pool, values, v, f)
     matrix, n_adm = stacked_matrix(results, samples, codes)
     return Descriptor(
         matrix=matrix,
@@ -657,4 +743,5 @@ def describe(
         name=name,
         channels=channels,
         radii=radii,
+        pool=pool_name,
     )

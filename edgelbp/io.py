@@ -531,6 +531,7 @@ def compute_codes(
     signal: str = "lightness",
     hole_tolerance: float = 0.5,
     codes: str = "sum",
+    pool: str = "auto",
     progress: Callable[..., Any] | None = None,
 ) -> MeshCodes:
     """Per-vertex edgeLBP codes and the descriptor of a loaded mesh, in one pass.
@@ -544,6 +545,9 @@ def compute_codes(
         such as '2%,4%') give a multi-scale descriptor.
     rings, samples, signal, hole_tolerance, codes
         As in :func:`edgelbp.descriptor.describe` (``signal='lab'``: three channels).
+    pool : {'auto', 'all', 'quiet'}
+        As in :func:`edgelbp.descriptor.describe`: which vertices the descriptor counts (the
+        per-vertex codes are every vertex's); 'auto' is 'quiet' for relief, else 'all'.
     progress : callable, optional
         A tqdm-like bar, called as ``progress(total=N, desc=..., unit=...)``: the rings of
         each vertex (channels x radii times), as they are computed.
@@ -560,7 +564,15 @@ def compute_codes(
     NoAdmissibleVertexError
         No vertex is admissible (the message gives the reasons and a smaller radius to try).
     """
-    from .descriptor import as_radii, check_codes, ring_codes, stack_results, stacked_matrix
+    from .descriptor import (
+        as_radii,
+        check_codes,
+        check_pool,
+        pooled,
+        ring_codes,
+        stack_results,
+        stacked_matrix,
+    )
     from .mesh import topology
     from .radius import parse_radii, radius_text
     from .signals import CHANNEL_SIGNALS, compute_channels
@@ -582,6 +594,10 @@ def compute_codes(
             quality=mesh.quality,
             radius=float(absolute),
         )
+        codes = check_codes(codes)
+        if not isinstance(pool, str):
+            raise ParameterError(f"pool must be 'auto', 'all' or 'quiet', got {pool!r}")
+        pool = check_pool(pool, signal, len(mesh.vertices), channels_h.shape[1])
         topo = topology(mesh.vertices, mesh.faces)
         total = topo.n_vertices * channels_h.shape[1] * len(radii)
         bar = (
@@ -592,7 +608,6 @@ def compute_codes(
         with bar:
             args = (topo, channels_h, radii, rings, samples, hole_tolerance)
             results = ring_codes(*args, update=getattr(bar, "update", None))
-        codes = check_codes(codes)
         result = stack_results(results)
         n_adm = min(r.n_admissible for r in results)
     except EdgeLBPError as exc:
@@ -624,6 +639,10 @@ def compute_codes(
         else:
             consequence = f"all {n:,} vertices are admissible and described together"
         warnings.append(f"{label} has {' and '.join(parts)}: {consequence}")
+    try:
+        results, pool = pooled(results, pool, channels_h, mesh.vertices, mesh.faces)
+    except EdgeLBPError as exc:
+        raise type(exc)(f"{label}: {exc}") from None
     matrix, n_adm = stacked_matrix(results, samples, codes)
     descriptor = Descriptor(
         matrix=matrix,
@@ -638,6 +657,7 @@ def compute_codes(
         name=mesh.name,
         channels=channels,
         radii=radii,
+        pool=pool,
     )
     return MeshCodes(result, descriptor, absolute, spec, tuple(warnings))
 

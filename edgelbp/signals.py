@@ -35,6 +35,8 @@ __all__ = [
     "RELIEF_FITS",
     "RELIEF_SCALE",
     "RELIEF_SMOOTHING",
+    "QUIET_KEEP",
+    "QUIET_SCALE",
     "SIGNALS",
     "ball_mean",
     "compute_channels",
@@ -44,6 +46,7 @@ __all__ = [
     "lab",
     "lightness",
     "mean_curvature",
+    "quiet_vertices",
     "reads_colours",
     "relief",
     "relief_fits",
@@ -572,6 +575,11 @@ RELIEF_FIT = "quadric"
 #: as a fraction of its scale: none. The band-pass picked on half the shapes (0.5 at 0.7 R_max,
 #: docs/results/relief-band-selection.md) did worse than this default on the other half.
 RELIEF_SMOOTHING = 0.0
+#: Where a relief descriptor pools its codes (:func:`quiet_vertices`): the fraction ``keep`` of
+#: the vertices whose relief is quietest over a ball of ``scale`` x R_max. Held-out choice on
+#: the pick half of the shapes, docs/results "Pooling where the relief is quiet".
+QUIET_SCALE = 2.0
+QUIET_KEEP = 0.4
 
 
 def relief(
@@ -689,6 +697,77 @@ def ball_mean(vertices: ArrayLike, faces: ArrayLike, h: ArrayLike, radius: float
         ) from None
     walk = _ball_walks(vertices, faces)
     return _smooth_ball(walk, _per_vertex(h, walk.topo.n_vertices, "h"), radius)
+
+
+def quiet_vertices(
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    h: ArrayLike,
+    radius: float,
+    *,
+    scale: float = QUIET_SCALE,
+    keep: float = QUIET_KEEP,
+    among: ArrayLike | None = None,
+) -> np.ndarray:
+    """The vertices where ``h`` is quietest: where a relief descriptor should pool its codes.
+
+    A relief signal is the pattern's part plus the base shape's own detail at the ring's
+    scale (an ear, a lip, a foot), which no fit scale removes. The pattern covers the surface
+    evenly; the shape's detail is local and lifts the signal's energy where it is. So the
+    energy of ``h`` is averaged over each vertex's ball (:func:`ball_mean` of h^2, radius
+    ``scale * radius``) and the ``keep`` fraction of the vertices (of ``among``) with the
+    lowest is kept. ``describe(..., pool='quiet')`` pools the codes of these, ``among`` its
+    admissible vertices.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 3)
+    faces : array_like, shape (m, 3)
+    h : array_like, shape (n,)
+        The signal the codes are computed on, e.g. :func:`relief`.
+    radius : float
+        edgeLBP's R_max in model units.
+    scale : float
+        Radius of the energy's ball as a multiple of ``radius``, > 0. Default ``QUIET_SCALE``.
+    keep : float
+        Fraction of the vertices kept, in (0, 1]. Default ``QUIET_KEEP``.
+    among : array_like of bool, shape (n,), optional
+        The vertices ranked (default all); the others are never kept.
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (n,)
+        True at the kept vertices (ties at the threshold kept too).
+
+    Raises
+    ------
+    MeshError, SignalError, ParameterError
+        On a malformed mesh, an ``h`` of the wrong length or not finite, a bad radius, scale
+        or keep.
+    """
+    from ._parameters import check_radius
+    from .errors import ParameterError
+
+    radius = check_radius(radius)
+    for label, value, ok, example in (
+        ("scale", scale, lambda x: x > 0, "2 (twice R_max)"),
+        ("keep", keep, lambda x: 0 < x <= 1, "0.4 (the quietest 40%)"),
+    ):
+        if isinstance(value, bool) or not (
+            isinstance(value, int | float) and np.isfinite(value) and ok(value)
+        ):
+            raise ParameterError(f"{label} is out of range, got {value!r}: e.g. {example}")
+    walk = _ball_walks(vertices, faces)
+    n = walk.topo.n_vertices
+    h = _per_vertex(h, n, "h")
+    ranked = np.ones(n, bool) if among is None else np.asarray(among)
+    if ranked.dtype != np.bool_ or ranked.shape != (n,) or not ranked.any():
+        raise ParameterError(
+            f"among must be a bool array of one value per vertex ({n}) with a True, got "
+            f"{ranked.dtype} of shape {ranked.shape}"
+        )
+    energy = _smooth_ball(walk, h * h, scale * radius)
+    return ranked & (energy <= np.quantile(energy[ranked], keep))
 
 
 def relief_fits(vertices: ArrayLike, faces: ArrayLike, scale: float | None = None) -> np.ndarray:

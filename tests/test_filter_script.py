@@ -211,6 +211,16 @@ BAD_SCRIPTS = {
         'name="samples"',
         "has type RichString, it takes RichInt",
     ),
+    "edgeLBP pool unknown": (
+        (
+            f'name="signal" type="RichString" value="{CODES_SIGNAL}"/>',
+            f'name="signal" type="RichString" value="{CODES_SIGNAL}"/>\n'
+            '  <Param name="pool" type="RichString" value="loud"/>',
+        ),
+        "compute_scalar_by_edgelbp_per_vertex",
+        '<filter name="compute_scalar_by_edgelbp_per_vertex"',  # values: the filter's line
+        "unknown pool 'loud'",
+    ),
     "malformed XML": (
         ('<Param name="samples" type="RichInt" value="8"/>', '<Param name="samples" value="8">'),
         None,

@@ -19,6 +19,8 @@ from edgelbp.errors import MeshError, ParameterError
 from edgelbp.io import load_mesh
 from edgelbp.radius import DEFAULT_RADIUS
 from edgelbp.signals import (
+    QUIET_KEEP,
+    QUIET_SCALE,
     RELIEF_FITS,
     RELIEF_SCALE,
     RELIEF_SMOOTHING,
@@ -223,7 +225,8 @@ def test_bad_fit_and_mesh(bunny):
 
 def test_describe_with_the_relief_signal(bunny):
     v, f = bunny
-    d = edgelbp.describe(v, f, signal="relief", radius=0.04 * np.linalg.norm(np.ptp(v, axis=0)))
+    radius = 0.04 * np.linalg.norm(np.ptp(v, axis=0))
+    d = edgelbp.describe(v, f, signal="relief", radius=radius, pool="all")
     assert "relief" in SIGNALS and d.signal == "relief"
     np.testing.assert_allclose(d.matrix.sum(axis=1), 1.0)
     assert d.n_admissible > 0.5 * len(v)
@@ -234,7 +237,7 @@ def test_relief_is_fitted_at_the_descriptors_radius(bunny):
     # other than the default it is not the default-scale signal.
     v, f = bunny
     radius = 0.02 * np.linalg.norm(np.ptp(v, axis=0))
-    d = edgelbp.describe(v, f, signal="relief", radius=radius)
+    d = edgelbp.describe(v, f, signal="relief", radius=radius, pool="all")
     own = edgelbp.describe(v, f, h=relief(v, f, scale=RELIEF_SCALE * radius), radius=radius)
     default = edgelbp.describe(v, f, h=relief(v, f), radius=radius)
     assert np.array_equal(d.matrix, own.matrix)
@@ -366,8 +369,13 @@ def test_cpp_experiment_on_the_relief_set(relief_set, tmp_path):
     assert run.returncode == 0, run.stderr
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     table = (tmp_path / "metrics.md").read_text()
-    for method in ("edgeLBP relief", "edgeLBP shape_index", "meshLBP relief", "Hist relief"):
+    for method in (
+        "edgeLBP relief", "edgeLBP relief, every vertex", "edgeLBP shape_index",
+        "meshLBP relief", "meshLBP relief, quiet facets", "Hist relief",
+        "Hist shape_index, quiet vertices",
+    ):  # fmt: skip
         assert f"| {method} |" in table
+    assert metrics["run"]["pool"] == {"scale": QUIET_SCALE, "keep": QUIET_KEEP}
     assert metrics["run"]["relief"]["fit"] == "quadric"
     assert metrics["run"]["relief"]["scale"] == pytest.approx(RELIEF_SCALE * 7 * 0.03)
     assert metrics["run"]["relief"]["smoothing"] == RELIEF_SMOOTHING

@@ -413,6 +413,8 @@ def _check_edgelbp_values(name: str, params: dict[str, Any]) -> None:
         check_signal(signal)
     if "codes" in given:
         check_codes(given["codes"])
+    if "pool" in given and given["pool"] not in ("auto", "all", "quiet"):
+        raise EdgeLBPError(f"unknown pool {given['pool']!r}: use 'auto', 'all' or 'quiet'")
     if "metric" in given:
         check_metric(given["metric"])
 

@@ -211,6 +211,7 @@ def compute_scalar_by_edgelbp_per_vertex(
     ring: int = -1,
     holetolerance: float = 0.5,
     codes: str = "sum",
+    pool: str = "auto",
 ) -> dict[str, Any]:
     """edgeLBP per vertex: the local binary pattern of colour or relief around each vertex.
 
@@ -258,16 +259,23 @@ def compute_scalar_by_edgelbp_per_vertex(
         the vertex, samples + 1 bins) or 'riu2' (that count for uniform rings, at most 2
         transitions, and one bin for all others: samples + 2 bins). The per-vertex codes are
         the counts either way.
+    pool : str = 'auto'
+        *Pool*: which vertices the descriptor counts: 'all' admissible vertices, or 'quiet'
+        (those where the signal is quietest over twice the radius,
+        ``edgelbp.signals.quiet_vertices``: keeps a shape's own detail out of a relief
+        descriptor); 'auto': 'quiet' for the 'relief' signal, 'all' otherwise. The per-vertex
+        codes are every vertex's either way.
 
     Returns
     -------
     dict
         ``descriptor`` (rings x (samples + 1) ndarray, each row the histogram of one ring's
-        codes over the admissible vertices), ``n_admissible``, ``n_vertices``,
-        ``not_admissible`` (dict of reason to vertex count), and the parameters: ``radius``
-        (absolute), ``radius_given``, ``rings``, ``samples``, ``signal``, ``ring``,
-        ``holetolerance``; ``warnings``: one line per defect of the mesh that made vertices
-        not admissible (several components, non-manifold edges, unmerged duplicate vertices).
+        codes over the admissible vertices of the pool), ``n_admissible`` (those the descriptor
+        counts), ``n_vertices``, ``not_admissible`` (dict of reason to vertex count), and the
+        parameters: ``radius`` (absolute), ``radius_given``, ``rings``, ``samples``,
+        ``signal``, ``ring``, ``holetolerance``, ``codes``, ``pool``; ``warnings``: one line
+        per defect of the mesh that made vertices not admissible (several components,
+        non-manifold edges, unmerged duplicate vertices).
 
     Notes
     -----
@@ -291,6 +299,7 @@ def compute_scalar_by_edgelbp_per_vertex(
             signal=signal,
             hole_tolerance=holetolerance,
             codes=codes,
+            pool=pool,
             progress=_progress(mesh.label()),
         )
         chosen = codes.descriptor.rings if ring == -1 else int(ring)
@@ -334,6 +343,7 @@ def compute_scalar_by_edgelbp_per_vertex(
         "ring": chosen,
         "holetolerance": codes.descriptor.hole_tolerance,
         "codes": codes.descriptor.mapping,
+        "pool": codes.descriptor.pool,
         "warnings": list(codes.warnings),
     }
 
@@ -348,6 +358,7 @@ def get_edgelbp_distance_matrix(
     holetolerance: float = 0.5,
     codes: str = "sum",
     scales: int = 1,
+    pool: str = "auto",
 ) -> dict[str, Any]:
     """edgeLBP distances: compare the patterns of every visible mesh of the MeshSet.
 
@@ -377,6 +388,9 @@ def get_edgelbp_distance_matrix(
     scales : int = 1
         *Scales*: number of radii of a multi-scale descriptor, radius x s / scales for
         s = 1..scales (2: the radius and half of it), their histograms stacked.
+    pool : str = 'auto'
+        *Pool*: which vertices each descriptor counts; see
+        *compute_scalar_by_edgelbp_per_vertex* ('auto': 'quiet' for 'relief', else 'all').
 
     Returns
     -------
@@ -384,7 +398,8 @@ def get_edgelbp_distance_matrix(
         ``distance_matrix`` (N x N ndarray, in the order of ``mesh_ids``), ``mesh_ids``
         (list of int), ``mesh_names`` (list of str), ``descriptors`` (N x rings x
         (samples + 1) ndarray), ``n_admissible`` (list of int), ``radius`` (list of the
-        absolute radii), and the parameters ``rings``, ``samples``, ``signal``, ``metric``.
+        absolute radii), and the parameters ``rings``, ``samples``, ``signal``, ``metric``,
+        ``codes``, ``scales``, ``pool``.
     """
     name = "get_edgelbp_distance_matrix"
     try:
@@ -409,6 +424,7 @@ def get_edgelbp_distance_matrix(
                     signal=signal,
                     hole_tolerance=holetolerance,
                     codes=codes,
+                    pool=pool,
                     progress=_progress(label),
                 )
             )
@@ -435,6 +451,7 @@ def get_edgelbp_distance_matrix(
         "metric": metric,
         "codes": descriptors[0].mapping,
         "scales": len(radii),
+        "pool": descriptors[0].pool,
     }
 
 
