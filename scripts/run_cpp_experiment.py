@@ -20,7 +20,10 @@ meshLBP uses the toolbox's (P = 12, N_r = 7).
 On a relief set (``make_pattern_dataset.py --relief``: no colour, ``meta.json`` kind
 ``relief``) the methods are edgeLBP on the relief signal (``edgelbp.signals.relief``, fit,
 scale and low-pass ``--fit``/``--scale``/``--smoothing`` or, with ``--select``, chosen first on
-half the shapes among ``--fits`` x ``--scales`` x ``--smoothings``), on the shape
+half the shapes among ``--fits`` x ``--scales`` x ``--smoothings``), its codes counted at the
+quiet vertices as ``describe`` counts them (``edgelbp.signals.quiet_vertices``, energy ball and
+fraction kept ``--pool-scale``/``--pool-keep`` or, with ``--select``, chosen next on the same
+half among ``--pool-scales`` x ``--pool-keeps``) and at every vertex, edgeLBP on the shape
 index and on the mean curvature, meshLBP on the relief signal, and 16-bin histograms of the
 relief signal and of the shape index; R_max is the set's (7 edges). Besides the report on all
 models it writes one on the held-out half of the shapes (``test-half/``) and one per feature
@@ -116,6 +119,10 @@ def describe_all(
 RELIEF_CANDIDATE_FITS = ("quadric", "plane", "normal")
 RELIEF_CANDIDATE_SCALES = (0.5, 1.0)
 RELIEF_CANDIDATE_SMOOTHINGS = (0.0,)
+#: Pool candidates of the held-out choice (edgelbp.signals.quiet_vertices): the energy's ball
+#: in units of R_max crossed with the fraction kept (1: every vertex).
+POOL_CANDIDATE_SCALES = (1.0, 1.5, 2.0, 3.0)
+POOL_CANDIDATE_KEEPS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0)
 
 
 def relief_key(fit: str, scale: float, smoothing: float) -> str:
@@ -155,6 +162,77 @@ def relief_candidates(
 def _edgelbp(v, f, h, radius, args, signal):
     params = {"radius": radius, "rings": args.rings, "samples": args.samples, "h": h}
     return get_method("edgelbp").describe(v, f, None, params, signal=signal)
+
+
+def quiet_masks(v, f, h, radius, admissible, scales, keeps) -> dict:
+    """(scale, keep) -> :func:`edgelbp.signals.quiet_vertices` of ``h`` among ``admissible``
+    for every candidate, the energy computed once per scale (the same rule, bit for bit)."""
+    from edgelbp.signals import ball_mean
+
+    out = {}
+    for s in scales:
+        energy = ball_mean(v, f, h * h, s * radius)
+        for k in keeps:
+            out[(s, k)] = admissible & (energy <= np.quantile(energy[admissible], k))
+    return out
+
+
+def select_pool(args, names, labels, meta, radius, signal: dict) -> dict:
+    """Choose where the relief descriptor pools (``quiet_vertices``' scale and keep) on the
+    pick half of the shapes by mAP (NN breaks ties), on the chosen relief ``signal``."""
+    from tqdm import tqdm
+
+    from edgelbp import edge_lbp
+    from edgelbp.descriptor import histogram_matrix
+    from edgelbp.methods import feature_distance_matrix
+    from edgelbp.retrieval import evaluate
+    from edgelbp.signals import relief
+
+    pick, test, shapes = _shape_halves(names, meta)
+    chosen_names = [n for n, s in zip(names, shapes, strict=True) if s in pick]
+    feats: dict[tuple, list[np.ndarray]] = {}
+    for name in tqdm(chosen_names, desc="pools", disable=args.quiet):
+        mesh = load_mesh(args.data / "models" / f"{name}.ply", name=name)
+        v, f = mesh.vertices, mesh.faces
+        h = relief(v, f, scale=signal["scale"] * radius, fit=signal["fit"],
+                   smoothing=signal["smoothing"])  # fmt: skip
+        res = edge_lbp(v, f, h, radius, rings=args.rings, samples=args.samples)
+        masks = quiet_masks(v, f, h, radius, res.admissible, args.pool_scales, args.pool_keeps)
+        for key, mask in masks.items():
+            feats.setdefault(key, []).append(histogram_matrix(res.values, mask, args.samples))
+    classes = np.array([labels[n] for n in chosen_names])
+    table = {}
+    for key, rows in feats.items():
+        m = evaluate(feature_distance_matrix(np.stack(rows)), classes)
+        table[key] = {"nn": m.nn, "first_tier": m.first_tier, "map": m.map}
+    chosen = max(table, key=lambda k: (table[k]["map"], table[k]["nn"]))
+    lines = [
+        f"# Relief pool picked on half the shapes: {args.data.name} ({len(names)} models)",
+        "",
+        f"edgeLBP at R_max = {radius:.4g} on the relief signal {relief_key(**signal)}, its "
+        "codes counted at the vertices of `edgelbp.signals.quiet_vertices`: the `keep` "
+        "fraction of the admissible vertices whose relief energy (ball mean of h^2) over a "
+        "ball of `scale` x R_max is lowest (keep 1: every vertex). Pick half: "
+        f"{', '.join(pick)} ({len(chosen_names)} models); test half, not described here: "
+        f"{', '.join(test)}. Picked by mAP on the pick half (NN breaks ties).",
+        "",
+        "| scale (R_max) | keep | NN | FT | mAP |",
+        "|---|---|---|---|---|",
+    ]
+    for (sc, k), row in table.items():
+        cells = [f"{row[m]:.3f}" for m in ("nn", "first_tier", "map")]
+        mark = " (picked)" if (sc, k) == chosen else ""
+        lines.append(f"| {sc:g} | {k:g}{mark} | " + " | ".join(cells) + " |")
+    result = {
+        "candidates": [{"scale": sc, "keep": k, **row} for (sc, k), row in table.items()],
+        "chosen": {"scale": chosen[0], "keep": chosen[1]},
+    }
+    args.output.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.output / "pool-selection.json", json.dumps(result, indent=2) + "\n")
+    atomic_write_text(args.output / "pool-selection.md", "\n".join(lines) + "\n")
+    if not args.quiet:
+        print("\n".join(lines))
+    return result["chosen"]
 
 
 def _shape_halves(names: list[str], meta: dict) -> tuple[list[str], list[str], np.ndarray]:
@@ -259,17 +337,28 @@ def relief_picture(folder: Path, names: list[str], out: Path, signal: dict, radi
 
 
 def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
-    """The relief table: edgeLBP on the relief signal, the shape index and the mean curvature,
-    meshLBP and 16-bin histograms of the relief signal and of the shape index."""
+    """The relief table: edgeLBP on the relief signal (at its quiet vertices, as ``describe``
+    pools it, and at every vertex), the shape index and the mean curvature, meshLBP and 16-bin
+    histograms of the relief signal and of the shape index (meshLBP and the shape index's also
+    at the quiet vertices)."""
+    from dataclasses import replace
+
     from tqdm import tqdm
 
+    from edgelbp import edge_lbp
     from edgelbp.baselines.histograms import lightness_histogram
+    from edgelbp.baselines.meshlbp import histogram as meshlbp_histogram
+    from edgelbp.baselines.meshlbp import mesh_lbp
+    from edgelbp.descriptor import histogram_matrix
     from edgelbp.signals import (
+        QUIET_KEEP,
+        QUIET_SCALE,
         RELIEF_FIT,
         RELIEF_FITS,
         RELIEF_SCALE,
         RELIEF_SMOOTHING,
         mean_curvature,
+        quiet_vertices,
         relief,
         shape_index,
     )
@@ -286,6 +375,13 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
     fit, scale, smoothing = chosen["fit"], chosen["scale"], chosen["smoothing"]
     if fit not in RELIEF_FITS:
         raise SystemExit(f"--fit must be one of {', '.join(RELIEF_FITS)}")
+    if args.select:
+        pool = select_pool(args, names, labels, meta, radius, chosen)
+    else:
+        pool = {
+            "scale": args.pool_scale if args.pool_scale is not None else QUIET_SCALE,
+            "keep": args.pool_keep if args.pool_keep is not None else QUIET_KEEP,
+        }
     mp = {"rings": args.meshlbp_rings, "samples": args.meshlbp_samples}
     feats: dict[str, list[np.ndarray]] = {}
     reliefs: list[np.ndarray] = []
@@ -307,20 +403,40 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
         seconds["relief signal"] = seconds.get("relief signal", 0.0) + time.perf_counter() - t0
         si = shape_index(v, f)
         reliefs.append(h)
-        timed("edgeLBP relief", _edgelbp, v, f, h, radius, args, "relief")
+        # describe(signal='relief') pools the quiet vertices (pool='quiet'); both pools here
+        # from one kernel run, as describe counts them (tests/test_pooling.py).
+        t0 = time.perf_counter()
+        res = edge_lbp(v, f, h, radius, rings=args.rings, samples=args.samples)
+        quiet = quiet_vertices(v, f, h, radius, **pool, among=res.admissible)
+        feats.setdefault("edgeLBP relief", []).append(
+            histogram_matrix(res.values, quiet, args.samples)
+        )
+        feats.setdefault("edgeLBP relief, every vertex", []).append(
+            histogram_matrix(res.values, res.admissible, args.samples)
+        )
+        seconds["edgeLBP relief"] = seconds.get("edgeLBP relief", 0.0) + time.perf_counter() - t0
         timed("edgeLBP shape_index", _edgelbp, v, f, si, radius, args, "shape_index")
         mc = mean_curvature(v, f)
         timed("edgeLBP mean_curvature", _edgelbp, v, f, mc, radius, args, "mean_curvature")
         timed("meshLBP relief", meshlbp.describe, v, f, None, mp, h=h)
         timed("Hist shape_index", lightness_histogram, si, 16, (-1.0, 1.0))
+        # The same pool for the baselines, to tell the pooling's gain from the rings': meshLBP
+        # on its facets with at least two quiet corners, the histogram on the quiet vertices.
+        facets = mesh_lbp(v, f, h, **mp)
+        facets = replace(facets, admissible=facets.admissible & (quiet[f].sum(axis=1) >= 2))
+        feats.setdefault("meshLBP relief, quiet facets", []).append(meshlbp_histogram(facets))
+        feats.setdefault("Hist shape_index, quiet vertices", []).append(
+            lightness_histogram(si[quiet], 16, (-1.0, 1.0))
+        )
     # The relief histogram's bins span the collection's 1st-99th percentiles (one range for
     # every model, as Hist2's [0, 100]; the values beyond go to the end bins).
     lo, hi = np.percentile(np.concatenate(reliefs), [1, 99])
     feats["Hist relief"] = [lightness_histogram(h, 16, (lo, hi)) for h in reliefs]
     stacks = {k: np.stack(v) for k, v in feats.items()}
     order = [
-        "edgeLBP relief", "edgeLBP shape_index", "edgeLBP mean_curvature", "meshLBP relief",
-        "Hist relief", "Hist shape_index",
+        "edgeLBP relief", "edgeLBP relief, every vertex", "edgeLBP shape_index",
+        "edgeLBP mean_curvature", "meshLBP relief", "meshLBP relief, quiet facets", "Hist relief",
+        "Hist shape_index", "Hist shape_index, quiet vertices",
     ]  # fmt: skip
     stacks = {k: stacks[k] for k in order}
     info = {
@@ -333,6 +449,7 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
             "scale": scale * radius,
             "smoothing": smoothing,
         },
+        "pool": pool,
         "edgelbp": {"radius": radius, "rings": args.rings, "samples": args.samples},
         "meshlbp": mp,
         "histogram_range_relief": [float(lo), float(hi)],
@@ -413,10 +530,24 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="relief sets: low-pass radius in units of the scale (default RELIEF_SMOOTHING)",
     )
+    parser.add_argument(
+        "--pool-scale",
+        type=float,
+        default=None,
+        help="relief sets: the quiet pool's energy ball in units of R_max (default QUIET_SCALE)",
+    )
+    parser.add_argument(
+        "--pool-keep",
+        type=float,
+        default=None,
+        help="relief sets: the fraction the quiet pool keeps (default QUIET_KEEP)",
+    )
     for flag, kind, default, what in (
         ("--fits", str, RELIEF_CANDIDATE_FITS, "fits"),
         ("--scales", float, RELIEF_CANDIDATE_SCALES, "scales in units of R_max"),
         ("--smoothings", float, RELIEF_CANDIDATE_SMOOTHINGS, "low-pass radii (x the scale)"),
+        ("--pool-scales", float, POOL_CANDIDATE_SCALES, "pool energy balls (x R_max)"),
+        ("--pool-keeps", float, POOL_CANDIDATE_KEEPS, "pool fractions kept"),
     ):
         parser.add_argument(
             flag,
@@ -441,6 +572,10 @@ def main(argv: list[str] | None = None) -> int:
         smoothings = [*args.smoothings, *([] if args.smoothing is None else [args.smoothing])]
         if any(not np.isfinite(s) or s < 0 for s in smoothings):
             parser.error("--smoothing and --smoothings must be finite and >= 0")
+        scales = [*args.pool_scales, *([] if args.pool_scale is None else [args.pool_scale])]
+        keeps = [*args.pool_keeps, *([] if args.pool_keep is None else [args.pool_keep])]
+        if any(not s > 0 for s in scales) or any(not 0 < k <= 1 for k in keeps):
+            parser.error("--pool-scale(s) must be > 0 and --pool-keep(s) in (0, 1]")
         return run_relief(args, names, labels, meta)
     if (
         args.select
@@ -448,9 +583,12 @@ def main(argv: list[str] | None = None) -> int:
         or args.fit
         or args.scale is not None
         or args.smoothing is not None
+        or args.pool_scale is not None
+        or args.pool_keep is not None
     ):
         parser.error(
-            "--select, --picture, --fit, --scale and --smoothing apply to relief sets only"
+            "--select, --picture, --fit, --scale, --smoothing, --pool-scale and --pool-keep "
+            "apply to relief sets only"
         )
     params = method_parameters(args, meta)
     methods = [get_method(m).name for m in args.methods]
