@@ -83,13 +83,15 @@ def _save(path: Path, make: str, **kwargs) -> str:
 
 @pytest.fixture(scope="module")
 def meshes(tmp_path_factory) -> list[str]:
-    """Four small meshes of 2,400 to 10,242 vertices: several kernel blocks each."""
+    """Five small meshes of 2,400 to 40,962 vertices: several kernel blocks each, the last
+    long enough (a fraction of a second on a fast CPU) to be seen running, not only done."""
     folder = tmp_path_factory.mktemp("progress")
     return [
         _save(folder / "torus_a.ply", "create_torus", hsubdiv=60, vsubdiv=40),
         _save(folder / "sphere_a.ply", "create_sphere", subdiv=4),
         _save(folder / "torus_b.ply", "create_torus", hsubdiv=80, vsubdiv=50),
         _save(folder / "sphere_b.ply", "create_sphere", subdiv=5),
+        _save(folder / "sphere_c.ply", "create_sphere", subdiv=6),
     ]
 
 
@@ -137,10 +139,7 @@ def test_serial_run_draws_the_same_bars_in_this_process(meshes, vertices, serial
     assert all(b.disable and b.pos != 0 for b in rings)
 
 
-def test_crashed_pool_worker_is_a_failure_and_closes_its_bar(meshes, bars, tmp_path):
-    # The last mesh is the largest and long enough (40,962 vertices) to be caught running on
-    # a fast CPU, where the module's 10K-vertex sphere can end between two looks.
-    meshes = [*meshes, _save(tmp_path / "sphere_c.ply", "create_sphere", subdiv=6)]
+def test_crashed_pool_worker_is_a_failure_and_closes_its_bar(meshes, bars):
     before = {p.pid for p in multiprocessing.active_children()}
     box: dict = {}
 
@@ -194,8 +193,9 @@ def test_no_bar_means_no_report_and_the_same_result(client, meshes, serial):
 
 
 def test_killed_dask_worker_restarts_the_bar(client, meshes, bars):
-    # The largest mesh at a large radius: seconds of work, so that the kill lands while it runs.
-    mesh, parameters = meshes[-1], {**PARAMETERS, "radius": "25%"}
+    # The 10K-vertex sphere at a large radius: seconds of work, so that the kill lands while
+    # it runs.
+    mesh, parameters = meshes[3], {**PARAMETERS, "radius": "25%"}
     reference = describe_collection([mesh], jobs=1, progress=False, **parameters)
     box: dict = {}
 
