@@ -577,9 +577,10 @@ RELIEF_FIT = "quadric"
 RELIEF_SMOOTHING = 0.0
 #: Where a relief descriptor pools its codes (:func:`quiet_vertices`): the fraction ``keep`` of
 #: the vertices whose relief is quietest over a ball of ``scale`` x R_max. Held-out choice on
-#: the pick half of the shapes, docs/results "Pooling where the relief is quiet".
+#: the pick half of the shapes, with the radii R_max / 2 and R_max (docs/results "Pooling where
+#: the relief is quiet"; at R_max alone the pick half preferred 0.4, 2% more mAP).
 QUIET_SCALE = 2.0
-QUIET_KEEP = 0.4
+QUIET_KEEP = 0.3
 
 
 def relief(
@@ -751,7 +752,7 @@ def quiet_vertices(
     radius = check_radius(radius)
     for label, value, ok, example in (
         ("scale", scale, lambda x: x > 0, "2 (twice R_max)"),
-        ("keep", keep, lambda x: 0 < x <= 1, "0.4 (the quietest 40%)"),
+        ("keep", keep, lambda x: 0 < x <= 1, "0.3 (the quietest 30%)"),
     ):
         if isinstance(value, bool) or not (
             isinstance(value, int | float) and np.isfinite(value) and ok(value)

@@ -123,6 +123,9 @@ RELIEF_CANDIDATE_SMOOTHINGS = (0.0,)
 #: in units of R_max crossed with the fraction kept (1: every vertex).
 POOL_CANDIDATE_SCALES = (1.0, 1.5, 2.0, 3.0)
 POOL_CANDIDATE_KEEPS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0)
+#: ... with the radii (fractions of R_max) and the codes of the descriptor.
+RELIEF_CANDIDATE_RADII = ((1.0,), (0.5, 1.0))
+RELIEF_CANDIDATE_CODES = ("sum", "riu2")
 
 
 def relief_key(fit: str, scale: float, smoothing: float) -> str:
@@ -177,29 +180,58 @@ def quiet_masks(v, f, h, radius, admissible, scales, keeps) -> dict:
     return out
 
 
+def relief_radii_results(v, f, h, radius, fractions, args) -> dict:
+    """edge_lbp of ``h`` at each fraction of R_max (1.0 included): fraction -> result."""
+    from edgelbp import edge_lbp
+
+    return {
+        fr: edge_lbp(v, f, h, fr * radius, rings=args.rings, samples=args.samples)
+        for fr in sorted({1.0, *fractions})
+    }
+
+
+def relief_descriptor(results: dict, mask, radii, codes: str, samples: int) -> np.ndarray:
+    """The histograms of the radii (fractions of R_max, smallest first) stacked, each counting
+    the vertices of ``mask`` admissible at its radius, as ``describe(radius=[...], pool=...)``
+    does."""
+    from edgelbp.descriptor import histogram_matrix
+
+    return np.vstack(
+        [
+            histogram_matrix(r.values, r.admissible & mask, samples, codes, r.transitions)
+            for r in (results[fr] for fr in sorted(radii))
+        ]
+    )
+
+
 def select_pool(args, names, labels, meta, radius, signal: dict) -> dict:
-    """Choose where the relief descriptor pools (``quiet_vertices``' scale and keep) on the
-    pick half of the shapes by mAP (NN breaks ties), on the chosen relief ``signal``."""
+    """Choose the relief descriptor on the pick half of the shapes by mAP (NN breaks ties),
+    on the chosen relief ``signal``: where it pools (``quiet_vertices``' scale and keep),
+    with its radii (fractions of R_max) and codes."""
     from tqdm import tqdm
 
-    from edgelbp import edge_lbp
-    from edgelbp.descriptor import histogram_matrix
     from edgelbp.methods import feature_distance_matrix
     from edgelbp.retrieval import evaluate
     from edgelbp.signals import relief
 
     pick, test, shapes = _shape_halves(names, meta)
     chosen_names = [n for n, s in zip(names, shapes, strict=True) if s in pick]
+    fractions = {fr for radii in RELIEF_CANDIDATE_RADII for fr in radii}
     feats: dict[tuple, list[np.ndarray]] = {}
     for name in tqdm(chosen_names, desc="pools", disable=args.quiet):
         mesh = load_mesh(args.data / "models" / f"{name}.ply", name=name)
         v, f = mesh.vertices, mesh.faces
         h = relief(v, f, scale=signal["scale"] * radius, fit=signal["fit"],
                    smoothing=signal["smoothing"])  # fmt: skip
-        res = edge_lbp(v, f, h, radius, rings=args.rings, samples=args.samples)
-        masks = quiet_masks(v, f, h, radius, res.admissible, args.pool_scales, args.pool_keeps)
-        for key, mask in masks.items():
-            feats.setdefault(key, []).append(histogram_matrix(res.values, mask, args.samples))
+        results = relief_radii_results(v, f, h, radius, fractions, args)
+        admissible = results[1.0].admissible
+        masks = quiet_masks(v, f, h, radius, admissible, args.pool_scales, args.pool_keeps)
+        for (sc, k), mask in masks.items():
+            for radii in RELIEF_CANDIDATE_RADII:
+                for codes in RELIEF_CANDIDATE_CODES:
+                    feats.setdefault((sc, k, radii, codes), []).append(
+                        relief_descriptor(results, mask, radii, codes, args.samples)
+                    )
     classes = np.array([labels[n] for n in chosen_names])
     table = {}
     for key, rows in feats.items():
@@ -207,26 +239,35 @@ def select_pool(args, names, labels, meta, radius, signal: dict) -> dict:
         table[key] = {"nn": m.nn, "first_tier": m.first_tier, "map": m.map}
     chosen = max(table, key=lambda k: (table[k]["map"], table[k]["nn"]))
     lines = [
-        f"# Relief pool picked on half the shapes: {args.data.name} ({len(names)} models)",
+        f"# Relief descriptor picked on half the shapes: {args.data.name} ({len(names)} models)",
         "",
-        f"edgeLBP at R_max = {radius:.4g} on the relief signal {relief_key(**signal)}, its "
+        f"edgeLBP with R_max = {radius:.4g} on the relief signal {relief_key(**signal)}, its "
         "codes counted at the vertices of `edgelbp.signals.quiet_vertices`: the `keep` "
-        "fraction of the admissible vertices whose relief energy (ball mean of h^2) over a "
-        "ball of `scale` x R_max is lowest (keep 1: every vertex). Pick half: "
-        f"{', '.join(pick)} ({len(chosen_names)} models); test half, not described here: "
-        f"{', '.join(test)}. Picked by mAP on the pick half (NN breaks ties).",
+        "fraction of the vertices admissible at R_max whose relief energy (ball mean of h^2) "
+        "over a ball of `scale` x R_max is lowest (keep 1: every vertex), at the radii given "
+        "as fractions of R_max (their histograms stacked), with the paper's or riu2 codes. "
+        f"Pick half: {', '.join(pick)} ({len(chosen_names)} models); test half, not "
+        f"described here: {', '.join(test)}. Picked by mAP on the pick half (NN breaks ties).",
         "",
-        "| scale (R_max) | keep | NN | FT | mAP |",
-        "|---|---|---|---|---|",
+        "| scale (R_max) | keep | radii (R_max) | codes | NN | FT | mAP |",
+        "|---|---|---|---|---|---|---|",
     ]
-    for (sc, k), row in table.items():
+    for (sc, k, radii, codes), row in table.items():
         cells = [f"{row[m]:.3f}" for m in ("nn", "first_tier", "map")]
-        mark = " (picked)" if (sc, k) == chosen else ""
-        lines.append(f"| {sc:g} | {k:g}{mark} | " + " | ".join(cells) + " |")
+        mark = " (picked)" if (sc, k, radii, codes) == chosen else ""
+        radii_text = " + ".join(f"{fr:g}" for fr in radii)
+        lines.append(
+            f"| {sc:g} | {k:g} | {radii_text} | {codes}{mark} | " + " | ".join(cells) + " |"
+        )
     result = {
-        "candidates": [{"scale": sc, "keep": k, **row} for (sc, k), row in table.items()],
-        "chosen": {"scale": chosen[0], "keep": chosen[1]},
-    }
+        "candidates": [
+            {"scale": sc, "keep": k, "radii": list(radii), "codes": codes, **row}
+            for (sc, k, radii, codes), row in table.items()
+        ],
+        "chosen": {
+            "scale": chosen[0], "keep": chosen[1], "radii": list(chosen[2]), "codes": chosen[3]
+        },
+    }  # fmt: skip
     args.output.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.output / "pool-selection.json", json.dumps(result, indent=2) + "\n")
     atomic_write_text(args.output / "pool-selection.md", "\n".join(lines) + "\n")
@@ -345,7 +386,6 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
 
     from tqdm import tqdm
 
-    from edgelbp import edge_lbp
     from edgelbp.baselines.histograms import lightness_histogram
     from edgelbp.baselines.meshlbp import histogram as meshlbp_histogram
     from edgelbp.baselines.meshlbp import mesh_lbp
@@ -381,6 +421,8 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
         pool = {
             "scale": args.pool_scale if args.pool_scale is not None else QUIET_SCALE,
             "keep": args.pool_keep if args.pool_keep is not None else QUIET_KEEP,
+            "radii": sorted(args.relief_radii),
+            "codes": args.relief_codes,
         }
     mp = {"rings": args.meshlbp_rings, "samples": args.meshlbp_samples}
     feats: dict[str, list[np.ndarray]] = {}
@@ -403,12 +445,19 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
         seconds["relief signal"] = seconds.get("relief signal", 0.0) + time.perf_counter() - t0
         si = shape_index(v, f)
         reliefs.append(h)
-        # describe(signal='relief') pools the quiet vertices (pool='quiet'); both pools here
-        # from one kernel run, as describe counts them (tests/test_pooling.py).
+        # describe(signal='relief') pools the quiet vertices (pool='quiet'); the pools and
+        # radii here from one kernel run a radius, as describe counts them
+        # (tests/test_pooling.py).
         t0 = time.perf_counter()
-        res = edge_lbp(v, f, h, radius, rings=args.rings, samples=args.samples)
-        quiet = quiet_vertices(v, f, h, radius, **pool, among=res.admissible)
+        results = relief_radii_results(v, f, h, radius, pool["radii"], args)
+        res = results[1.0]
+        quiet = quiet_vertices(
+            v, f, h, radius, scale=pool["scale"], keep=pool["keep"], among=res.admissible
+        )
         feats.setdefault("edgeLBP relief", []).append(
+            relief_descriptor(results, quiet, pool["radii"], pool["codes"], args.samples)
+        )
+        feats.setdefault("edgeLBP relief, R_max alone", []).append(
             histogram_matrix(res.values, quiet, args.samples)
         )
         feats.setdefault("edgeLBP relief, every vertex", []).append(
@@ -434,7 +483,8 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
     feats["Hist relief"] = [lightness_histogram(h, 16, (lo, hi)) for h in reliefs]
     stacks = {k: np.stack(v) for k, v in feats.items()}
     order = [
-        "edgeLBP relief", "edgeLBP relief, every vertex", "edgeLBP shape_index",
+        "edgeLBP relief", "edgeLBP relief, R_max alone", "edgeLBP relief, every vertex",
+        "edgeLBP shape_index",
         "edgeLBP mean_curvature", "meshLBP relief", "meshLBP relief, quiet facets", "Hist relief",
         "Hist shape_index", "Hist shape_index, quiet vertices",
     ]  # fmt: skip
@@ -542,6 +592,20 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="relief sets: the fraction the quiet pool keeps (default QUIET_KEEP)",
     )
+    parser.add_argument(
+        "--relief-radii",
+        nargs="+",
+        type=float,
+        default=[0.5, 1.0],
+        help="relief sets: the descriptor's radii as fractions of R_max (default 0.5 1, the "
+        "held-out choice of --select on the 72-model set at the issue's resolution)",
+    )
+    parser.add_argument(
+        "--relief-codes",
+        default="sum",
+        choices=("sum", "riu2"),
+        help="relief sets: the descriptor's codes (default sum)",
+    )
     for flag, kind, default, what in (
         ("--fits", str, RELIEF_CANDIDATE_FITS, "fits"),
         ("--scales", float, RELIEF_CANDIDATE_SCALES, "scales in units of R_max"),
@@ -576,6 +640,8 @@ def main(argv: list[str] | None = None) -> int:
         keeps = [*args.pool_keeps, *([] if args.pool_keep is None else [args.pool_keep])]
         if any(not s > 0 for s in scales) or any(not 0 < k <= 1 for k in keeps):
             parser.error("--pool-scale(s) must be > 0 and --pool-keep(s) in (0, 1]")
+        if any(not 0 < fr <= 1 for fr in args.relief_radii) or 1.0 not in args.relief_radii:
+            parser.error("--relief-radii are fractions of R_max in (0, 1], 1 among them")
         return run_relief(args, names, labels, meta)
     if (
         args.select

@@ -70,7 +70,9 @@ def test_relief_descriptor_pools_its_quiet_admissible_vertices(bunny):
     quiet = quiet_vertices(v, f, h, radius, among=res.admissible)
     assert np.array_equal(d.matrix, histogram_matrix(res.values, res.admissible & quiet, 15))
     assert d.n_admissible == int((res.admissible & quiet).sum())
-    assert 0.39 * res.n_admissible < d.n_admissible < 0.42 * res.n_admissible
+    assert (
+        QUIET_KEEP * res.n_admissible - 1 <= d.n_admissible < (QUIET_KEEP + 0.02) * res.n_admissible
+    )
     # Every vertex, as before pools existed: the histogram of every admissible vertex.
     every = edgelbp.describe(v, f, signal="relief", radius=radius, pool="all")
     assert every.pool == "all" and every.n_admissible == res.n_admissible
@@ -139,7 +141,7 @@ def test_cli_pool_and_an_archive_of_another_pool(tmp_path):
     bone, bunny = SAMPLES / "bone.ply", SAMPLES / "bunny10k_textured.obj"
     proc = _cli("codes", bunny, "-o", tmp_path / "b.ply", "--signal", "relief")
     assert proc.returncode == 0, proc.stderr
-    assert "4,569 of 5,051 vertices admissible (the descriptor counts the quiet 1,828)" in (
+    assert "4,569 of 5,051 vertices admissible (the descriptor counts the quiet 1,371)" in (
         proc.stdout
     )
     archive = tmp_path / "every.npz"
@@ -191,3 +193,15 @@ def test_filters_pool_as_describe_does():
     assert distances["distance_matrix"][0, 1] == 0.0  # the same mesh twice
     with pytest.raises(pymeshlab.PyMeshLabException, match="unknown pool 'loud'"):
         ms.compute_scalar_by_edgelbp_per_vertex(signal="relief", pool="loud")
+
+
+def test_quiet_pool_of_several_radii_ranks_at_the_largest(bunny):
+    mesh, radius, h = bunny
+    v, f = mesh.vertices, mesh.faces
+    d = edgelbp.describe(v, f, h=h, signal="relief", radius=[radius / 2, radius])
+    half, full = edge_lbp(v, f, h, radius / 2), edge_lbp(v, f, h, radius)
+    quiet = quiet_vertices(v, f, h, radius, among=full.admissible)
+    expected = np.vstack(
+        [histogram_matrix(r.values, r.admissible & quiet, 15) for r in (half, full)]
+    )
+    assert d.pool == "quiet" and np.array_equal(d.matrix, expected)

@@ -370,12 +370,14 @@ def test_cpp_experiment_on_the_relief_set(relief_set, tmp_path):
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     table = (tmp_path / "metrics.md").read_text()
     for method in (
-        "edgeLBP relief", "edgeLBP relief, every vertex", "edgeLBP shape_index",
-        "meshLBP relief", "meshLBP relief, quiet facets", "Hist relief",
+        "edgeLBP relief", "edgeLBP relief, R_max alone", "edgeLBP relief, every vertex",
+        "edgeLBP shape_index", "meshLBP relief", "meshLBP relief, quiet facets", "Hist relief",
         "Hist shape_index, quiet vertices",
     ):  # fmt: skip
         assert f"| {method} |" in table
-    assert metrics["run"]["pool"] == {"scale": QUIET_SCALE, "keep": QUIET_KEEP}
+    assert metrics["run"]["pool"] == {
+        "scale": QUIET_SCALE, "keep": QUIET_KEEP, "radii": [0.5, 1.0], "codes": "sum"
+    }  # fmt: skip
     assert metrics["run"]["relief"]["fit"] == "quadric"
     assert metrics["run"]["relief"]["scale"] == pytest.approx(RELIEF_SCALE * 7 * 0.03)
     assert metrics["run"]["relief"]["smoothing"] == RELIEF_SMOOTHING
