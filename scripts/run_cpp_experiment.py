@@ -180,6 +180,28 @@ def quiet_masks(v, f, h, radius, admissible, scales, keeps) -> dict:
     return out
 
 
+def _pick_by_map(feats: dict, classes: np.ndarray) -> tuple[dict, object]:
+    """NN, first tier and mAP of each candidate's features, and the candidate with the best
+    mAP (NN breaks ties)."""
+    from edgelbp.methods import feature_distance_matrix
+    from edgelbp.retrieval import evaluate
+
+    table = {}
+    for key, rows in feats.items():
+        m = evaluate(feature_distance_matrix(np.stack(rows)), classes)
+        table[key] = {"nn": m.nn, "first_tier": m.first_tier, "map": m.map}
+    return table, max(table, key=lambda k: (table[k]["map"], table[k]["nn"]))
+
+
+def _write_selection(args, stem: str, result: dict, lines: list[str]) -> None:
+    """``<stem>.json`` and ``<stem>.md`` of a held-out choice, in the report folder."""
+    args.output.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.output / f"{stem}.json", json.dumps(result, indent=2) + "\n")
+    atomic_write_text(args.output / f"{stem}.md", "\n".join(lines) + "\n")
+    if not args.quiet:
+        print("\n".join(lines))
+
+
 def relief_radii_results(v, f, h, radius, fractions, args) -> dict:
     """edge_lbp of ``h`` at each fraction of R_max (1.0 included): fraction -> result."""
     from edgelbp import edge_lbp
@@ -210,8 +232,6 @@ def select_pool(args, names, labels, meta, radius, signal: dict) -> dict:
     with its radii (fractions of R_max) and codes."""
     from tqdm import tqdm
 
-    from edgelbp.methods import feature_distance_matrix
-    from edgelbp.retrieval import evaluate
     from edgelbp.signals import relief
 
     pick, test, shapes = _shape_halves(names, meta)
@@ -233,11 +253,7 @@ def select_pool(args, names, labels, meta, radius, signal: dict) -> dict:
                         relief_descriptor(results, mask, radii, codes, args.samples)
                     )
     classes = np.array([labels[n] for n in chosen_names])
-    table = {}
-    for key, rows in feats.items():
-        m = evaluate(feature_distance_matrix(np.stack(rows)), classes)
-        table[key] = {"nn": m.nn, "first_tier": m.first_tier, "map": m.map}
-    chosen = max(table, key=lambda k: (table[k]["map"], table[k]["nn"]))
+    table, chosen = _pick_by_map(feats, classes)
     lines = [
         f"# Relief descriptor picked on half the shapes: {args.data.name} ({len(names)} models)",
         "",
@@ -268,11 +284,7 @@ def select_pool(args, names, labels, meta, radius, signal: dict) -> dict:
             "scale": chosen[0], "keep": chosen[1], "radii": list(chosen[2]), "codes": chosen[3]
         },
     }  # fmt: skip
-    args.output.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.output / "pool-selection.json", json.dumps(result, indent=2) + "\n")
-    atomic_write_text(args.output / "pool-selection.md", "\n".join(lines) + "\n")
-    if not args.quiet:
-        print("\n".join(lines))
+    _write_selection(args, "pool-selection", result, lines)
     return result["chosen"]
 
 
@@ -288,9 +300,6 @@ def select_relief(args: argparse.Namespace, names, labels, meta, radius) -> dict
     """Choose the relief signal (fit and scale) on the pick half of the shapes by mAP (NN
     breaks ties), as select_radius.py chose R_max; the test half is left for the table."""
     from tqdm import tqdm
-
-    from edgelbp.methods import feature_distance_matrix
-    from edgelbp.retrieval import evaluate
 
     pick, test, shapes = _shape_halves(names, meta)
     if len(pick) < 2:
@@ -311,11 +320,7 @@ def select_relief(args: argparse.Namespace, names, labels, meta, radius) -> dict
                 _edgelbp(mesh.vertices, mesh.faces, h, radius, args, key)
             )
     classes = np.array([labels[n] for n in chosen_names])
-    table = {}
-    for key, rows in feats.items():
-        m = evaluate(feature_distance_matrix(np.stack(rows)), classes)
-        table[key] = {"nn": m.nn, "first_tier": m.first_tier, "map": m.map}
-    chosen = max(table, key=lambda k: (table[k]["map"], table[k]["nn"]))
+    table, chosen = _pick_by_map(feats, classes)
     lines = [
         f"# Relief signal picked on half the shapes: {args.data.name} ({len(names)} models)",
         "",
@@ -340,11 +345,7 @@ def select_relief(args: argparse.Namespace, names, labels, meta, radius) -> dict
         "candidates": table,
         "chosen": parse_relief_key(chosen),
     }
-    args.output.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.output / "selection.json", json.dumps(result, indent=2) + "\n")
-    atomic_write_text(args.output / "selection.md", "\n".join(lines) + "\n")
-    if not args.quiet:
-        print("\n".join(lines))
+    _write_selection(args, "selection", result, lines)
     return result["chosen"]
 
 
