@@ -167,9 +167,9 @@ def _parameters(args: argparse.Namespace) -> dict[str, Any]:
     if getattr(args, "codes", "sum") != "sum":  # codes, describe and locate have --codes
         out["codes"] = args.codes
     if hasattr(args, "pool"):  # codes and describe; resolved here so that --append checks it
-        out["pool"] = (
-            args.pool if args.pool != "auto" else "quiet" if args.signal == "relief" else "all"
-        )
+        from .descriptor import auto_pool
+
+        out["pool"] = auto_pool(args.signal) if args.pool == "auto" else args.pool
     return out
 
 

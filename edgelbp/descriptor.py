@@ -556,12 +556,18 @@ def stack_results(results: list[Any]) -> Any:
     )
 
 
+def auto_pool(signal: str) -> str:
+    """What ``pool='auto'`` means for a descriptor of ``signal``: 'quiet' for relief, else
+    'all'."""
+    return "quiet" if signal == "relief" else "all"
+
+
 def check_pool(pool: str | ArrayLike, signal: str, n: int, channels: int) -> str | np.ndarray:
     """:func:`describe`'s ``pool``, checked before any work: 'all', 'quiet' ('auto' resolved
     by the descriptor's ``signal`` name) or a bool mask of the ``n`` vertices."""
     if isinstance(pool, str):
         if pool == "auto":
-            return "quiet" if signal == "relief" else "all"
+            return auto_pool(signal)
         if pool == "quiet" and channels != 1:
             raise ParameterError(
                 f"pool 'quiet' ranks the vertices by one signal, and {signal!r} has {channels} "

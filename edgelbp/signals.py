@@ -47,6 +47,7 @@ __all__ = [
     "lightness",
     "mean_curvature",
     "quiet_vertices",
+    "quietest",
     "reads_colours",
     "relief",
     "relief_fits",
@@ -767,8 +768,14 @@ def quiet_vertices(
             f"among must be a bool array of one value per vertex ({n}) with a True, got "
             f"{ranked.dtype} of shape {ranked.shape}"
         )
-    energy = _smooth_ball(walk, h * h, scale * radius)
-    return ranked & (energy <= np.quantile(energy[ranked], keep))
+    return quietest(_smooth_ball(walk, h * h, scale * radius), keep, ranked)
+
+
+def quietest(energy: np.ndarray, keep: float, among: np.ndarray) -> np.ndarray:
+    """The rule of :func:`quiet_vertices` on an energy already computed (n,): the ``keep``
+    fraction of the vertices of ``among`` (bool, n) with the lowest, ties at the threshold
+    kept. For trying several fractions on one energy (``run_cpp_experiment.py --select``)."""
+    return among & (energy <= np.quantile(energy[among], keep))
 
 
 def relief_fits(vertices: ArrayLike, faces: ArrayLike, scale: float | None = None) -> np.ndarray:

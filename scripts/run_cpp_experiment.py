@@ -169,14 +169,14 @@ def _edgelbp(v, f, h, radius, args, signal):
 
 def quiet_masks(v, f, h, radius, admissible, scales, keeps) -> dict:
     """(scale, keep) -> :func:`edgelbp.signals.quiet_vertices` of ``h`` among ``admissible``
-    for every candidate, the energy computed once per scale (the same rule, bit for bit)."""
-    from edgelbp.signals import ball_mean
+    for every candidate, the energy computed once per scale (its own rule, ``quietest``)."""
+    from edgelbp.signals import ball_mean, quietest
 
     out = {}
     for s in scales:
         energy = ball_mean(v, f, h * h, s * radius)
         for k in keeps:
-            out[(s, k)] = admissible & (energy <= np.quantile(energy[admissible], k))
+            out[(s, k)] = quietest(energy, k, admissible)
     return out
 
 
@@ -390,7 +390,6 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
     from edgelbp.baselines.histograms import lightness_histogram
     from edgelbp.baselines.meshlbp import histogram as meshlbp_histogram
     from edgelbp.baselines.meshlbp import mesh_lbp
-    from edgelbp.descriptor import histogram_matrix
     from edgelbp.signals import (
         QUIET_KEEP,
         QUIET_SCALE,
@@ -459,10 +458,10 @@ def run_relief(args: argparse.Namespace, names, labels, meta) -> int:
             relief_descriptor(results, quiet, pool["radii"], pool["codes"], args.samples)
         )
         feats.setdefault("edgeLBP relief, R_max alone", []).append(
-            histogram_matrix(res.values, quiet, args.samples)
+            relief_descriptor(results, quiet, (1.0,), "sum", args.samples)
         )
         feats.setdefault("edgeLBP relief, every vertex", []).append(
-            histogram_matrix(res.values, res.admissible, args.samples)
+            relief_descriptor(results, res.admissible, (1.0,), "sum", args.samples)
         )
         seconds["edgeLBP relief"] = seconds.get("edgeLBP relief", 0.0) + time.perf_counter() - t0
         timed("edgeLBP shape_index", _edgelbp, v, f, si, radius, args, "shape_index")
