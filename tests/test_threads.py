@@ -50,9 +50,11 @@ def test_an_interrupt_stops_the_threads_after_their_block_not_after_the_mesh(int
 
     import numba
 
-    v, f = synthetic.torus(3.0, 1.0, 160, 64)  # 10,240 vertices: 20 blocks on 2 threads
+    # 40,960 vertices at 6 edges: 128 blocks, so that on a fast CPU (a Zen 5 did a 10K-vertex
+    # mesh at 4 edges in the time the interrupt took to land) the mesh outlasts the interrupt
+    v, f = synthetic.torus(3.0, 1.0, 320, 128)
     h = np.sin(5 * v[:, 0]) * np.cos(3 * v[:, 1])
-    radius = 4 * mean_edge_length(v, f)
+    radius = 6 * mean_edge_length(v, f)
     done: list[int] = []
 
     def update(n: int) -> None:
